@@ -1,0 +1,81 @@
+// bin: tile binning like hardware, exact at every size. bin_count counts triangles per tile,
+// bin_scan turns counts into list offsets (one workgroup, no inter-workgroup waits), and
+// bin_scatter writes triangle ids into the per-tile lists. Reads setups; writes tile lists.
+
+@group(0) @binding(0) var<uniform> frame: Frame;
+@group(0) @binding(1) var<storage, read> setups: array<TriSetup>;
+// Counts in bin_count; in bin_scatter the same binding holds each tile's write cursor.
+@group(0) @binding(2) var<storage, read_write> tile_counts: array<atomic<u32>>;
+// tiles_x · tiles_y + 1 offsets; the last is the total.
+@group(0) @binding(3) var<storage, read_write> tile_offsets: array<u32>;
+@group(0) @binding(4) var<storage, read_write> tile_lists: array<u32>;
+
+const SCAN_THREADS: u32 = 256u;
+var<workgroup> partial: array<u32, SCAN_THREADS>;
+
+@compute @workgroup_size(64)
+fn bin_count(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if i >= frame.triangle_count {
+        return;
+    }
+    let s = setups[i];
+    if (s.flags & FLAG_VISIBLE) == 0u {
+        return;
+    }
+    for (var ty = s.tiles.y; ty <= s.tiles.w; ty++) {
+        for (var tx = s.tiles.x; tx <= s.tiles.z; tx++) {
+            atomicAdd(&tile_counts[ty * frame.tiles_x + tx], 1u);
+        }
+    }
+}
+
+@compute @workgroup_size(256)
+fn bin_scan(@builtin(local_invocation_index) lid: u32) {
+    let n = frame.tiles_x * frame.tiles_y;
+    let per = (n + SCAN_THREADS - 1u) / SCAN_THREADS;
+    let begin = min(lid * per, n);
+    let end = min(begin + per, n);
+    var sum = 0u;
+    for (var k = begin; k < end; k++) {
+        sum += atomicLoad(&tile_counts[k]);
+    }
+    partial[lid] = sum;
+    workgroupBarrier();
+    // Hillis–Steele inclusive scan over the per-thread sums.
+    for (var offset = 1u; offset < SCAN_THREADS; offset <<= 1u) {
+        var add = 0u;
+        if lid >= offset {
+            add = partial[lid - offset];
+        }
+        workgroupBarrier();
+        partial[lid] += add;
+        workgroupBarrier();
+    }
+    var running = partial[lid] - sum;
+    for (var k = begin; k < end; k++) {
+        tile_offsets[k] = running;
+        running += atomicLoad(&tile_counts[k]);
+    }
+    if lid == SCAN_THREADS - 1u {
+        tile_offsets[n] = partial[lid];
+    }
+}
+
+@compute @workgroup_size(64)
+fn bin_scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if i >= frame.triangle_count {
+        return;
+    }
+    let s = setups[i];
+    if (s.flags & FLAG_VISIBLE) == 0u {
+        return;
+    }
+    for (var ty = s.tiles.y; ty <= s.tiles.w; ty++) {
+        for (var tx = s.tiles.x; tx <= s.tiles.z; tx++) {
+            let slot = atomicAdd(&tile_counts[ty * frame.tiles_x + tx], 1u);
+            tile_lists[slot] = i;
+        }
+    }
+}

@@ -1,0 +1,196 @@
+// raster: one workgroup per 16×16-pixel tile and one invocation per pixel; for each sample of
+// this chunk, test every triangle of the tile's list (box reject, then the exact watertight
+// test at the sample's time from its lens point), keep the nearest, shade it, and sum the
+// chunk's colours. Reads frame, triangles, setups, tile lists, materials, samples;
+// writes pixel_out (and sample_ids when frame.write_ids != 0).
+// Mirrored line by line in src/cpu/raster.rs.
+
+// Specialisation: a scene without motion or defocus compiles to a plain multisample
+// rasterizer (no per-vertex lerp, pinhole rays).
+override MOTION: bool = true;
+override DEFOCUS: bool = true;
+
+@group(0) @binding(0) var<uniform> frame: Frame;
+@group(0) @binding(1) var<storage, read> triangles: array<Triangle>;
+@group(0) @binding(2) var<storage, read> setups: array<TriSetup>;
+@group(0) @binding(3) var<storage, read> tile_offsets: array<u32>;
+@group(0) @binding(4) var<storage, read> tile_lists: array<u32>;
+@group(0) @binding(5) var<storage, read> materials: array<Material>;
+@group(0) @binding(6) var<storage, read> samples: array<Sample>;
+@group(0) @binding(7) var<storage, read_write> pixel_out: array<PixelOut>;
+@group(0) @binding(8) var<storage, read_write> sample_ids: array<u32>;
+
+struct SampleRay {
+    origin: vec2<f32>,
+    shear: vec2<f32>,
+    t: f32,
+    raster: vec2<f32>,
+}
+
+struct Hit {
+    valid: bool,
+    depth: f32,
+    bary: vec3<f32>,
+}
+
+fn sample_at(px: u32, py: u32, index: u32) -> Sample {
+    if frame.sampler == SAMPLER_HASHED {
+        return random_sample(px, py, index, frame.seed);
+    }
+    let n = frame.table_tile;
+    let pixel = (py % n) * n + px % n;
+    return samples[pixel * frame.spp + index];
+}
+
+fn sample_ray(px: u32, py: u32, s: Sample) -> SampleRay {
+    let rx = f32(px) + s.x;
+    let ry = f32(py) + s.y;
+    let fx = (rx - frame.half_width) * frame.film_per_pixel;
+    let fy = (ry - frame.half_height) * frame.film_per_pixel;
+    var ray: SampleRay;
+    ray.origin = vec2<f32>(0.0);
+    ray.shear = vec2<f32>(fx, fy);
+    if DEFOCUS {
+        ray.origin = vec2<f32>(frame.aperture * s.lens.x, frame.aperture * s.lens.y);
+        // The ray meets the focal plane z = zf at (fx, fy) · zf.
+        ray.shear = vec2<f32>(fx - ray.origin.x / frame.focal_distance,
+                              fy - ray.origin.y / frame.focal_distance);
+    }
+    ray.t = s.t;
+    ray.raster = vec2<f32>(rx, ry);
+    return ray;
+}
+
+fn vertex_at(a: vec4<f32>, b: vec4<f32>, t: f32, moving: bool) -> vec3<f32> {
+    if !MOTION || !moving {
+        return a.xyz;
+    }
+    return vec3<f32>(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.z + t * (b.z - a.z));
+}
+
+// Sheared projection (Woop, Benthin & Wald 2013): the ray becomes the origin of a 2-D plane.
+fn project(p: vec3<f32>, ray: SampleRay) -> vec3<f32> {
+    return vec3<f32>((p.x - ray.origin.x) - ray.shear.x * p.z,
+                     (p.y - ray.origin.y) - ray.shear.y * p.z, p.z);
+}
+
+// Top-left fill rule: of two triangles sharing an edge exactly one owns it.
+fn owns_edge(dx: f32, dy: f32) -> bool {
+    return dy > 0.0 || (dy == 0.0 && dx < 0.0);
+}
+
+fn edge_inside(e: f32, dx: f32, dy: f32, positive: bool) -> bool {
+    if positive {
+        return e > 0.0 || (e == 0.0 && owns_edge(dx, dy));
+    }
+    return e < 0.0 || (e == 0.0 && owns_edge(-dx, -dy));
+}
+
+fn intersect(id: u32, ray: SampleRay, moving: bool) -> Hit {
+    var hit: Hit;
+    hit.valid = false;
+    let a = project(vertex_at(triangles[id].open[0], triangles[id].close[0], ray.t, moving), ray);
+    let b = project(vertex_at(triangles[id].open[1], triangles[id].close[1], ray.t, moving), ray);
+    let c = project(vertex_at(triangles[id].open[2], triangles[id].close[2], ray.t, moving), ray);
+    // Edge functions: e0 for edge b→c (weight of a), e1 for c→a, e2 for a→b.
+    let e0 = b.x * c.y - b.y * c.x;
+    let e1 = c.x * a.y - c.y * a.x;
+    let e2 = a.x * b.y - a.y * b.x;
+    let det = e0 + e1 + e2;
+    if det == 0.0 {
+        return hit;
+    }
+    let positive = det > 0.0;
+    if !(edge_inside(e0, c.x - b.x, c.y - b.y, positive)
+        && edge_inside(e1, a.x - c.x, a.y - c.y, positive)
+        && edge_inside(e2, b.x - a.x, b.y - a.y, positive)) {
+        return hit;
+    }
+    let depth = (e0 * a.z + e1 * b.z + e2 * c.z) / det;
+    if !(depth > frame.near) {
+        return hit;
+    }
+    hit.valid = true;
+    hit.depth = depth;
+    hit.bary = vec3<f32>(e0 / det, e1 / det, e2 / det);
+    return hit;
+}
+
+fn shade(id: u32, bary: vec3<f32>) -> vec3<f32> {
+    let tri = triangles[id];
+    let m = materials[tri.material];
+    let u = bary.x * tri.uv[0].x + bary.y * tri.uv[1].x + bary.z * tri.uv[2].x;
+    let v = bary.x * tri.uv[0].y + bary.y * tri.uv[1].y + bary.z * tri.uv[2].y;
+    if m.kind == MATERIAL_GRADIENT {
+        var w = v;
+        if m.axis == 0u {
+            w = u;
+        }
+        w = clamp(w, 0.0, 1.0);
+        return vec3<f32>(m.a.x + (m.b.x - m.a.x) * w, m.a.y + (m.b.y - m.a.y) * w,
+                         m.a.z + (m.b.z - m.a.z) * w);
+    }
+    if m.kind == MATERIAL_CHECKER {
+        let cells = f32(m.cells);
+        let parity = (i32(floor(u * cells)) + i32(floor(v * cells))) & 1;
+        if parity == 0 {
+            return m.a.xyz;
+        }
+        return m.b.xyz;
+    }
+    return m.a.xyz;
+}
+
+@compute @workgroup_size(16, 16)
+fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let px = wg.x * TILE_SIZE + lid.x;
+    let py = wg.y * TILE_SIZE + lid.y;
+    if px >= frame.width || py >= frame.height {
+        return;
+    }
+    let tile = wg.y * frame.tiles_x + wg.x;
+    let begin = tile_offsets[tile];
+    let end = tile_offsets[tile + 1u];
+    let pixel = py * frame.width + px;
+    var sum = vec3<f32>(0.0);
+    var tests = 0u;
+    var hits = 0u;
+    for (var k = 0u; k < frame.chunk_spp; k++) {
+        let index = frame.sample_offset + k;
+        let ray = sample_ray(px, py, sample_at(px, py, index));
+        var best_depth = FAR_DEPTH;
+        var best_id = NO_HIT;
+        var best_bary = vec3<f32>(0.0);
+        for (var j = begin; j < end; j++) {
+            let id = tile_lists[j];
+            let s = setups[id];
+            if ray.raster.x < s.bounds.x || ray.raster.y < s.bounds.y
+                || ray.raster.x > s.bounds.z || ray.raster.y > s.bounds.w {
+                continue;
+            }
+            tests += 1u;
+            let hit = intersect(id, ray, (s.flags & FLAG_MOVING) != 0u);
+            if hit.valid {
+                hits += 1u;
+                if hit.depth < best_depth || (hit.depth == best_depth && id < best_id) {
+                    best_depth = hit.depth;
+                    best_id = id;
+                    best_bary = hit.bary;
+                }
+            }
+        }
+        var rgb = frame.background.xyz;
+        if best_id != NO_HIT {
+            rgb = shade(best_id, best_bary);
+        }
+        sum += rgb;
+        if frame.write_ids != 0u {
+            sample_ids[pixel * frame.spp + index] = best_id;
+        }
+    }
+    var out: PixelOut;
+    out.sum = vec4<f32>(sum, 0.0);
+    out.tests = tests;
+    out.hits = hits;
+    pixel_out[pixel] = out;
+}

@@ -1,0 +1,156 @@
+//! `strata bench`: renders scenes at several sizes and sample counts on each backend and
+//! prints a table with the machine and settings. Speed lives here, never in tests.
+
+use std::path::PathBuf;
+
+use crate::error::Result;
+use crate::render::{Backend, Progress, RenderSettings, Renderer};
+use crate::sampling::SamplerKind;
+use crate::scene::Scene;
+
+/// Samples per second measured on this project's 2-core reference machine for the
+/// 1024×768 billboard at 16 spp (motion + defocus; Mitsuba 3 defocus only).
+const PBRT_V4_SAMPLES_PER_S: f64 = 2.4e6;
+const MITSUBA3_LLVM_SAMPLES_PER_S: f64 = 30e6;
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct BenchArgs {
+    /// Scene files; default: the bundled billboard scenes.
+    #[arg(long, num_args = 1..)]
+    pub scenes: Vec<PathBuf>,
+    /// Image sizes as WxH.
+    #[arg(long, num_args = 1.., default_values = ["256x256", "1024x768"])]
+    pub sizes: Vec<String>,
+    #[arg(long, num_args = 1.., default_values_t = [1, 4, 16, 64])]
+    pub spp: Vec<u32>,
+    /// Backends to time: gpu, cpu.
+    #[arg(long, num_args = 1.., default_values = ["gpu", "cpu"])]
+    pub backends: Vec<String>,
+    #[arg(long, default_value = "stratified")]
+    pub sampler: String,
+    /// Runs per configuration; the fastest is reported (the first also warms pipelines).
+    #[arg(long, default_value_t = 2)]
+    pub repeat: u32,
+    /// Vulkan adapter name (substring); also $STRATA_ADAPTER.
+    #[arg(long)]
+    pub adapter: Option<String>,
+}
+
+fn parse_size(s: &str) -> Result<[u32; 2]> {
+    let bad =
+        || crate::Error::bad_input(format!("--sizes {s}: expected WIDTHxHEIGHT, e.g. 1024x768"));
+    let (w, h) = s.split_once('x').ok_or_else(bad)?;
+    Ok([w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?])
+}
+
+/// CPU model and core count, for the table header.
+pub fn machine_description() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!("{model}, {cores} cores")
+}
+
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let sampler: SamplerKind = args.sampler.parse()?;
+    let sizes: Vec<[u32; 2]> = args
+        .sizes
+        .iter()
+        .map(|s| parse_size(s))
+        .collect::<Result<_>>()?;
+    let backends: Vec<Backend> = args
+        .backends
+        .iter()
+        .map(|b| b.parse())
+        .collect::<Result<_>>()?;
+    let scene_paths = if args.scenes.is_empty() {
+        [
+            "01-billboard-motion",
+            "02-billboard-motion-defocus",
+            "03-billboard-defocus",
+            "static-checker",
+        ]
+        .map(|n| PathBuf::from(format!("scenes/{n}.toml")))
+        .to_vec()
+    } else {
+        args.scenes.clone()
+    };
+    let scenes: Vec<Scene> = scene_paths.iter().map(Scene::load).collect::<Result<_>>()?;
+
+    println!("machine: {}", machine_description());
+    println!(
+        "sampler: {sampler}, best of {} runs, times are wall clock per frame (setup+bin+raster+readback+resolve)",
+        args.repeat.max(1)
+    );
+    let mut best_billboard = None;
+    for backend in backends {
+        let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
+        let device = match &renderer {
+            Renderer::Gpu(gpu) => format!("gpu: {}", gpu.adapter_name()),
+            Renderer::Cpu => format!(
+                "cpu oracle: rayon, {} threads",
+                rayon::current_num_threads()
+            ),
+        };
+        println!("\n{device}");
+        println!(
+            "{:<28} {:>10} {:>5} {:>10} {:>12} {:>12} {:>7} {:>8} {:>9}",
+            "scene", "size", "spp", "time ms", "Msamples/s", "Mtests/s", "STE", "raster%", "chunks"
+        );
+        for scene in &scenes {
+            for &size in &sizes {
+                for &spp in &args.spp {
+                    let mut settings = RenderSettings::new(sampler, spp);
+                    settings.size = Some(size);
+                    let mut best: Option<crate::RenderStats> = None;
+                    for _ in 0..args.repeat.max(1) {
+                        let image = renderer.render(scene, &settings, &Progress::hidden())?;
+                        if best
+                            .as_ref()
+                            .is_none_or(|b| image.stats.timings.total_ms < b.timings.total_ms)
+                        {
+                            best = Some(image.stats);
+                        }
+                    }
+                    let s = best.expect("at least one run");
+                    let secs = s.timings.total_ms * 1e-3;
+                    println!(
+                        "{:<28} {:>10} {:>5} {:>10.1} {:>12.2} {:>12.2} {:>7.3} {:>7.0}% {:>9}",
+                        s.scene,
+                        format!("{}x{}", size[0], size[1]),
+                        spp,
+                        s.timings.total_ms,
+                        s.samples as f64 / secs * 1e-6,
+                        s.sample_tests as f64 / secs * 1e-6,
+                        s.ste,
+                        100.0 * s.timings.raster_ms / s.timings.total_ms,
+                        s.chunks
+                    );
+                    let is_reference_case =
+                        s.effects.motion && s.effects.defocus && size == [1024, 768] && spp == 16;
+                    if backend == Backend::Gpu && is_reference_case {
+                        best_billboard = Some(s.samples as f64 / secs);
+                    }
+                }
+            }
+        }
+    }
+    if let Some(rate) = best_billboard {
+        println!(
+            "\n1024x768 billboard, motion + defocus, 16 spp on the GPU backend: {:.1} M samples/s = {:.1}× pbrt-v4 ({:.1} M/s), {:.2}× Mitsuba 3 LLVM ({:.0} M/s, defocus only)",
+            rate * 1e-6,
+            rate / PBRT_V4_SAMPLES_PER_S,
+            PBRT_V4_SAMPLES_PER_S * 1e-6,
+            rate / MITSUBA3_LLVM_SAMPLES_PER_S,
+            MITSUBA3_LLVM_SAMPLES_PER_S * 1e-6
+        );
+    }
+    Ok(())
+}

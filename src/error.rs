@@ -1,0 +1,39 @@
+//! One error type for the library, split by whose fault it is (image-rs style).
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in strata. Messages are one sentence naming what and where.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The user gave something malformed: a scene file, a flag value, an image.
+    #[error("{0}")]
+    BadInput(String),
+    /// A request that is well-formed but beyond what this build or device can do.
+    #[error("{0}")]
+    Limits(String),
+    /// No usable GPU, or the GPU reported an error.
+    #[error("{0}")]
+    Device(String),
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    pub fn bad_input(msg: impl Into<String>) -> Self {
+        Self::BadInput(msg.into())
+    }
+
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

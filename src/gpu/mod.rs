@@ -1,0 +1,495 @@
+//! The wgpu pipeline: setup → bin (count, scan, scatter) → raster per sample chunk → resolve.
+//!
+//! Host code owns no math the CPU oracle lacks: it uploads, dispatches, reads back, and adds
+//! the per-chunk pixel sums in f64 (the resolve), so 16384-spp references stay exact.
+
+mod context;
+pub mod layout;
+pub mod shaders;
+
+pub use context::{ADAPTER_ENV, GpuContext, adapter_names};
+
+use std::collections::HashMap;
+use std::time::Instant;
+
+use wgpu::util::DeviceExt;
+
+use crate::error::{Error, Result};
+use crate::render::{Progress, RenderImage, RenderStats, Timings};
+use crate::sampling::{Sample, SampleSource};
+use bytemuck::Zeroable;
+
+use crate::scene::{Effects, FrameGeometry, Triangle};
+
+use layout::{PixelOut, RenderConfig, TriSetup};
+
+struct Pipelines {
+    setup: wgpu::ComputePipeline,
+    bin_count: wgpu::ComputePipeline,
+    bin_scan: wgpu::ComputePipeline,
+    bin_scatter: wgpu::ComputePipeline,
+}
+
+/// A GPU renderer: the device plus pipelines, compiled once and reused across frames.
+pub struct GpuRenderer {
+    ctx: GpuContext,
+    pipelines: Pipelines,
+    raster_module: wgpu::ShaderModule,
+    /// Raster variants specialised per scene (motion, defocus), compiled on first use.
+    raster: HashMap<Effects, wgpu::ComputePipeline>,
+}
+
+fn seconds_ms(start: Instant) -> f64 {
+    start.elapsed().as_secs_f64() * 1e3
+}
+
+impl GpuRenderer {
+    pub fn new(adapter: Option<&str>) -> Result<Self> {
+        let ctx = GpuContext::new(adapter)?;
+        let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = |name: &str, stage: &str| {
+            ctx.device
+                .create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(&format!("strata.{name}")),
+                    source: wgpu::ShaderSource::Wgsl(shaders::stage_source(stage).into()),
+                })
+        };
+        let setup_module = module("setup", shaders::SETUP);
+        let bin_module = module("bin", shaders::BIN);
+        let raster_module = module("raster", shaders::RASTER);
+        let pipeline = |module: &wgpu::ShaderModule, entry: &str| {
+            ctx.device
+                .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(&format!("strata.{entry}")),
+                    layout: None,
+                    module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    cache: None,
+                })
+        };
+        let pipelines = Pipelines {
+            setup: pipeline(&setup_module, "setup"),
+            bin_count: pipeline(&bin_module, "bin_count"),
+            bin_scan: pipeline(&bin_module, "bin_scan"),
+            bin_scatter: pipeline(&bin_module, "bin_scatter"),
+        };
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(Error::Device(format!("GPU pipeline creation failed: {e}")));
+        }
+        Ok(Self {
+            ctx,
+            pipelines,
+            raster_module,
+            raster: HashMap::new(),
+        })
+    }
+
+    pub fn adapter_name(&self) -> &str {
+        &self.ctx.info.name
+    }
+
+    fn raster_pipeline(&mut self, effects: Effects) -> &wgpu::ComputePipeline {
+        let device = &self.ctx.device;
+        let module = &self.raster_module;
+        self.raster.entry(effects).or_insert_with(|| {
+            let constants = [
+                ("MOTION", effects.motion as u32 as f64),
+                ("DEFOCUS", effects.defocus as u32 as f64),
+            ];
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some("strata.raster"),
+                layout: None,
+                module,
+                entry_point: Some("raster"),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &constants,
+                    ..Default::default()
+                },
+                cache: None,
+            })
+        })
+    }
+
+    fn storage<T: bytemuck::Pod>(&self, label: &str, items: &[T], placeholder: T) -> wgpu::Buffer {
+        // Bindings must not be empty: an empty list gets one placeholder element.
+        let one = [placeholder];
+        let data: &[T] = if items.is_empty() { &one } else { items };
+        self.ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytemuck::cast_slice(data),
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            })
+    }
+
+    fn zeroed(&self, label: &str, size: u64, extra: wgpu::BufferUsages) -> Result<wgpu::Buffer> {
+        let limit = self.ctx.limits.max_storage_buffer_binding_size as u64;
+        if size > limit {
+            return Err(Error::Limits(format!(
+                "{label} needs {} MiB, more than this device's {} MiB storage binding limit: \
+                 lower the resolution, the spp of recorded ids, or the blur",
+                size >> 20,
+                limit >> 20
+            )));
+        }
+        Ok(self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: size.max(16),
+            usage: wgpu::BufferUsages::STORAGE | extra,
+            mapped_at_creation: false,
+        }))
+    }
+
+    fn bind_group(
+        &self,
+        label: &str,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[(u32, &wgpu::Buffer)],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<_> = buffers
+            .iter()
+            .map(|&(binding, b)| wgpu::BindGroupEntry {
+                binding,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        self.ctx
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            })
+    }
+
+    fn dispatch(
+        &self,
+        label: &str,
+        pipeline: &wgpu::ComputePipeline,
+        bind_group: &wgpu::BindGroup,
+        workgroups: (u32, u32),
+    ) -> wgpu::CommandBuffer {
+        let mut encoder = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some(label),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, bind_group, &[]);
+            pass.dispatch_workgroups(workgroups.0, workgroups.1, 1);
+        }
+        encoder.finish()
+    }
+
+    fn submit_and_wait(
+        &self,
+        commands: impl IntoIterator<Item = wgpu::CommandBuffer>,
+    ) -> Result<()> {
+        self.ctx.queue.submit(commands);
+        self.ctx
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Device(format!("GPU wait failed: {e}")))?;
+        Ok(())
+    }
+
+    /// Copies `size` bytes of `buffer` into host memory (a separate MAP_READ buffer, since
+    /// storage buffers cannot be mapped).
+    fn read_back(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+        let staging = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("strata.readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("strata.readback"),
+            });
+        encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+        self.submit_and_wait([encoder.finish()])?;
+        let slice = staging.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.ctx
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Device(format!("GPU wait failed: {e}")))?;
+        rx.recv()
+            .map_err(|e| Error::Device(format!("readback lost: {e}")))?
+            .map_err(|e| Error::Device(format!("readback failed: {e}")))?;
+        let bytes = slice
+            .get_mapped_range()
+            .map_err(|e| Error::Device(format!("readback mapping failed: {e}")))?
+            .to_vec();
+        staging.unmap();
+        Ok(bytes)
+    }
+
+    pub fn render(
+        &mut self,
+        frame: &FrameGeometry,
+        source: &SampleSource,
+        spp: u32,
+        record_ids: bool,
+        progress: &Progress,
+    ) -> Result<RenderImage> {
+        let scope = self
+            .ctx
+            .device
+            .push_error_scope(wgpu::ErrorFilter::Validation);
+        let result = self.render_inner(frame, source, spp, record_ids, progress);
+        let error = pollster::block_on(scope.pop());
+        match (result, error) {
+            (_, Some(e)) => Err(Error::Device(format!("GPU validation error: {e}"))),
+            (result, None) => result,
+        }
+    }
+
+    fn render_inner(
+        &mut self,
+        frame: &FrameGeometry,
+        source: &SampleSource,
+        spp: u32,
+        record_ids: bool,
+        progress: &Progress,
+    ) -> Result<RenderImage> {
+        let config = RenderConfig::new(frame, spp);
+        let mut timings = Timings::default();
+        let max_triangles = self.ctx.limits.max_compute_workgroups_per_dimension as u64
+            * layout::TRIANGLE_WORKGROUP as u64;
+        if frame.triangles.len() as u64 > max_triangles {
+            return Err(Error::Limits(format!(
+                "{} triangles: this device dispatches at most {max_triangles} per pass",
+                frame.triangles.len()
+            )));
+        }
+
+        // Upload.
+        let start = Instant::now();
+        let mut uniform = config.frame_uniform(frame, source, spp, record_ids);
+        let device = &self.ctx.device;
+        let frame_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("strata.frame"),
+            contents: bytemuck::bytes_of(&uniform),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let triangles = self.storage("strata.triangles", &frame.triangles, Triangle::zeroed());
+        let materials = self.storage("strata.materials", &frame.materials, Zeroable::zeroed());
+        let table: &[Sample] = match source {
+            SampleSource::Table(t) => &t.samples,
+            SampleSource::Hashed { .. } => &[],
+        };
+        let samples = self.storage("strata.samples", table, Zeroable::zeroed());
+        let tri_count = frame.triangles.len().max(1) as u64;
+        let setups = self.zeroed(
+            "strata.setup.triangles",
+            tri_count * size_of::<TriSetup>() as u64,
+            wgpu::BufferUsages::empty(),
+        )?;
+        let tiles = config.tiles() as u64;
+        let tile_counts = self.zeroed(
+            "strata.bin.counts",
+            tiles * 4,
+            wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        )?;
+        let tile_offsets = self.zeroed(
+            "strata.bin.offsets",
+            (tiles + 1) * 4,
+            wgpu::BufferUsages::COPY_SRC,
+        )?;
+        timings.upload_ms = seconds_ms(start);
+
+        // setup
+        let start = Instant::now();
+        let bg = self.bind_group(
+            "strata.setup",
+            &self.pipelines.setup,
+            &[(0, &frame_buffer), (1, &triangles), (2, &setups)],
+        );
+        let setup_cmd = self.dispatch(
+            "strata.setup",
+            &self.pipelines.setup,
+            &bg,
+            (config.triangle_workgroups.max(1), 1),
+        );
+        self.submit_and_wait([setup_cmd])?;
+        timings.setup_ms = seconds_ms(start);
+
+        // bin: count, then read the counts back so the lists get their exact size.
+        let start = Instant::now();
+        let count_bg = self.bind_group(
+            "strata.bin_count",
+            &self.pipelines.bin_count,
+            &[(0, &frame_buffer), (1, &setups), (2, &tile_counts)],
+        );
+        let cmd = self.dispatch(
+            "strata.bin_count",
+            &self.pipelines.bin_count,
+            &count_bg,
+            (config.triangle_workgroups.max(1), 1),
+        );
+        self.submit_and_wait([cmd])?;
+        let counts: Vec<u32> =
+            bytemuck::cast_slice(&self.read_back(&tile_counts, tiles * 4)?).to_vec();
+        let entries: u64 = counts.iter().map(|&c| c as u64).sum();
+        if entries >= u32::MAX as u64 {
+            return Err(Error::Limits(format!(
+                "tile lists need {entries} entries, more than 32-bit offsets can address: \
+                 lower the resolution or the blur"
+            )));
+        }
+        let tile_lists = self.zeroed(
+            "strata.bin.lists",
+            entries.max(1) * 4,
+            wgpu::BufferUsages::empty(),
+        )?;
+        let scan_bg = self.bind_group(
+            "strata.bin_scan",
+            &self.pipelines.bin_scan,
+            &[(0, &frame_buffer), (2, &tile_counts), (3, &tile_offsets)],
+        );
+        let scan_cmd = self.dispatch(
+            "strata.bin_scan",
+            &self.pipelines.bin_scan,
+            &scan_bg,
+            (1, 1),
+        );
+        // The scatter pass uses the counts buffer as per-tile write cursors, starting at each
+        // tile's offset.
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("strata.bin.cursors"),
+        });
+        encoder.copy_buffer_to_buffer(&tile_offsets, 0, &tile_counts, 0, tiles * 4);
+        let scatter_bg = self.bind_group(
+            "strata.bin_scatter",
+            &self.pipelines.bin_scatter,
+            &[
+                (0, &frame_buffer),
+                (1, &setups),
+                (2, &tile_counts),
+                (4, &tile_lists),
+            ],
+        );
+        let scatter_cmd = self.dispatch(
+            "strata.bin_scatter",
+            &self.pipelines.bin_scatter,
+            &scatter_bg,
+            (config.triangle_workgroups.max(1), 1),
+        );
+        self.submit_and_wait([scan_cmd, encoder.finish(), scatter_cmd])?;
+        timings.bin_ms = seconds_ms(start);
+
+        // raster, one dispatch per sample chunk; resolve adds the chunk sums in f64.
+        let pixel_out = self.zeroed(
+            "strata.raster.pixels",
+            config.pixels * size_of::<PixelOut>() as u64,
+            wgpu::BufferUsages::COPY_SRC,
+        )?;
+        let id_words = if record_ids {
+            config.pixels * spp as u64
+        } else {
+            1
+        };
+        let sample_ids = self.zeroed(
+            "strata.raster.sample_ids",
+            id_words * 4,
+            wgpu::BufferUsages::COPY_SRC,
+        )?;
+        let pipeline = self.raster_pipeline(frame.effects).clone();
+        let raster_bg = self.bind_group(
+            "strata.raster",
+            &pipeline,
+            &[
+                (0, &frame_buffer),
+                (1, &triangles),
+                (2, &setups),
+                (3, &tile_offsets),
+                (4, &tile_lists),
+                (5, &materials),
+                (6, &samples),
+                (7, &pixel_out),
+                (8, &sample_ids),
+            ],
+        );
+        let mut sums = vec![[0.0f64; 3]; config.pixels as usize];
+        let (mut tests, mut hits) = (0u64, 0u64);
+        progress.start(config.chunks as u64, "gpu raster chunks");
+        for chunk in 0..config.chunks {
+            let start = Instant::now();
+            uniform.sample_offset = chunk * config.chunk_spp;
+            uniform.chunk_spp = config.chunk_spp.min(spp - uniform.sample_offset);
+            self.ctx
+                .queue
+                .write_buffer(&frame_buffer, 0, bytemuck::bytes_of(&uniform));
+            let cmd = self.dispatch(
+                "strata.raster",
+                &pipeline,
+                &raster_bg,
+                (config.tiles_x, config.tiles_y),
+            );
+            self.submit_and_wait([cmd])?;
+            timings.raster_ms += seconds_ms(start);
+
+            let start = Instant::now();
+            let bytes = self.read_back(&pixel_out, config.pixels * size_of::<PixelOut>() as u64)?;
+            timings.readback_ms += seconds_ms(start);
+            let start = Instant::now();
+            let out: &[PixelOut] = bytemuck::cast_slice(&bytes);
+            for (acc, p) in sums.iter_mut().zip(out) {
+                for c in 0..3 {
+                    acc[c] += p.sum[c] as f64;
+                }
+                tests += p.tests as u64;
+                hits += p.hits as u64;
+            }
+            timings.resolve_ms += seconds_ms(start);
+            progress.inc(1);
+        }
+        progress.finish();
+
+        let sample_ids = if record_ids {
+            let start = Instant::now();
+            let bytes = self.read_back(&sample_ids, id_words * 4)?;
+            timings.readback_ms += seconds_ms(start);
+            Some(bytemuck::cast_slice(&bytes).to_vec())
+        } else {
+            None
+        };
+        let start = Instant::now();
+        let pixels = sums
+            .iter()
+            .map(|s| s.map(|v| (v / spp as f64) as f32))
+            .collect();
+        timings.resolve_ms += seconds_ms(start);
+
+        let stats = RenderStats {
+            backend: "gpu".into(),
+            adapter: self.ctx.info.name.clone(),
+            samples: config.pixels * spp as u64,
+            sample_tests: tests,
+            hits,
+            tile_list_entries: entries,
+            chunks: config.chunks,
+            timings,
+            ..RenderStats::new(frame)
+        };
+        Ok(RenderImage {
+            width: frame.camera.width,
+            height: frame.camera.height,
+            pixels,
+            sample_ids,
+            stats,
+        })
+    }
+}

@@ -1,0 +1,14 @@
+//! WGSL sources: each stage is `common.wgsl` followed by the stage file (no preprocessor).
+
+pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
+pub const SETUP: &str = include_str!("../../shaders/setup.wgsl");
+pub const BIN: &str = include_str!("../../shaders/bin.wgsl");
+pub const RASTER: &str = include_str!("../../shaders/raster.wgsl");
+
+/// The stages by name, as the shader files and the stats call them.
+pub const STAGES: [(&str, &str); 3] = [("setup", SETUP), ("bin", BIN), ("raster", RASTER)];
+
+/// Full source of a stage.
+pub fn stage_source(stage: &str) -> String {
+    format!("{COMMON}\n{stage}")
+}

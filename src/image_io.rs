@@ -1,0 +1,114 @@
+//! Image files: 32-bit float linear RGB EXR for renders, 8-bit sRGB PNG for previews.
+//! Every write goes to a temporary file next to the target and is renamed into place, so a
+//! failed or interrupted run never leaves a half-written image.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+
+/// Writes `path` atomically: `write` fills a temporary sibling, which is then renamed.
+pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(Error::bad_input(format!(
+            "{}: the folder {} does not exist",
+            path.display(),
+            dir.display()
+        )));
+    }
+    let name = path
+        .file_name()
+        .ok_or_else(|| Error::bad_input(format!("{}: not a file name", path.display())))?;
+    let tmp: PathBuf = dir.join(format!(
+        ".{}.tmp-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result =
+        write(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Linear RGB, row-major, `width × height` pixels.
+pub fn write_exr(path: &Path, width: u32, height: u32, pixels: &[[f32; 3]]) -> Result<()> {
+    check_size(path, width, height, pixels)?;
+    write_atomically(path, |tmp| {
+        exr::prelude::write_rgb_file(tmp, width as usize, height as usize, |x, y| {
+            let p = pixels[y * width as usize + x];
+            (p[0], p[1], p[2])
+        })
+        .map_err(|e| Error::bad_input(format!("{}: cannot write EXR: {e}", path.display())))
+    })
+}
+
+/// Reads an RGB(A) EXR as linear RGB.
+pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
+    use exr::prelude::read_first_rgba_layer_from_file;
+    let image = read_first_rgba_layer_from_file(
+        path,
+        |resolution, _| {
+            (
+                resolution.width(),
+                vec![[0.0f32; 3]; resolution.width() * resolution.height()],
+            )
+        },
+        |(width, pixels), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+            pixels[pos.y() * *width + pos.x()] = [r, g, b];
+        },
+    )
+    .map_err(|e| Error::bad_input(format!("{}: cannot read EXR: {e}", path.display())))?;
+    let size = image.layer_data.size;
+    let (_, pixels) = image.layer_data.channel_data.pixels;
+    Ok((size.width() as u32, size.height() as u32, pixels))
+}
+
+/// The sRGB transfer function (IEC 61966-2-1) of a linear value clamped to [0, 1].
+pub fn linear_to_srgb(v: f32) -> f32 {
+    let v = v.clamp(0.0, 1.0);
+    if v <= 0.003_130_8 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// 8-bit sRGB bytes of a linear image (the PNG preview and the viewer's textures).
+pub fn to_srgb8(pixels: &[[f32; 3]]) -> Vec<u8> {
+    pixels
+        .iter()
+        .flat_map(|p| p.map(|v| (linear_to_srgb(v) * 255.0 + 0.5) as u8))
+        .collect()
+}
+
+pub fn write_png(path: &Path, width: u32, height: u32, pixels: &[[f32; 3]]) -> Result<()> {
+    check_size(path, width, height, pixels)?;
+    let bytes = to_srgb8(pixels);
+    write_atomically(path, |tmp| {
+        image::save_buffer_with_format(
+            tmp,
+            &bytes,
+            width,
+            height,
+            image::ExtendedColorType::Rgb8,
+            image::ImageFormat::Png,
+        )
+        .map_err(|e| Error::bad_input(format!("{}: cannot write PNG: {e}", path.display())))
+    })
+}
+
+fn check_size(path: &Path, width: u32, height: u32, pixels: &[[f32; 3]]) -> Result<()> {
+    if pixels.len() != width as usize * height as usize {
+        return Err(Error::bad_input(format!(
+            "{}: {} pixels given for a {width}×{height} image",
+            path.display(),
+            pixels.len()
+        )));
+    }
+    Ok(())
+}

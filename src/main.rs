@@ -1,0 +1,164 @@
+//! The `strata` command line: parses arguments and calls the library.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+
+use strata::{Backend, Progress, RenderSettings, Renderer, SamplerKind, Scene, bench, image_io};
+
+#[derive(Parser)]
+#[command(
+    name = "strata",
+    version,
+    about = "Stochastic rasterization of motion and defocus blur"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List the bundled scenes with their effects and resolution.
+    Scenes {
+        /// Folder holding the scene files.
+        #[arg(long, default_value = "scenes")]
+        dir: PathBuf,
+    },
+    /// List the Vulkan adapters strata can use.
+    Adapters,
+    /// Render a scene to a 32-bit float linear RGB EXR.
+    Render(RenderArgs),
+    /// Time the renderer on the bundled scenes and print a table.
+    Bench(bench::BenchArgs),
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// Scene file (TOML).
+    scene: PathBuf,
+    /// Sampling pattern: random or stratified.
+    #[arg(long, default_value = "stratified")]
+    sampler: String,
+    /// Samples per pixel.
+    #[arg(long, default_value_t = 16)]
+    spp: u32,
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    /// Image width (overrides the scene; the vertical field of view is kept).
+    #[arg(long, requires = "height")]
+    width: Option<u32>,
+    #[arg(long, requires = "width")]
+    height: Option<u32>,
+    /// gpu (Vulkan through wgpu) or cpu (the reference rasterizer).
+    #[arg(long, default_value = "gpu")]
+    backend: String,
+    /// Vulkan adapter name (substring); also $STRATA_ADAPTER.
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Output EXR (linear RGB, f32).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Also write an sRGB PNG preview.
+    #[arg(long)]
+    png: Option<PathBuf>,
+    /// Write render statistics (timings per pass, samples, tests, STE) as JSON.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Scenes { dir } => list_scenes(&dir),
+        Command::Adapters => {
+            let names = strata::gpu::adapter_names();
+            if names.is_empty() {
+                println!("no Vulkan adapter (install mesa-vulkan-drivers for lavapipe)");
+            }
+            for name in names {
+                println!("{name}");
+            }
+            Ok(())
+        }
+        Command::Render(args) => render(args),
+        Command::Bench(args) => bench::run(&args).map_err(Into::into),
+    }
+}
+
+fn list_scenes(dir: &Path) -> Result<()> {
+    let mut paths: Vec<_> = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot read scene folder {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    paths.sort();
+    println!(
+        "{:<32} {:>11} {:>9} {:>7} {:>8}  description",
+        "scene", "resolution", "triangles", "motion", "defocus"
+    );
+    for path in paths {
+        let scene = Scene::load(&path)?;
+        let frame = scene.geometry(None)?;
+        let [w, h] = scene.resolution();
+        println!(
+            "{:<32} {:>11} {:>9} {:>7} {:>8}  {}",
+            scene.name,
+            format!("{w}×{h}"),
+            frame.triangles.len(),
+            if frame.effects.motion { "yes" } else { "no" },
+            if frame.effects.defocus { "yes" } else { "no" },
+            scene.file.description
+        );
+    }
+    Ok(())
+}
+
+fn render(args: RenderArgs) -> Result<()> {
+    let sampler: SamplerKind = args.sampler.parse()?;
+    let backend: Backend = args.backend.parse()?;
+    let scene = Scene::load(&args.scene)?;
+    let mut settings = RenderSettings::new(sampler, args.spp);
+    settings.seed = args.seed;
+    settings.size = args.width.zip(args.height).map(|(w, h)| [w, h]);
+    let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
+    let image = renderer.render(&scene, &settings, &Progress::terminal())?;
+    image_io::write_exr(&args.output, image.width, image.height, &image.pixels)?;
+    if let Some(png) = &args.png {
+        image_io::write_png(png, image.width, image.height, &image.pixels)?;
+    }
+    let s = &image.stats;
+    if let Some(path) = &args.stats {
+        let json = serde_json::to_string_pretty(s)?;
+        image_io::write_atomically(path, |tmp| {
+            std::fs::write(tmp, json).map_err(|e| strata::Error::io(tmp, e))
+        })?;
+    }
+    eprintln!(
+        "{}: {}×{} {} {} spp on {} ({}) in {:.1} ms — {:.2} M samples/s, {:.2} M tests/s, STE {:.3}",
+        s.scene,
+        s.width,
+        s.height,
+        s.sampler,
+        s.spp,
+        s.backend,
+        s.adapter,
+        s.timings.total_ms,
+        s.samples_per_second * 1e-6,
+        s.sample_tests as f64 / (s.timings.total_ms * 1e-3) * 1e-6,
+        s.ste
+    );
+    Ok(())
+}

@@ -1,0 +1,221 @@
+//! The front door: render a scene with a sampler on a backend, with timings and statistics.
+
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+use crate::error::Result;
+use crate::gpu::GpuRenderer;
+use crate::sampling::{SampleSource, SamplerKind};
+use crate::scene::{Effects, FrameGeometry, Scene};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backend {
+    Gpu,
+    Cpu,
+}
+
+impl std::str::FromStr for Backend {
+    type Err = crate::Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "gpu" => Ok(Backend::Gpu),
+            "cpu" => Ok(Backend::Cpu),
+            _ => Err(crate::Error::bad_input(format!(
+                "unknown backend '{s}': choose gpu or cpu"
+            ))),
+        }
+    }
+}
+
+/// What to render: sampler, samples per pixel, seed, optional image size override.
+#[derive(Debug, Clone)]
+pub struct RenderSettings {
+    pub sampler: SamplerKind,
+    pub spp: u32,
+    pub seed: u32,
+    /// Overrides the scene's resolution (the vertical field of view is kept).
+    pub size: Option<[u32; 2]>,
+    /// Record the nearest triangle id of every sample (tests; W·H·spp words).
+    pub record_ids: bool,
+}
+
+impl RenderSettings {
+    pub fn new(sampler: SamplerKind, spp: u32) -> Self {
+        Self {
+            sampler,
+            spp,
+            seed: 0,
+            size: None,
+            record_ids: false,
+        }
+    }
+}
+
+/// Wall-clock milliseconds per pipeline stage (names as the shader files).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Timings {
+    pub sample_table_ms: f64,
+    pub upload_ms: f64,
+    pub setup_ms: f64,
+    pub bin_ms: f64,
+    pub raster_ms: f64,
+    pub readback_ms: f64,
+    pub resolve_ms: f64,
+    pub total_ms: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RenderStats {
+    pub scene: String,
+    pub sampler: String,
+    pub spp: u32,
+    pub seed: u32,
+    pub width: u32,
+    pub height: u32,
+    pub backend: String,
+    pub adapter: String,
+    pub effects: Effects,
+    pub triangles: usize,
+    pub samples: u64,
+    /// Exact (sample, triangle) visibility tests run after the bounding-box reject.
+    pub sample_tests: u64,
+    /// Tests that found the sample inside the triangle.
+    pub hits: u64,
+    /// Sample-test efficiency: hits / sample_tests.
+    pub ste: f64,
+    /// Triangle references in all tile lists after binning.
+    pub tile_list_entries: u64,
+    /// GPU dispatches the samples were split into (bounded memory at any spp).
+    pub chunks: u32,
+    pub samples_per_second: f64,
+    pub timings: Timings,
+}
+
+impl RenderStats {
+    pub fn new(frame: &FrameGeometry) -> Self {
+        Self {
+            scene: String::new(),
+            sampler: String::new(),
+            spp: 0,
+            seed: 0,
+            width: frame.camera.width,
+            height: frame.camera.height,
+            backend: String::new(),
+            adapter: String::new(),
+            effects: frame.effects,
+            triangles: frame.triangles.len(),
+            samples: 0,
+            sample_tests: 0,
+            hits: 0,
+            ste: 0.0,
+            tile_list_entries: 0,
+            chunks: 0,
+            samples_per_second: 0.0,
+            timings: Timings::default(),
+        }
+    }
+}
+
+/// A rendered image: linear RGB, row-major, plus statistics.
+#[derive(Debug, Clone)]
+pub struct RenderImage {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<[f32; 3]>,
+    /// Nearest triangle id per sample, pixel-major, when requested.
+    pub sample_ids: Option<Vec<u32>>,
+    pub stats: RenderStats,
+}
+
+/// Progress for long work: an indicatif bar on a terminal, nothing elsewhere.
+pub struct Progress(ProgressBar);
+
+impl Progress {
+    pub fn hidden() -> Self {
+        Self(ProgressBar::hidden())
+    }
+
+    /// A bar on stderr (indicatif draws nothing when stderr is not a terminal).
+    pub fn terminal() -> Self {
+        let bar = ProgressBar::new(0);
+        bar.set_style(
+            ProgressStyle::with_template("{msg:>18} [{bar:40}] {pos}/{len} ({eta})")
+                .expect("static template")
+                .progress_chars("=> "),
+        );
+        Self(bar)
+    }
+
+    pub fn start(&self, len: u64, message: &'static str) {
+        self.0.reset();
+        self.0.set_length(len);
+        self.0.set_position(0);
+        self.0.set_message(message);
+    }
+
+    pub fn inc(&self, n: u64) {
+        self.0.inc(n);
+    }
+
+    pub fn finish(&self) {
+        self.0.finish_and_clear();
+    }
+}
+
+/// A renderer on one backend, holding the GPU device and its cached pipelines.
+pub enum Renderer {
+    Gpu(Box<GpuRenderer>),
+    Cpu,
+}
+
+impl Renderer {
+    pub fn new(backend: Backend, adapter: Option<&str>) -> Result<Self> {
+        Ok(match backend {
+            Backend::Gpu => Renderer::Gpu(Box::new(GpuRenderer::new(adapter)?)),
+            Backend::Cpu => Renderer::Cpu,
+        })
+    }
+
+    pub fn render(
+        &mut self,
+        scene: &Scene,
+        settings: &RenderSettings,
+        progress: &Progress,
+    ) -> Result<RenderImage> {
+        if settings.spp == 0 {
+            return Err(crate::Error::bad_input(
+                "--spp 0: at least 1 sample per pixel",
+            ));
+        }
+        let start = Instant::now();
+        let frame = scene.geometry(settings.size)?;
+        let table_start = Instant::now();
+        let source = SampleSource::new(settings.sampler, settings.spp, settings.seed);
+        let sample_table_ms = table_start.elapsed().as_secs_f64() * 1e3;
+        let mut image = match self {
+            Renderer::Gpu(gpu) => {
+                gpu.render(&frame, &source, settings.spp, settings.record_ids, progress)?
+            }
+            Renderer::Cpu => {
+                crate::cpu::render(&frame, &source, settings.spp, settings.record_ids, progress)
+            }
+        };
+        let stats = &mut image.stats;
+        stats.scene = scene.name.clone();
+        stats.sampler = settings.sampler.name().into();
+        stats.spp = settings.spp;
+        stats.seed = settings.seed;
+        stats.ste = if stats.sample_tests > 0 {
+            stats.hits as f64 / stats.sample_tests as f64
+        } else {
+            0.0
+        };
+        stats.timings.sample_table_ms = sample_table_ms;
+        stats.timings.total_ms = start.elapsed().as_secs_f64() * 1e3;
+        stats.samples_per_second = stats.samples as f64 / (stats.timings.total_ms * 1e-3);
+        Ok(image)
+    }
+}

@@ -1,0 +1,356 @@
+//! The TOML scene format (`scenes/*.toml`) and its validation.
+//!
+//! Every table rejects unknown keys, and [`SceneFile::validate`] rejects values that parse but
+//! make no sense (NaN, negative aperture, zero resolution), naming the field and the value.
+
+use serde::Deserialize;
+
+use crate::error::{Error, Result};
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// One line describing what the scene tests.
+    #[serde(default)]
+    pub description: String,
+    pub camera: CameraSpec,
+    /// Linear RGB seen where no object is hit.
+    #[serde(default)]
+    pub background: [f64; 3],
+    #[serde(default, rename = "object")]
+    pub objects: Vec<ObjectSpec>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    pub position: [f64; 3],
+    pub look_at: [f64; 3],
+    #[serde(default = "default_up")]
+    pub up: [f64; 3],
+    /// Vertical field of view in degrees.
+    pub fov_y: f64,
+    /// Width and height in pixels.
+    pub resolution: [u32; 2],
+    /// Distance from the lens to the plane in focus, in scene units.
+    #[serde(default = "default_focal_distance")]
+    pub focal_distance: f64,
+    /// Lens radius in scene units; 0 is a pinhole.
+    #[serde(default)]
+    pub aperture: f64,
+    /// Shutter open and close times; objects' `open`/`close` transforms apply at these times.
+    #[serde(default = "default_shutter")]
+    pub shutter: [f64; 2],
+    /// Camera-space depth below which nothing is visible.
+    #[serde(default = "default_near")]
+    pub near: f64,
+    /// Camera pose at shutter close; absent means the camera does not move.
+    #[serde(default)]
+    pub motion: Option<CameraMotion>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraMotion {
+    pub position: [f64; 3],
+    pub look_at: [f64; 3],
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectSpec {
+    #[serde(default)]
+    pub name: String,
+    pub shape: ShapeSpec,
+    #[serde(default)]
+    pub material: MaterialSpec,
+    /// Transform at shutter open.
+    #[serde(default)]
+    pub open: TransformSpec,
+    /// Transform at shutter close; absent means the object does not move.
+    #[serde(default)]
+    pub close: Option<TransformSpec>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, tag = "type", rename_all = "lowercase")]
+pub enum ShapeSpec {
+    /// A `size[0]` × `size[1]` rectangle in the XY plane, centred at the origin, facing +Z.
+    /// u runs left to right, v top to bottom.
+    Quad { size: [f64; 2] },
+    /// The same rectangle tessellated into `divisions[0]` × `divisions[1]` cells of two
+    /// triangles each (watertightness tests).
+    Grid { size: [f64; 2], divisions: [u32; 2] },
+    /// Inline triangles: `positions`, `indices` (three per triangle), optional per-vertex `uvs`.
+    Mesh {
+        positions: Vec<[f64; 3]>,
+        indices: Vec<[u32; 3]>,
+        #[serde(default)]
+        uvs: Option<Vec<[f64; 2]>>,
+    },
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, tag = "type", rename_all = "lowercase")]
+pub enum MaterialSpec {
+    Solid {
+        color: [f64; 3],
+    },
+    /// Linear blend from `from` at coordinate 0 to `to` at 1 along `axis` ("u" or "v").
+    Gradient {
+        from: [f64; 3],
+        to: [f64; 3],
+        #[serde(default)]
+        axis: GradientAxis,
+    },
+    /// `cells` × `cells` checkerboard over the unit uv square; cell (0, 0) has colour `a`.
+    Checker {
+        a: [f64; 3],
+        b: [f64; 3],
+        cells: u32,
+    },
+}
+
+impl Default for MaterialSpec {
+    fn default() -> Self {
+        Self::Solid { color: [1.0; 3] }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum GradientAxis {
+    #[default]
+    U,
+    V,
+}
+
+/// Scale, then rotate (XYZ Euler angles in degrees, applied X first), then translate.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransformSpec {
+    #[serde(default)]
+    pub translate: [f64; 3],
+    #[serde(default)]
+    pub rotate: [f64; 3],
+    #[serde(default = "default_scale")]
+    pub scale: [f64; 3],
+}
+
+impl Default for TransformSpec {
+    fn default() -> Self {
+        Self {
+            translate: [0.0; 3],
+            rotate: [0.0; 3],
+            scale: default_scale(),
+        }
+    }
+}
+
+fn default_up() -> [f64; 3] {
+    [0.0, 1.0, 0.0]
+}
+fn default_focal_distance() -> f64 {
+    1.0
+}
+fn default_shutter() -> [f64; 2] {
+    [0.0, 1.0]
+}
+fn default_near() -> f64 {
+    1e-3
+}
+fn default_scale() -> [f64; 3] {
+    [1.0; 3]
+}
+
+/// Resolution limit: keeps every per-pixel buffer index inside u32.
+pub const MAX_RESOLUTION: u32 = 16384;
+
+/// Collects the first problem found, phrased as `field = value: reason`.
+struct Checker<'a> {
+    file: &'a str,
+}
+
+impl Checker<'_> {
+    fn fail(&self, field: &str, value: impl std::fmt::Display, why: &str) -> Error {
+        Error::bad_input(format!("{}: {field} = {value}: {why}", self.file))
+    }
+
+    fn finite(&self, field: &str, values: &[f64]) -> Result<()> {
+        match values.iter().find(|v| !v.is_finite()) {
+            Some(v) => Err(self.fail(field, v, "must be a finite number")),
+            None => Ok(()),
+        }
+    }
+}
+
+impl SceneFile {
+    /// Parses TOML text; `file` names the source in error messages.
+    pub fn parse(text: &str, file: &str) -> Result<Self> {
+        let scene: SceneFile = toml::from_str(text)
+            .map_err(|e| Error::bad_input(format!("{file}: {}", e.to_string().trim_end())))?;
+        scene.validate(file)?;
+        Ok(scene)
+    }
+
+    pub fn validate(&self, file: &str) -> Result<()> {
+        let check = Checker { file };
+        let cam = &self.camera;
+        check.finite("camera.position", &cam.position)?;
+        check.finite("camera.look_at", &cam.look_at)?;
+        check.finite("camera.up", &cam.up)?;
+        check.finite("background", &self.background)?;
+        for (field, v) in [
+            ("camera.fov_y", cam.fov_y),
+            ("camera.focal_distance", cam.focal_distance),
+            ("camera.aperture", cam.aperture),
+            ("camera.near", cam.near),
+        ] {
+            check.finite(field, &[v])?;
+        }
+        check.finite("camera.shutter", &cam.shutter)?;
+        if !(cam.fov_y > 0.0 && cam.fov_y < 180.0) {
+            return Err(check.fail("camera.fov_y", cam.fov_y, "must be in (0, 180) degrees"));
+        }
+        let [w, h] = cam.resolution;
+        if w == 0 || h == 0 || w > MAX_RESOLUTION || h > MAX_RESOLUTION {
+            return Err(check.fail(
+                "camera.resolution",
+                format!("[{w}, {h}]"),
+                &format!("width and height must be in 1..={MAX_RESOLUTION}"),
+            ));
+        }
+        if cam.focal_distance <= 0.0 {
+            return Err(check.fail("camera.focal_distance", cam.focal_distance, "must be > 0"));
+        }
+        if cam.aperture < 0.0 {
+            return Err(check.fail("camera.aperture", cam.aperture, "must be ≥ 0"));
+        }
+        if cam.near <= 0.0 {
+            return Err(check.fail("camera.near", cam.near, "must be > 0"));
+        }
+        if cam.shutter[1] < cam.shutter[0] {
+            return Err(check.fail(
+                "camera.shutter",
+                format!("[{}, {}]", cam.shutter[0], cam.shutter[1]),
+                "close must not be before open",
+            ));
+        }
+        if !is_valid_view(cam.position, cam.look_at, cam.up) {
+            return Err(check.fail(
+                "camera.look_at",
+                format!("{:?}", cam.look_at),
+                "must differ from camera.position and not lie along camera.up",
+            ));
+        }
+        if let Some(m) = &cam.motion {
+            check.finite("camera.motion.position", &m.position)?;
+            check.finite("camera.motion.look_at", &m.look_at)?;
+            if !is_valid_view(m.position, m.look_at, cam.up) {
+                return Err(check.fail(
+                    "camera.motion.look_at",
+                    format!("{:?}", m.look_at),
+                    "must differ from camera.motion.position and not lie along camera.up",
+                ));
+            }
+        }
+        for (i, obj) in self.objects.iter().enumerate() {
+            obj.validate(&check, &format!("object[{i}]"))?;
+        }
+        Ok(())
+    }
+}
+
+impl ObjectSpec {
+    fn validate(&self, check: &Checker, at: &str) -> Result<()> {
+        match &self.shape {
+            ShapeSpec::Quad { size } => positive_size(check, &format!("{at}.shape.size"), size)?,
+            ShapeSpec::Grid { size, divisions } => {
+                positive_size(check, &format!("{at}.shape.size"), size)?;
+                if divisions[0] == 0 || divisions[1] == 0 || divisions[0] * divisions[1] > 1 << 20 {
+                    return Err(check.fail(
+                        &format!("{at}.shape.divisions"),
+                        format!("{divisions:?}"),
+                        "each must be ≥ 1 with at most 2^20 cells",
+                    ));
+                }
+            }
+            ShapeSpec::Mesh {
+                positions,
+                indices,
+                uvs,
+            } => {
+                for (j, p) in positions.iter().enumerate() {
+                    check.finite(&format!("{at}.shape.positions[{j}]"), p)?;
+                }
+                if let Some(uvs) = uvs {
+                    if uvs.len() != positions.len() {
+                        return Err(check.fail(
+                            &format!("{at}.shape.uvs"),
+                            format!("{} entries", uvs.len()),
+                            &format!("needs one per position ({})", positions.len()),
+                        ));
+                    }
+                    for (j, uv) in uvs.iter().enumerate() {
+                        check.finite(&format!("{at}.shape.uvs[{j}]"), uv)?;
+                    }
+                }
+                for (j, tri) in indices.iter().enumerate() {
+                    if let Some(&bad) = tri.iter().find(|&&k| k as usize >= positions.len()) {
+                        return Err(check.fail(
+                            &format!("{at}.shape.indices[{j}]"),
+                            bad,
+                            &format!("must index one of the {} positions", positions.len()),
+                        ));
+                    }
+                }
+            }
+        }
+        match &self.material {
+            MaterialSpec::Solid { color } => {
+                colour(check, &format!("{at}.material.color"), color)?;
+            }
+            MaterialSpec::Gradient { from, to, .. } => {
+                colour(check, &format!("{at}.material.from"), from)?;
+                colour(check, &format!("{at}.material.to"), to)?;
+            }
+            MaterialSpec::Checker { a, b, cells } => {
+                colour(check, &format!("{at}.material.a"), a)?;
+                colour(check, &format!("{at}.material.b"), b)?;
+                if *cells == 0 {
+                    return Err(check.fail(&format!("{at}.material.cells"), cells, "must be ≥ 1"));
+                }
+            }
+        }
+        for (name, t) in [("open", Some(&self.open)), ("close", self.close.as_ref())] {
+            if let Some(t) = t {
+                check.finite(&format!("{at}.{name}.translate"), &t.translate)?;
+                check.finite(&format!("{at}.{name}.rotate"), &t.rotate)?;
+                check.finite(&format!("{at}.{name}.scale"), &t.scale)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+fn positive_size(check: &Checker, field: &str, size: &[f64; 2]) -> Result<()> {
+    check.finite(field, size)?;
+    if size[0] <= 0.0 || size[1] <= 0.0 {
+        return Err(check.fail(field, format!("{size:?}"), "both must be > 0"));
+    }
+    Ok(())
+}
+
+fn colour(check: &Checker, field: &str, c: &[f64; 3]) -> Result<()> {
+    check.finite(field, c)?;
+    if c.iter().any(|&v| v < 0.0) {
+        return Err(check.fail(field, format!("{c:?}"), "components must be ≥ 0"));
+    }
+    Ok(())
+}
+
+/// A view direction must exist and must not be parallel to `up`.
+fn is_valid_view(position: [f64; 3], look_at: [f64; 3], up: [f64; 3]) -> bool {
+    let view = glam::DVec3::from(look_at) - glam::DVec3::from(position);
+    view.length() > 0.0 && view.cross(glam::DVec3::from(up)).length() > 0.0
+}
