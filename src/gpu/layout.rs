@@ -133,3 +133,105 @@ impl RenderConfig {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::mem::{offset_of, size_of};
+
+    use super::*;
+    use crate::gpu::shaders;
+    use crate::sampling::Sample;
+    use crate::scene::{Material, Triangle};
+
+    /// Size and member offsets of a struct declared in `shaders/common.wgsl`, by naga.
+    fn wgsl_struct(name: &str) -> (u32, Vec<(String, u32)>) {
+        let module = naga::front::wgsl::parse_str(shaders::COMMON).expect("common.wgsl parses");
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(module.to_ctx()).expect("layout");
+        for (_, ty) in module.types.iter() {
+            if ty.name.as_deref() == Some(name)
+                && let naga::TypeInner::Struct { members, span } = &ty.inner
+            {
+                let offsets = members
+                    .iter()
+                    .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+                    .collect();
+                return (*span, offsets);
+            }
+        }
+        panic!("struct {name} not found in common.wgsl");
+    }
+
+    fn check(name: &str, rust_size: usize, rust_offsets: &[(&str, usize)]) {
+        let (size, members) = wgsl_struct(name);
+        assert_eq!(size as usize, rust_size, "size of {name}");
+        for (field, offset) in rust_offsets {
+            let wgsl = members
+                .iter()
+                .find(|(m, _)| m == field)
+                .unwrap_or_else(|| panic!("{name}.{field} missing in WGSL"));
+            assert_eq!(wgsl.1 as usize, *offset, "offset of {name}.{field}");
+        }
+    }
+
+    macro_rules! offsets {
+        ($t:ty: $($f:ident),*) => { &[$((stringify!($f), offset_of!($t, $f))),*] };
+    }
+
+    #[test]
+    fn gpu_structs_match_wgsl_layout() {
+        check(
+            "Frame",
+            size_of::<FrameUniform>(),
+            offsets!(FrameUniform: width, height, tiles_x, tiles_y, triangle_count, spp,
+                sample_offset, chunk_spp, seed, sampler, table_tile, write_ids, half_width,
+                half_height, film_per_pixel, focal_distance, aperture, near, background),
+        );
+        check(
+            "Triangle",
+            size_of::<Triangle>(),
+            offsets!(Triangle: open, close, uv, material),
+        );
+        check(
+            "Material",
+            size_of::<Material>(),
+            offsets!(Material: kind, cells, axis, a, b),
+        );
+        check(
+            "Sample",
+            size_of::<Sample>(),
+            offsets!(Sample: x, y, t, alpha, lens),
+        );
+        check(
+            "TriSetup",
+            size_of::<TriSetup>(),
+            offsets!(TriSetup: bounds, tiles, flags),
+        );
+        check(
+            "PixelOut",
+            size_of::<PixelOut>(),
+            offsets!(PixelOut: sum, tests, hits),
+        );
+    }
+
+    #[test]
+    fn every_stage_validates_with_naga() {
+        for (name, stage) in shaders::STAGES {
+            let source = shaders::stage_source(stage);
+            let module = naga::front::wgsl::parse_str(&source)
+                .unwrap_or_else(|e| panic!("{name}.wgsl: {}", e.emit_to_string(&source)));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::default(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{name}.wgsl: {e:?}"));
+        }
+    }
+
+    #[test]
+    fn tile_size_matches_wgsl() {
+        assert!(shaders::COMMON.contains(&format!("const TILE_SIZE: u32 = {TILE_SIZE}u;")));
+        assert!(shaders::RASTER.contains(&format!("@workgroup_size({TILE_SIZE}, {TILE_SIZE})")));
+    }
+}

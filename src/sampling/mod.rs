@@ -4,10 +4,11 @@
 //! contract. Two kinds of sampler exist:
 //! - hashed ones (`random`) are evaluated on the fly from a counter-based hash, on the GPU
 //!   and identically in the CPU oracle, with no repetition across the image;
-//! - table ones (`stratified`) are generated on the host as an N×N-pixel tile that repeats
+//! - table ones (`stratified`, `grid`) are generated on the host as an N×N-pixel tile that repeats
 //!   over the image (study §6.2), N chosen by [`table_tile_size`].
 
 mod disk;
+mod grid;
 mod hash;
 mod rng;
 mod stratified;
@@ -44,15 +45,21 @@ pub struct Sample {
 pub enum SamplerKind {
     Random,
     Stratified,
+    Grid,
 }
 
 impl SamplerKind {
-    pub const ALL: [SamplerKind; 2] = [SamplerKind::Random, SamplerKind::Stratified];
+    pub const ALL: [SamplerKind; 3] = [
+        SamplerKind::Random,
+        SamplerKind::Stratified,
+        SamplerKind::Grid,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
             SamplerKind::Random => "random",
             SamplerKind::Stratified => "stratified",
+            SamplerKind::Grid => "grid",
         }
     }
 
@@ -101,6 +108,9 @@ impl SampleSource {
             SamplerKind::Random => SampleSource::Hashed { seed },
             SamplerKind::Stratified => {
                 SampleSource::Table(SampleTable::generate(spp, seed, stratified::pixel_samples))
+            }
+            SamplerKind::Grid => {
+                SampleSource::Table(SampleTable::generate(spp, seed, grid::pixel_samples))
             }
         }
     }

@@ -1,0 +1,102 @@
+//! The GPU pipeline (setup bounds, binning, raster) against the brute-force CPU oracle on
+//! the same samples: per-sample nearest triangle ids and per-pixel colours.
+
+mod common;
+
+use common::*;
+use strata::SamplerKind;
+
+const SIZE: [u32; 2] = [128, 96];
+const SPP: u32 = 8;
+
+fn compare(name: &str, sampler: SamplerKind) {
+    let scene = scene(name);
+    let mut s = settings(sampler, SPP, SIZE);
+    s.record_ids = true;
+    s.seed = 3;
+    let gpu = render_gpu(&scene, &s);
+    let cpu = render_cpu(&scene, &s);
+    let gpu_ids = gpu.sample_ids.as_ref().expect("ids recorded");
+    let cpu_ids = cpu.sample_ids.as_ref().expect("ids recorded");
+    assert_eq!(gpu_ids.len(), cpu_ids.len());
+    let mismatched: Vec<usize> = (0..gpu_ids.len())
+        .filter(|&i| gpu_ids[i] != cpu_ids[i])
+        .collect();
+    // Hashed samplers map (u, v) to the lens with sin/cos, whose last bits differ between GPU
+    // and CPU, so a sample lying within an ulp of an edge may land on the other side there.
+    let allowed = if sampler.is_hashed() && scene.geometry(None).unwrap().effects.defocus {
+        gpu_ids.len() / 10_000
+    } else {
+        0
+    };
+    assert!(
+        mismatched.len() <= allowed,
+        "{name} ({sampler}): {} of {} samples hit different triangles (allowed {allowed}); first at sample {:?}: gpu {:?} cpu {:?}",
+        mismatched.len(),
+        gpu_ids.len(),
+        mismatched.first(),
+        mismatched.first().map(|&i| gpu_ids[i]),
+        mismatched.first().map(|&i| cpu_ids[i]),
+    );
+    eprintln!(
+        "{name} ({sampler}): {} mismatched of {}, hits gpu {} cpu {}, tests gpu {} cpu {}",
+        mismatched.len(),
+        gpu_ids.len(),
+        gpu.stats.hits,
+        cpu.stats.hits,
+        gpu.stats.sample_tests,
+        cpu.stats.sample_tests
+    );
+    let diff = max_abs_diff(&gpu.pixels, &cpu.pixels);
+    let tolerance = 1e-5 + mismatched.len() as f64 / SPP as f64;
+    assert!(
+        diff <= tolerance,
+        "{name} ({sampler}): max colour difference {diff} > {tolerance}"
+    );
+    if mismatched.is_empty() {
+        assert_eq!(
+            gpu.stats.hits, cpu.stats.hits,
+            "{name} ({sampler}): exact-test hits"
+        );
+    }
+    assert!(
+        gpu.stats.sample_tests <= cpu.stats.sample_tests,
+        "binning never adds tests"
+    );
+}
+
+#[test]
+fn gpu_matches_cpu_oracle_under_motion() {
+    compare("01-billboard-motion", SamplerKind::Stratified);
+    compare("01-billboard-motion", SamplerKind::Random);
+}
+
+#[test]
+fn gpu_matches_cpu_oracle_under_motion_and_defocus() {
+    compare("02-billboard-motion-defocus", SamplerKind::Stratified);
+    compare("02-billboard-motion-defocus", SamplerKind::Random);
+}
+
+#[test]
+fn gpu_matches_cpu_oracle_under_defocus() {
+    compare("03-billboard-defocus", SamplerKind::Stratified);
+    compare("03-billboard-defocus", SamplerKind::Random);
+}
+
+#[test]
+fn gpu_matches_cpu_oracle_when_a_triangle_crosses_the_camera_plane() {
+    compare("hard-camera-crossing", SamplerKind::Stratified);
+    compare("hard-camera-crossing", SamplerKind::Random);
+}
+
+#[test]
+fn gpu_matches_cpu_oracle_on_the_focal_plane_with_huge_blur() {
+    compare("hard-focal-plane", SamplerKind::Stratified);
+    compare("hard-focal-plane", SamplerKind::Random);
+}
+
+#[test]
+fn gpu_matches_cpu_oracle_on_a_static_checker() {
+    compare("static-checker", SamplerKind::Stratified);
+    compare("static-checker", SamplerKind::Random);
+}
