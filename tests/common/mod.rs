@@ -10,7 +10,13 @@ use strata::{Backend, Progress, RenderImage, RenderSettings, Renderer, SamplerKi
 pub fn gpu() -> &'static Mutex<Renderer> {
     static GPU: OnceLock<Mutex<Renderer>> = OnceLock::new();
     GPU.get_or_init(|| {
-        let renderer = Renderer::new(Backend::Gpu, None).unwrap_or_else(|e| {
+        // Prefer the software adapter (the one CI has) unless $STRATA_ADAPTER picks another.
+        let env_set = std::env::var_os(strata::gpu::ADAPTER_ENV).is_some();
+        let software = strata::gpu::adapter_names()
+            .into_iter()
+            .find(|n| n.contains("llvmpipe"))
+            .filter(|_| !env_set);
+        let renderer = Renderer::new(Backend::Gpu, software.as_deref()).unwrap_or_else(|e| {
             panic!("GPU tests need a Vulkan adapter (lavapipe: apt-get install mesa-vulkan-drivers): {e}")
         });
         if let Renderer::Gpu(g) = &renderer {
