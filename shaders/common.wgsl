@@ -12,10 +12,6 @@ const FLAG_MOVING: u32 = 2u;
 const FLAG_DEFOCUSED: u32 = 4u;
 const FLAG_CROSSES_NEAR: u32 = 8u;
 
-// Frame.sampler
-const SAMPLER_HASHED: u32 = 0u;
-const SAMPLER_TABLE: u32 = 1u;
-
 // Material.kind
 const MATERIAL_SOLID: u32 = 0u;
 const MATERIAL_GRADIENT: u32 = 1u;
@@ -31,18 +27,15 @@ struct Frame {
     // First sample index and sample count of this dispatch (samples run in chunks).
     sample_offset: u32,
     chunk_spp: u32,
+    // Hash seed of hashed samplers; tile width of table samplers.
     seed: u32,
-    sampler: u32,
     table_tile: u32,
-    write_ids: u32,
     half_width: f32,
     half_height: f32,
     film_per_pixel: f32,
     focal_distance: f32,
     aperture: f32,
     near: f32,
-    _pad0: f32,
-    _pad1: f32,
     background: vec4<f32>,
 }
 

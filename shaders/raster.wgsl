@@ -2,13 +2,20 @@
 // this chunk, test every triangle of the tile's list (box reject, then the exact watertight
 // test at the sample's time from its lens point), keep the nearest, shade it, and sum the
 // chunk's colours. Reads frame, triangles, setups, tile lists, materials, samples;
-// writes pixel_out (and sample_ids when frame.write_ids != 0).
+// writes pixel_out (and sample_ids when RECORD_IDS).
 // Mirrored line by line in src/cpu/raster.rs.
 
 // Specialisation: a scene without motion or defocus compiles to a plain multisample
-// rasterizer (no per-vertex lerp, pinhole rays).
+// rasterizer (no per-vertex lerp, pinhole rays). Software rasterizers such as lavapipe run
+// both sides of a branch under a lane mask, so whatever a frame cannot use is compiled out
+// rather than branched around: the other sampler kind, and the per-sample id output.
 override MOTION: bool = true;
 override DEFOCUS: bool = true;
+override HASHED_SAMPLES: bool = true;
+override RECORD_IDS: bool = false;
+
+// Samples per batch (see the raster loop).
+const BATCH: u32 = 8u;
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(0) @binding(1) var<storage, read> triangles: array<Triangle>;
@@ -33,13 +40,12 @@ struct Hit {
     bary: vec3<f32>,
 }
 
-fn sample_at(px: u32, py: u32, index: u32) -> Sample {
-    if frame.sampler == SAMPLER_HASHED {
+// `table_base` is the first table entry of this pixel's tile position (table samplers).
+fn sample_at(px: u32, py: u32, table_base: u32, index: u32) -> Sample {
+    if HASHED_SAMPLES {
         return random_sample(px, py, index, frame.seed);
     }
-    let n = frame.table_tile;
-    let pixel = (py % n) * n + px % n;
-    return samples[pixel * frame.spp + index];
+    return samples[table_base + index];
 }
 
 fn sample_ray(px: u32, py: u32, s: Sample) -> SampleRay {
@@ -86,12 +92,35 @@ fn edge_inside(e: f32, dx: f32, dy: f32, positive: bool) -> bool {
     return e < 0.0 || (e == 0.0 && owns_edge(-dx, -dy));
 }
 
-fn intersect(id: u32, ray: SampleRay, moving: bool) -> Hit {
+// A triangle's vertices at shutter open and close, loaded once per batch of samples.
+struct Corners {
+    open0: vec4<f32>,
+    open1: vec4<f32>,
+    open2: vec4<f32>,
+    close0: vec4<f32>,
+    close1: vec4<f32>,
+    close2: vec4<f32>,
+}
+
+fn load_corners(id: u32) -> Corners {
+    var v: Corners;
+    v.open0 = triangles[id].open[0];
+    v.open1 = triangles[id].open[1];
+    v.open2 = triangles[id].open[2];
+    if MOTION {
+        v.close0 = triangles[id].close[0];
+        v.close1 = triangles[id].close[1];
+        v.close2 = triangles[id].close[2];
+    }
+    return v;
+}
+
+fn intersect(v: Corners, ray: SampleRay, moving: bool) -> Hit {
     var hit: Hit;
     hit.valid = false;
-    let a = project(vertex_at(triangles[id].open[0], triangles[id].close[0], ray.t, moving), ray);
-    let b = project(vertex_at(triangles[id].open[1], triangles[id].close[1], ray.t, moving), ray);
-    let c = project(vertex_at(triangles[id].open[2], triangles[id].close[2], ray.t, moving), ray);
+    let a = project(vertex_at(v.open0, v.close0, ray.t, moving), ray);
+    let b = project(vertex_at(v.open1, v.close1, ray.t, moving), ray);
+    let c = project(vertex_at(v.open2, v.close2, ray.t, moving), ray);
     // Edge functions: e0 for edge b→c (weight of a), e1 for c→a, e2 for a→b.
     let e0 = b.x * c.y - b.y * c.x;
     let e1 = c.x * a.y - c.y * a.x;
@@ -152,40 +181,57 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     let begin = tile_offsets[tile];
     let end = tile_offsets[tile + 1u];
     let pixel = py * frame.width + px;
+    let n = frame.table_tile;
+    let table_base = ((py % n) * n + px % n) * frame.spp;
     var sum = vec3<f32>(0.0);
     var tests = 0u;
     var hits = 0u;
-    for (var k = 0u; k < frame.chunk_spp; k++) {
-        let index = frame.sample_offset + k;
-        let ray = sample_ray(px, py, sample_at(px, py, index));
-        var best_depth = FAR_DEPTH;
-        var best_id = NO_HIT;
-        var best_bary = vec3<f32>(0.0);
+    // Samples go in batches so that each triangle's data is loaded once per batch, not once
+    // per sample: on a CPU-based Vulkan (lavapipe) those per-lane gathers dominate.
+    for (var first = 0u; first < frame.chunk_spp; first += BATCH) {
+        let count = min(BATCH, frame.chunk_spp - first);
+        var rays: array<SampleRay, BATCH>;
+        var best_depth: array<f32, BATCH>;
+        var best_id: array<u32, BATCH>;
+        var best_bary: array<vec3<f32>, BATCH>;
+        for (var k = 0u; k < count; k++) {
+            rays[k] = sample_ray(px, py, sample_at(px, py, table_base, frame.sample_offset + first + k));
+            best_depth[k] = FAR_DEPTH;
+            best_id[k] = NO_HIT;
+            best_bary[k] = vec3<f32>(0.0);
+        }
         for (var j = begin; j < end; j++) {
             let id = tile_lists[j];
-            let s = setups[id];
-            if ray.raster.x < s.bounds.x || ray.raster.y < s.bounds.y
-                || ray.raster.x > s.bounds.z || ray.raster.y > s.bounds.w {
-                continue;
-            }
-            tests += 1u;
-            let hit = intersect(id, ray, (s.flags & FLAG_MOVING) != 0u);
-            if hit.valid {
-                hits += 1u;
-                if hit.depth < best_depth || (hit.depth == best_depth && id < best_id) {
-                    best_depth = hit.depth;
-                    best_id = id;
-                    best_bary = hit.bary;
+            let bounds = setups[id].bounds;
+            let moving = (setups[id].flags & FLAG_MOVING) != 0u;
+            let corners = load_corners(id);
+            for (var k = 0u; k < count; k++) {
+                let ray = rays[k];
+                if ray.raster.x < bounds.x || ray.raster.y < bounds.y
+                    || ray.raster.x > bounds.z || ray.raster.y > bounds.w {
+                    continue;
+                }
+                tests += 1u;
+                let hit = intersect(corners, ray, moving);
+                if hit.valid {
+                    hits += 1u;
+                    if hit.depth < best_depth[k] || (hit.depth == best_depth[k] && id < best_id[k]) {
+                        best_depth[k] = hit.depth;
+                        best_id[k] = id;
+                        best_bary[k] = hit.bary;
+                    }
                 }
             }
         }
-        var rgb = frame.background.xyz;
-        if best_id != NO_HIT {
-            rgb = shade(best_id, best_bary);
-        }
-        sum += rgb;
-        if frame.write_ids != 0u {
-            sample_ids[pixel * frame.spp + index] = best_id;
+        for (var k = 0u; k < count; k++) {
+            var rgb = frame.background.xyz;
+            if best_id[k] != NO_HIT {
+                rgb = shade(best_id[k], best_bary[k]);
+            }
+            sum += rgb;
+            if RECORD_IDS {
+                sample_ids[pixel * frame.spp + frame.sample_offset + first + k] = best_id[k];
+            }
         }
     }
     var out: PixelOut;

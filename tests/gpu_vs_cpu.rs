@@ -24,7 +24,8 @@ fn compare(name: &str, sampler: SamplerKind) {
         .collect();
     // Hashed samplers map (u, v) to the lens with sin/cos, whose last bits differ between GPU
     // and CPU, so a sample lying within an ulp of an edge may land on the other side there.
-    let allowed = if sampler.is_hashed() && scene.geometry(None).unwrap().effects.defocus {
+    let allowed = if sampler.is_hashed() && scene.geometry(None).expect("geometry").effects.defocus
+    {
         gpu_ids.len() / 10_000
     } else {
         0

@@ -106,7 +106,8 @@ pub fn intersect(tri: &Triangle, ray: &SampleRay, moving: bool, near: f32) -> Op
         return None;
     }
     let depth = (e0 * a[2] + e1 * b[2] + e2 * c[2]) / det;
-    if !(depth > near) {
+    // Written so that a NaN depth is rejected too, like the shader's `!(depth > near)`.
+    if depth.partial_cmp(&near) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     Some(Hit {

@@ -17,9 +17,6 @@ pub const SAMPLES_PER_DISPATCH: u64 = 1 << 24;
 /// ~1e-5 before it is added in f64 on the host.
 pub const MAX_CHUNK_SPP: u32 = 256;
 
-pub const SAMPLER_HASHED: u32 = 0;
-pub const SAMPLER_TABLE: u32 = 1;
-
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct FrameUniform {
@@ -32,17 +29,13 @@ pub struct FrameUniform {
     pub sample_offset: u32,
     pub chunk_spp: u32,
     pub seed: u32,
-    pub sampler: u32,
     pub table_tile: u32,
-    pub write_ids: u32,
     pub half_width: f32,
     pub half_height: f32,
     pub film_per_pixel: f32,
     pub focal_distance: f32,
     pub aperture: f32,
     pub near: f32,
-    pub _pad0: f32,
-    pub _pad1: f32,
     pub background: [f32; 4],
 }
 
@@ -100,12 +93,11 @@ impl RenderConfig {
         frame: &FrameGeometry,
         source: &SampleSource,
         spp: u32,
-        record_ids: bool,
     ) -> FrameUniform {
         let cam = &frame.camera;
-        let (sampler, seed, table_tile) = match source {
-            SampleSource::Hashed { seed } => (SAMPLER_HASHED, *seed, 1),
-            SampleSource::Table(t) => (SAMPLER_TABLE, 0, t.tile),
+        let (seed, table_tile) = match source {
+            SampleSource::Hashed { seed } => (*seed, 1),
+            SampleSource::Table(t) => (0, t.tile),
         };
         let [r, g, b] = frame.background;
         FrameUniform {
@@ -118,17 +110,13 @@ impl RenderConfig {
             sample_offset: 0,
             chunk_spp: self.chunk_spp,
             seed,
-            sampler,
             table_tile,
-            write_ids: record_ids as u32,
             half_width: cam.half_width,
             half_height: cam.half_height,
             film_per_pixel: cam.film_per_pixel,
             focal_distance: cam.focal_distance,
             aperture: cam.aperture,
             near: cam.near,
-            _pad0: 0.0,
-            _pad1: 0.0,
             background: [r, g, b, 0.0],
         }
     }
@@ -184,7 +172,7 @@ mod tests {
             "Frame",
             size_of::<FrameUniform>(),
             offsets!(FrameUniform: width, height, tiles_x, tiles_y, triangle_count, spp,
-                sample_offset, chunk_spp, seed, sampler, table_tile, write_ids, half_width,
+                sample_offset, chunk_spp, seed, table_tile, half_width,
                 half_height, film_per_pixel, focal_distance, aperture, near, background),
         );
         check(

@@ -35,8 +35,28 @@ pub struct GpuRenderer {
     ctx: GpuContext,
     pipelines: Pipelines,
     raster_module: wgpu::ShaderModule,
-    /// Raster variants specialised per scene (motion, defocus), compiled on first use.
-    raster: HashMap<Effects, wgpu::ComputePipeline>,
+    /// Raster variants specialised per frame, compiled on first use.
+    raster: HashMap<RasterVariant, wgpu::ComputePipeline>,
+}
+
+/// What a raster pipeline is specialised on (WGSL `override` constants in raster.wgsl).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+struct RasterVariant {
+    effects: Effects,
+    hashed_samples: bool,
+    record_ids: bool,
+}
+
+impl RasterVariant {
+    fn constants(&self) -> [(&'static str, f64); 4] {
+        let flag = |b: bool| b as u32 as f64;
+        [
+            ("MOTION", flag(self.effects.motion)),
+            ("DEFOCUS", flag(self.effects.defocus)),
+            ("HASHED_SAMPLES", flag(self.hashed_samples)),
+            ("RECORD_IDS", flag(self.record_ids)),
+        ]
+    }
 }
 
 fn seconds_ms(start: Instant) -> f64 {
@@ -89,14 +109,11 @@ impl GpuRenderer {
         &self.ctx.info.name
     }
 
-    fn raster_pipeline(&mut self, effects: Effects) -> &wgpu::ComputePipeline {
+    fn raster_pipeline(&mut self, variant: RasterVariant) -> &wgpu::ComputePipeline {
         let device = &self.ctx.device;
         let module = &self.raster_module;
-        self.raster.entry(effects).or_insert_with(|| {
-            let constants = [
-                ("MOTION", effects.motion as u32 as f64),
-                ("DEFOCUS", effects.defocus as u32 as f64),
-            ];
+        self.raster.entry(variant).or_insert_with(|| {
+            let constants = variant.constants();
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some("strata.raster"),
                 layout: None,
@@ -125,7 +142,7 @@ impl GpuRenderer {
     }
 
     fn zeroed(&self, label: &str, size: u64, extra: wgpu::BufferUsages) -> Result<wgpu::Buffer> {
-        let limit = self.ctx.limits.max_storage_buffer_binding_size as u64;
+        let limit = self.ctx.limits.max_storage_buffer_binding_size;
         if size > limit {
             return Err(Error::Limits(format!(
                 "{label} needs {} MiB, more than this device's {} MiB storage binding limit: \
@@ -277,7 +294,7 @@ impl GpuRenderer {
 
         // Upload.
         let start = Instant::now();
-        let mut uniform = config.frame_uniform(frame, source, spp, record_ids);
+        let mut uniform = config.frame_uniform(frame, source, spp);
         let device = &self.ctx.device;
         let frame_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("strata.frame"),
@@ -406,7 +423,13 @@ impl GpuRenderer {
             id_words * 4,
             wgpu::BufferUsages::COPY_SRC,
         )?;
-        let pipeline = self.raster_pipeline(frame.effects).clone();
+        let pipeline = self
+            .raster_pipeline(RasterVariant {
+                effects: frame.effects,
+                hashed_samples: matches!(source, SampleSource::Hashed { .. }),
+                record_ids,
+            })
+            .clone();
         let raster_bg = self.bind_group(
             "strata.raster",
             &pipeline,
@@ -447,8 +470,8 @@ impl GpuRenderer {
             let start = Instant::now();
             let out: &[PixelOut] = bytemuck::cast_slice(&bytes);
             for (acc, p) in sums.iter_mut().zip(out) {
-                for c in 0..3 {
-                    acc[c] += p.sum[c] as f64;
+                for (a, s) in acc.iter_mut().zip(p.sum) {
+                    *a += s as f64;
                 }
                 tests += p.tests as u64;
                 hits += p.hits as u64;

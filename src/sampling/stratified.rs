@@ -9,7 +9,7 @@ use super::{Pcg32, Sample, sample_from_unit};
 /// The most square `cols × rows == n` with `cols ≤ rows`.
 pub fn strata_grid(n: u32) -> (u32, u32) {
     let mut cols = (n as f64).sqrt() as u32;
-    while cols > 1 && n % cols != 0 {
+    while cols > 1 && !n.is_multiple_of(cols) {
         cols -= 1;
     }
     let cols = cols.max(1);
