@@ -6,6 +6,107 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 
+/// A linear RGB image, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<[f32; 3]>,
+}
+
+impl Image {
+    pub fn new(width: u32, height: u32, pixels: Vec<[f32; 3]>) -> Self {
+        assert_eq!(
+            pixels.len(),
+            width as usize * height as usize,
+            "pixel count"
+        );
+        Self {
+            width,
+            height,
+            pixels,
+        }
+    }
+
+    /// Rec. 709 luminance of each pixel.
+    pub fn luminance(&self) -> Vec<f32> {
+        self.pixels.iter().map(|p| luminance(*p)).collect()
+    }
+
+    /// One channel as a plane.
+    pub fn channel(&self, c: usize) -> Vec<f32> {
+        self.pixels.iter().map(|p| p[c]).collect()
+    }
+}
+
+pub fn luminance(p: [f32; 3]) -> f32 {
+    0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]
+}
+
+/// Reads an EXR (linear) or a PNG/other 8-bit image (sRGB, decoded to linear), and rejects
+/// NaN or infinite pixels.
+pub fn read_image(path: &Path) -> Result<Image> {
+    let is_exr = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    let image = if is_exr {
+        if !path.exists() {
+            return Err(Error::bad_input(format!(
+                "{}: no such file",
+                path.display()
+            )));
+        }
+        let (w, h, pixels) = read_exr(path)?;
+        Image::new(w, h, pixels)
+    } else {
+        let decoded = image::open(path)
+            .map_err(|e| Error::bad_input(format!("{}: cannot read image: {e}", path.display())))?
+            .to_rgb8();
+        let (w, h) = decoded.dimensions();
+        let pixels = decoded
+            .pixels()
+            .map(|p| p.0.map(|v| srgb_to_linear(v as f32 / 255.0)))
+            .collect();
+        Image::new(w, h, pixels)
+    };
+    if let Some((i, p)) = image
+        .pixels
+        .iter()
+        .enumerate()
+        .find(|(_, p)| p.iter().any(|v| !v.is_finite()))
+    {
+        return Err(Error::bad_input(format!(
+            "{}: pixel ({}, {}) is {:?}: images must hold finite values",
+            path.display(),
+            i as u32 % image.width,
+            i as u32 / image.width,
+            p
+        )));
+    }
+    Ok(image)
+}
+
+/// Inverse of [`linear_to_srgb`].
+pub fn srgb_to_linear(v: f32) -> f32 {
+    if v <= 0.040_45 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// Writes an image by extension: `.exr` as linear f32, anything else as an sRGB PNG.
+pub fn write_image(path: &Path, image: &Image) -> Result<()> {
+    let is_exr = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    if is_exr {
+        write_exr(path, image.width, image.height, &image.pixels)
+    } else {
+        write_png(path, image.width, image.height, &image.pixels)
+    }
+}
+
 /// Writes `path` atomically: `write` fills a temporary sibling, which is then renamed.
 pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let dir = path

@@ -17,11 +17,13 @@
 //! # Ok::<(), strata::Error>(())
 //! ```
 
+pub mod analysis;
 pub mod bench;
 pub mod cpu;
 mod error;
 pub mod gpu;
 pub mod image_io;
+pub mod metrics;
 mod render;
 pub mod sampling;
 pub mod scene;

@@ -3,6 +3,8 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod compare;
+
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
@@ -33,6 +35,12 @@ enum Command {
     Render(RenderArgs),
     /// Time the renderer on the bundled scenes and print a table.
     Bench(bench::BenchArgs),
+    /// Compare a test image with a reference (EXR or PNG) by image metrics.
+    Compare(compare::CompareArgs),
+    /// Print BPMSE band weights, or fit them to perceptual scores.
+    Weights(compare::WeightsArgs),
+    /// Dither an image to N grey levels (a reference for an (N − 1)-spp render).
+    Dither(compare::DitherArgs),
 }
 
 #[derive(clap::Args)]
@@ -95,6 +103,9 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Render(args) => render(args),
         Command::Bench(args) => bench::run(&args).map_err(Into::into),
+        Command::Compare(args) => compare::compare(&args),
+        Command::Weights(args) => compare::weights(&args),
+        Command::Dither(args) => compare::dither(&args),
     }
 }
 

@@ -229,3 +229,189 @@ fn render_writes_exr_png_and_stats() {
     assert_eq!(json["effects"]["motion"], true);
     assert!(json["timings"]["total_ms"].as_f64().expect("number") > 0.0);
 }
+
+fn write_exr(path: &Path, w: u32, h: u32, f: impl Fn(u32, u32) -> [f32; 3]) {
+    let pixels = (0..w * h).map(|i| f(i % w, i / w)).collect::<Vec<_>>();
+    strata::image_io::write_exr(path, w, h, &pixels).expect("write EXR");
+}
+
+fn run_fails(args: &[&std::ffi::OsStr], needles: &[&str]) {
+    let result = strata().args(args).output().expect("run strata");
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(!result.status.success(), "expected failure: {args:?}");
+    for needle in needles {
+        assert!(
+            stderr.contains(needle),
+            "stderr lacks {needle:?}:\n{stderr}"
+        );
+    }
+}
+
+#[test]
+fn compare_reports_metrics_and_rejects_bad_images() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let (a, b, small, nan) = (
+        d.join("a.exr"),
+        d.join("b.exr"),
+        d.join("small.exr"),
+        d.join("nan.exr"),
+    );
+    write_exr(&a, 64, 48, |x, _| [x as f32 / 64.0; 3]);
+    write_exr(&b, 64, 48, |x, y| [((x + y) % 3) as f32 / 3.0; 3]);
+    write_exr(&small, 32, 48, |_, _| [0.5; 3]);
+    write_exr(&nan, 64, 48, |x, y| {
+        if (x, y) == (5, 7) {
+            [f32::NAN; 3]
+        } else {
+            [0.5; 3]
+        }
+    });
+    let heat = d.join("heat.png");
+    let out = strata()
+        .args([
+            "compare".as_ref(),
+            a.as_os_str(),
+            b.as_os_str(),
+            "--json".as_ref(),
+            "--heatmap".as_ref(),
+            heat.as_os_str(),
+        ])
+        .output()
+        .expect("run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    for metric in [
+        "bpmse",
+        "mono-bpmse",
+        "mse",
+        "rmse",
+        "psnr",
+        "psqnr",
+        "ssim",
+        "mssim",
+        "msssim",
+        "flip",
+    ] {
+        assert!(
+            json[metric]["value"].is_number(),
+            "{metric} missing: {json}"
+        );
+        assert!(json[metric]["ms"].is_number(), "{metric} has no time");
+    }
+    assert!(json["bpmse"]["value"].as_f64().expect("number") > 0.0);
+    assert!(image::open(&heat).is_ok(), "heatmap PNG");
+    run_fails(
+        &["compare".as_ref(), a.as_os_str(), small.as_os_str()],
+        &["image sizes differ", "64×48", "32×48"],
+    );
+    run_fails(
+        &["compare".as_ref(), a.as_os_str(), nan.as_os_str()],
+        &["nan.exr", "pixel (5, 7)", "finite"],
+    );
+    let missing = d.join("missing.exr");
+    run_fails(
+        &["compare".as_ref(), a.as_os_str(), missing.as_os_str()],
+        &["missing.exr"],
+    );
+    run_fails(
+        &[
+            "compare".as_ref(),
+            a.as_os_str(),
+            b.as_os_str(),
+            "--metric".as_ref(),
+            "vdp".as_ref(),
+        ],
+        &["unknown metric 'vdp'"],
+    );
+    run_fails(
+        &[
+            "compare".as_ref(),
+            a.as_os_str(),
+            b.as_os_str(),
+            "--weights".as_ref(),
+            "1,2".as_ref(),
+        ],
+        &["--weights 1,2"],
+    );
+}
+
+#[test]
+fn weights_prints_the_csf_table_and_fits_scores() {
+    let out = strata().args(["weights", "--csf"]).output().expect("run");
+    let text = String::from_utf8_lossy(&out.stdout);
+    for w in ["0.001", "0.044", "0.203", "0.308", "0.268", "0.177"] {
+        assert!(text.contains(w), "CSF table lacks {w}:\n{text}");
+    }
+    // Scores that fall as high-frequency noise grows: any sensible weights rank them exactly.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    write_exr(&d.join("ref.exr"), 48, 48, |_, _| [0.5; 3]);
+    let mut csv = String::from("ref,test,score,score2\n");
+    for level in 1..=6 {
+        let amp = level as f32 * 0.02;
+        write_exr(&d.join(format!("t{level}.exr")), 48, 48, |x, y| {
+            [0.5 + amp * (((x * 7 + y * 13) % 5) as f32 - 2.0) / 2.0; 3]
+        });
+        csv += &format!("ref.exr,t{level}.exr,{},{}\n", 10 - level, 100 - 3 * level);
+    }
+    std::fs::write(d.join("scores.csv"), csv).expect("csv");
+    let out = strata()
+        .args(["weights", "--fit"])
+        .arg(d.join("scores.csv"))
+        .args(["--iterations", "50"])
+        .output()
+        .expect("run");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("evolved") && text.contains("|ρ_s| 1.0000"),
+        "{text}"
+    );
+}
+
+#[test]
+fn dither_writes_the_requested_levels() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let input = dir.path().join("ramp.exr");
+    write_exr(&input, 64, 32, |x, _| [x as f32 / 63.0; 3]);
+    let output = dir.path().join("dithered.exr");
+    let out = strata()
+        .arg("dither")
+        .arg(&input)
+        .args(["--levels", "5", "--transpose", "-o"])
+        .arg(&output)
+        .output()
+        .expect("run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (w, h, pixels) = strata::image_io::read_exr(&output).expect("read");
+    assert_eq!((w, h), (64, 32));
+    assert!(
+        pixels
+            .iter()
+            .all(|p| [0.0, 0.25, 0.5, 0.75, 1.0].contains(&p[0]))
+    );
+    run_fails(
+        &[
+            "dither".as_ref(),
+            input.as_os_str(),
+            "--levels".as_ref(),
+            "1".as_ref(),
+            "-o".as_ref(),
+            output.as_os_str(),
+        ],
+        &["--levels 1"],
+    );
+}

@@ -1,0 +1,255 @@
+//! The metric commands of the CLI: `compare`, `weights`, `dither`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+
+use strata::analysis::dither::{self, DitherMethod};
+use strata::image_io::{self, read_image};
+use strata::metrics::bpmse::{self, BANDS, ColourMode};
+use strata::metrics::weights::{self, ScoredPair};
+use strata::metrics::{Metric, heatmap};
+
+#[derive(clap::Args)]
+pub struct CompareArgs {
+    /// Reference image (EXR linear, or PNG sRGB).
+    reference: PathBuf,
+    /// Test image, same size.
+    test: PathBuf,
+    /// Metric: all, bpmse, mono-bpmse, mse, rmse, psnr, psqnr, ssim, mssim, msssim, flip.
+    #[arg(long, default_value = "all")]
+    metric: String,
+    /// BPMSE band weights: csf, evolved, or W1,…,W6.
+    #[arg(long, default_value = "csf")]
+    weights: String,
+    /// Use luminance only for BPMSE (same as --metric mono-bpmse).
+    #[arg(long)]
+    mono: bool,
+    /// Write the per-pixel weighted band error: PNG with a colour bar, or EXR values.
+    #[arg(long)]
+    heatmap: Option<PathBuf>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn compare(args: &CompareArgs) -> Result<()> {
+    let reference = read_image(&args.reference)?;
+    let test = read_image(&args.test)?;
+    bpmse::check_same_size(&reference, &test)
+        .with_context(|| format!("{} vs {}", args.reference.display(), args.test.display()))?;
+    let weights = weights::parse_weights(&args.weights)?;
+    let mut metrics = Metric::parse_list(&args.metric)?;
+    if args.mono {
+        metrics
+            .iter_mut()
+            .filter(|m| **m == Metric::Bpmse)
+            .for_each(|m| *m = Metric::MonoBpmse);
+        metrics.dedup();
+    }
+    let mut results = serde_json::Map::new();
+    let mut rows = Vec::new();
+    for metric in metrics {
+        let start = Instant::now();
+        let value = metric.evaluate(&reference, &test, &weights)?;
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        results.insert(
+            metric.name().into(),
+            serde_json::json!({ "value": value, "ms": ms }),
+        );
+        rows.push((metric.name(), value, ms));
+    }
+    let mode = if args.mono {
+        ColourMode::Mono
+    } else {
+        ColourMode::Rgb
+    };
+    let bands = bpmse::band_errors(&reference, &test, mode)?;
+    results.insert("frmse".into(), serde_json::json!(bands.0));
+    results.insert("weights".into(), serde_json::json!(weights));
+    if let Some(path) = &args.heatmap {
+        let map = bpmse::heatmap(&reference, &test, &weights, mode)?;
+        heatmap::write_heatmap(path, &map)?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&results)?);
+    } else {
+        println!("{:<12} {:>14} {:>10}", "metric", "value", "time ms");
+        for (name, value, ms) in rows {
+            println!("{name:<12} {value:>14.6} {ms:>10.1}");
+        }
+        let list: Vec<String> = bands.0.iter().map(|e| format!("{e:.6}")).collect();
+        println!("FRMSE per band (σ ½…16): {}", list.join(" "));
+    }
+    Ok(())
+}
+
+#[derive(clap::Args)]
+pub struct WeightsArgs {
+    /// Print the CSF-derived weights for --ppd and --f0.
+    #[arg(long, conflicts_with = "fit")]
+    csf: bool,
+    /// Fit f0 and evolve weights against a CSV of `ref,test,score[,score2]` rows
+    /// (paths relative to the CSV).
+    #[arg(long)]
+    fit: Option<PathBuf>,
+    #[arg(long, default_value_t = weights::DEFAULT_PPD)]
+    ppd: f64,
+    #[arg(long, default_value_t = weights::DEFAULT_F0)]
+    f0: f64,
+    /// f0 search range for --fit (cycles per degree).
+    #[arg(long, num_args = 2, default_values_t = [3.0, 5.0])]
+    f0_range: Vec<f64>,
+    #[arg(long, default_value_t = 0.01)]
+    f0_step: f64,
+    /// Hill-climbing iterations after the f0 search.
+    #[arg(long, default_value_t = 2000)]
+    iterations: u32,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+fn format_weights(w: &[f64; BANDS]) -> String {
+    w.iter()
+        .map(|v| format!("{v:.3e}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+pub fn weights(args: &WeightsArgs) -> Result<()> {
+    let Some(csv) = &args.fit else {
+        let w = weights::csf_weights(args.ppd, args.f0);
+        println!("CSF weights (ppd {}, f0 {}):", args.ppd, args.f0);
+        for (k, v) in w.iter().enumerate() {
+            println!(
+                "  band {} (σ {} → {}): {v:.3}",
+                k + 1,
+                bpmse::SIGMAS[k],
+                bpmse::SIGMAS[k + 1]
+            );
+        }
+        return Ok(());
+    };
+    let pairs = read_scores(csv)?;
+    if pairs.len() < 3 {
+        bail!(
+            "{}: {} scored pairs; fitting needs at least 3",
+            csv.display(),
+            pairs.len()
+        );
+    }
+    let default = weights::csf_weights(args.ppd, weights::DEFAULT_F0);
+    let (lo, hi) = (args.f0_range[0], args.f0_range[1]);
+    if !(lo > 0.0 && hi >= lo && args.f0_step > 0.0) {
+        bail!(
+            "--f0-range {lo} {hi} --f0-step {}: need 0 < lo ≤ hi and a positive step",
+            args.f0_step
+        );
+    }
+    let (f0, _) = weights::fit_f0(&pairs, args.ppd, (lo, hi), args.f0_step);
+    let fitted = weights::csf_weights(args.ppd, f0);
+    let (evolved, _) = weights::evolve(&pairs, fitted, args.iterations, args.seed);
+    for (label, w) in [
+        (format!("CSF f0 {}", weights::DEFAULT_F0), default),
+        (format!("CSF fitted f0 {f0:.2}"), fitted),
+        ("evolved".to_string(), evolved),
+    ] {
+        println!(
+            "{label:<22} |ρ_s| {:.4}  fitness {:.4}  weights [{}]",
+            weights::main_correlation(&pairs, &w),
+            weights::fitness(&pairs, &w),
+            format_weights(&w)
+        );
+    }
+    Ok(())
+}
+
+/// Reads `ref,test,score[,score2]` rows; a first row that does not parse is a header.
+fn read_scores(csv: &Path) -> Result<Vec<ScoredPair>> {
+    let text =
+        std::fs::read_to_string(csv).with_context(|| format!("cannot read {}", csv.display()))?;
+    let base = csv.parent().unwrap_or(Path::new("."));
+    let mut pairs = Vec::new();
+    for (line_no, line) in text.lines().enumerate() {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        if line.trim().is_empty() {
+            continue;
+        }
+        let score = fields.get(2).and_then(|s| s.parse::<f64>().ok());
+        let Some(score) = score else {
+            if line_no == 0 {
+                continue;
+            }
+            bail!(
+                "{}:{}: expected ref,test,score[,score2], got '{line}'",
+                csv.display(),
+                line_no + 1
+            );
+        };
+        let second_score = match fields.get(3) {
+            Some(s) => Some(s.parse::<f64>().with_context(|| {
+                format!(
+                    "{}:{}: score2 '{s}' is not a number",
+                    csv.display(),
+                    line_no + 1
+                )
+            })?),
+            None => None,
+        };
+        let reference = read_image(&base.join(fields[0]))?;
+        let test = read_image(&base.join(fields[1]))?;
+        let bands = bpmse::band_errors(&reference, &test, ColourMode::Mono)
+            .with_context(|| format!("{}:{}", csv.display(), line_no + 1))?;
+        pairs.push(ScoredPair {
+            bands,
+            score,
+            second_score,
+        });
+    }
+    Ok(pairs)
+}
+
+#[derive(clap::Args)]
+pub struct DitherArgs {
+    /// Image to dither (EXR or PNG).
+    image: PathBuf,
+    /// Grey levels: n + 1 matches a render at n spp.
+    #[arg(long)]
+    levels: u32,
+    /// ostromoukhov or floyd-steinberg.
+    #[arg(long, default_value = "ostromoukhov")]
+    method: String,
+    /// Dither the transposed image (the study does this for horizontal gradients).
+    #[arg(long)]
+    transpose: bool,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output: .exr (linear levels) or .png.
+    #[arg(short, long)]
+    output: PathBuf,
+}
+
+pub fn dither(args: &DitherArgs) -> Result<()> {
+    let method = match args.method.as_str() {
+        "ostromoukhov" => DitherMethod::Ostromoukhov,
+        "floyd-steinberg" => DitherMethod::FloydSteinberg,
+        m => bail!("unknown dither method '{m}': choose ostromoukhov or floyd-steinberg"),
+    };
+    if args.levels < 2 {
+        bail!("--levels {}: at least 2 grey levels", args.levels);
+    }
+    let image = read_image(&args.image)?;
+    let result = if args.transpose {
+        dither::transpose(&dither::dither(
+            &dither::transpose(&image),
+            args.levels,
+            method,
+            args.seed,
+        ))
+    } else {
+        dither::dither(&image, args.levels, method, args.seed)
+    };
+    image_io::write_image(&args.output, &result)?;
+    Ok(())
+}

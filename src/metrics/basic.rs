@@ -1,0 +1,65 @@
+//! MSE, RMSE, PSNR and PSQNR (study §5.1, §5.5).
+
+use super::bpmse::check_same_size;
+use crate::error::Result;
+use crate::image_io::{Image, linear_to_srgb};
+
+/// Mean over pixels and channels of the squared difference.
+pub fn mse(a: &Image, b: &Image) -> Result<f64> {
+    check_same_size(a, b)?;
+    let sum: f64 = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .flat_map(|(p, q)| (0..3).map(move |c| (p[c] as f64 - q[c] as f64).powi(2)))
+        .sum();
+    Ok(sum / (a.pixels.len() * 3) as f64)
+}
+
+pub fn rmse(a: &Image, b: &Image) -> Result<f64> {
+    Ok(mse(a, b)?.sqrt())
+}
+
+/// PSNR in dB of linear images with peak value 1 (eq. 5.3); infinite for equal images.
+pub fn psnr(a: &Image, b: &Image) -> Result<f64> {
+    Ok(10.0 * (1.0 / mse(a, b)?).log10())
+}
+
+/// 8-bit sRGB code of a linear value, as a display would show it.
+pub fn srgb8(v: f32) -> u8 {
+    (linear_to_srgb(v) * 255.0 + 0.5) as u8
+}
+
+/// PSNR in dB of both images quantised to 8-bit sRGB, with peak 255: the error a viewer can
+/// see on an 8-bit display.
+pub fn psqnr(a: &Image, b: &Image) -> Result<f64> {
+    check_same_size(a, b)?;
+    let sum: f64 = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .flat_map(|(p, q)| (0..3).map(move |c| (srgb8(p[c]) as f64 - srgb8(q[c]) as f64).powi(2)))
+        .sum();
+    let mse = sum / (a.pixels.len() * 3) as f64;
+    Ok(10.0 * (255.0f64 * 255.0 / mse).log10())
+}
+
+/// PSNR (peak 255) of an image's sRGB values against their own 8-bit quantisation. For
+/// values spread evenly over the codes this is the study's PSQNR, 10·log10(255² · 12) ≈
+/// 58.92 dB (eq. 5.20): approximation errors below it are invisible on an 8-bit display.
+pub fn quantisation_psnr(a: &Image) -> f64 {
+    let sum: f64 = a
+        .pixels
+        .iter()
+        .flat_map(|p| p.iter().map(|&v| linear_to_srgb(v) as f64 * 255.0))
+        .map(|v| (v - v.round()).powi(2))
+        .sum();
+    let mse = sum / (a.pixels.len() * 3) as f64;
+    10.0 * (255.0f64 * 255.0 / mse).log10()
+}
+
+/// The study's theoretical 8-bit PSQNR: 10·log10((2^b − 1)² / (1/12)).
+pub fn theoretical_psqnr(bits: u32) -> f64 {
+    let peak = ((1u64 << bits) - 1) as f64;
+    10.0 * (peak * peak * 12.0).log10()
+}
