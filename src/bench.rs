@@ -34,6 +34,51 @@ pub struct BenchArgs {
     /// Vulkan adapter name (substring); also $STRATA_ADAPTER.
     #[arg(long)]
     pub adapter: Option<String>,
+    /// Time the image metrics on a 1024×768 RGB pair instead of the renderer.
+    #[arg(long)]
+    pub metrics: bool,
+}
+
+/// Times every metric on a 1024×768 RGB pair: a rendered billboard against a noisy copy.
+fn bench_metrics(repeat: u32) -> Result<()> {
+    use crate::image_io::Image;
+    use crate::metrics::{Metric, weights};
+    let (w, h) = (1024u32, 768u32);
+    let mut rng = crate::sampling::Pcg32::new(1, 1);
+    let reference: Vec<[f32; 3]> = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            [
+                x as f32 / w as f32,
+                y as f32 / h as f32,
+                ((x / 32 + y / 32) % 2) as f32,
+            ]
+        })
+        .collect();
+    let test: Vec<[f32; 3]> = reference
+        .iter()
+        .map(|p| p.map(|v| (v + 0.1 * (rng.next_f64() as f32 - 0.5)).clamp(0.0, 1.0)))
+        .collect();
+    let (a, b) = (Image::new(w, h, reference), Image::new(w, h, test));
+    let csf = weights::csf_weights(weights::DEFAULT_PPD, weights::DEFAULT_F0);
+    println!("machine: {}", machine_description());
+    println!(
+        "metrics on a {w}x{h} RGB pair, best of {} runs, rayon {} threads",
+        repeat.max(1),
+        rayon::current_num_threads()
+    );
+    println!("{:<12} {:>10} {:>14}", "metric", "time ms", "value");
+    for metric in Metric::ALL {
+        let mut best = f64::INFINITY;
+        let mut value = 0.0;
+        for _ in 0..repeat.max(1) {
+            let start = std::time::Instant::now();
+            value = metric.evaluate(&a, &b, &csf)?;
+            best = best.min(start.elapsed().as_secs_f64() * 1e3);
+        }
+        println!("{:<12} {best:>10.1} {value:>14.6}", metric.name());
+    }
+    Ok(())
 }
 
 fn parse_size(s: &str) -> Result<[u32; 2]> {
@@ -59,6 +104,9 @@ pub fn machine_description() -> String {
 }
 
 pub fn run(args: &BenchArgs) -> Result<()> {
+    if args.metrics {
+        return bench_metrics(args.repeat.max(3));
+    }
     let sampler: SamplerKind = args.sampler.parse()?;
     let sizes: Vec<[u32; 2]> = args
         .sizes
