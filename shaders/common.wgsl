@@ -62,7 +62,8 @@ struct Sample {
     t: f32,
     alpha: f32,
     lens: vec2<f32>,
-    _pad: vec2<f32>,
+    // (u, v) before the concentric map.
+    square: vec2<f32>,
 }
 
 // Written by setup: conservative raster-space bounds over the shutter and lens.
@@ -134,5 +135,75 @@ fn random_sample(px: u32, py: u32, index: u32, seed: u32) -> Sample {
     s.t = unit_float(h0.z);
     s.alpha = unit_float(h1.y);
     s.lens = concentric_disk(unit_float(h0.w), unit_float(h1.x));
+    s.square = vec2<f32>(unit_float(h0.w), unit_float(h1.x));
+    return s;
+}
+
+// Direction numbers of Sobol' dimension 2 (Joe & Kuo); mirrored by sobol_dim1() in
+// src/sampling/sobol_owen.rs (checked by a test).
+var<private> SOBOL_DIM1: array<u32, 32> = array<u32, 32>(
+    0x80000000u, 0xc0000000u, 0xa0000000u, 0xf0000000u, 0x88000000u, 0xcc000000u, 0xaa000000u,
+    0xff000000u, 0x80800000u, 0xc0c00000u, 0xa0a00000u, 0xf0f00000u, 0x88880000u, 0xcccc0000u,
+    0xaaaa0000u, 0xffff0000u, 0x80008000u, 0xc000c000u, 0xa000a000u, 0xf000f000u, 0x88008800u,
+    0xcc00cc00u, 0xaa00aa00u, 0xff00ff00u, 0x80808080u, 0xc0c0c0c0u, 0xa0a0a0a0u, 0xf0f0f0f0u,
+    0x88888888u, 0xccccccccu, 0xaaaaaaaau, 0xffffffffu);
+
+// lowbias32 finaliser; mirrored in src/sampling/sobol.rs.
+fn hash_u32(input: u32) -> u32 {
+    var x = input;
+    x ^= x >> 16u;
+    x *= 0x7feb352du;
+    x ^= x >> 15u;
+    x *= 0x846ca68bu;
+    x ^= x >> 16u;
+    return x;
+}
+
+fn laine_karras(input: u32, seed: u32) -> u32 {
+    var x = input + seed;
+    x ^= x * 0x6c50b47cu;
+    x ^= x * 0xb82f1e52u;
+    x ^= x * 0xc7afe638u;
+    x ^= x * 0x8d22f6e6u;
+    return x;
+}
+
+// Hash-based Owen scrambling (Burley 2020).
+fn owen_scramble(x: u32, seed: u32) -> u32 {
+    return reverseBits(laine_karras(reverseBits(x), seed));
+}
+
+fn sobol_dim1_bits(index: u32) -> u32 {
+    var x = 0u;
+    var i = index;
+    for (var k = 0u; k < 32u && i != 0u; k++) {
+        if (i & 1u) != 0u {
+            x ^= SOBOL_DIM1[k];
+        }
+        i >>= 1u;
+    }
+    return x;
+}
+
+fn sobol_owen_group(index: u32, pixel_seed: u32, group: u32) -> vec2<u32> {
+    let seed = hash_u32(pixel_seed ^ (group * 0x9e3779b9u));
+    let shuffled = owen_scramble(index, seed);
+    return vec2<u32>(owen_scramble(reverseBits(shuffled), hash_u32(seed ^ 0x68bc21ebu)),
+                     owen_scramble(sobol_dim1_bits(shuffled), hash_u32(seed ^ 0x02e5be93u)));
+}
+
+// The `sobol-owen` sampler; mirrored in src/sampling/sobol_owen.rs.
+fn sobol_owen_sample(px: u32, py: u32, index: u32, seed: u32) -> Sample {
+    let pixel_seed = hash_u32(px ^ hash_u32(py ^ hash_u32(seed)));
+    let xy = sobol_owen_group(index, pixel_seed, 0u);
+    let ta = sobol_owen_group(index, pixel_seed, 1u);
+    let uv = sobol_owen_group(index, pixel_seed, 2u);
+    var s: Sample;
+    s.x = unit_float(xy.x);
+    s.y = unit_float(xy.y);
+    s.t = unit_float(ta.x);
+    s.alpha = unit_float(ta.y);
+    s.square = vec2<f32>(unit_float(uv.x), unit_float(uv.y));
+    s.lens = concentric_disk(s.square.x, s.square.y);
     return s;
 }

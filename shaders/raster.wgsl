@@ -11,7 +11,8 @@
 // rather than branched around: the other sampler kind, and the per-sample id output.
 override MOTION: bool = true;
 override DEFOCUS: bool = true;
-override HASHED_SAMPLES: bool = true;
+// 0: samples come from the table; 1: `random`; 2: `sobol-owen` (src/sampling HashedKind).
+override HASH_SAMPLER: u32 = 1u;
 override RECORD_IDS: bool = false;
 
 // Samples per batch (see the raster loop).
@@ -42,8 +43,11 @@ struct Hit {
 
 // `table_base` is the first table entry of this pixel's tile position (table samplers).
 fn sample_at(px: u32, py: u32, table_base: u32, index: u32) -> Sample {
-    if HASHED_SAMPLES {
+    if HASH_SAMPLER == 1u {
         return random_sample(px, py, index, frame.seed);
+    }
+    if HASH_SAMPLER == 2u {
+        return sobol_owen_sample(px, py, index, frame.seed);
     }
     return samples[table_base + index];
 }

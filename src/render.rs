@@ -193,7 +193,7 @@ impl Renderer {
         let start = Instant::now();
         let frame = scene.geometry(settings.size)?;
         let table_start = Instant::now();
-        let source = SampleSource::new(settings.sampler, settings.spp, settings.seed);
+        let source = SampleSource::new(settings.sampler, settings.spp, settings.seed, progress)?;
         let sample_table_ms = table_start.elapsed().as_secs_f64() * 1e3;
         let mut image = match self {
             Renderer::Gpu(gpu) => {

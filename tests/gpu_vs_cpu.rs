@@ -66,38 +66,38 @@ fn compare(name: &str, sampler: SamplerKind) {
     );
 }
 
+fn compare_all_samplers(name: &str) {
+    for sampler in SamplerKind::ALL {
+        compare(name, sampler);
+    }
+}
+
 #[test]
 fn gpu_matches_cpu_oracle_under_motion() {
-    compare("01-billboard-motion", SamplerKind::Stratified);
-    compare("01-billboard-motion", SamplerKind::Random);
+    compare_all_samplers("01-billboard-motion");
 }
 
 #[test]
 fn gpu_matches_cpu_oracle_under_motion_and_defocus() {
-    compare("02-billboard-motion-defocus", SamplerKind::Stratified);
-    compare("02-billboard-motion-defocus", SamplerKind::Random);
+    compare_all_samplers("02-billboard-motion-defocus");
 }
 
 #[test]
 fn gpu_matches_cpu_oracle_under_defocus() {
-    compare("03-billboard-defocus", SamplerKind::Stratified);
-    compare("03-billboard-defocus", SamplerKind::Random);
+    compare_all_samplers("03-billboard-defocus");
 }
 
 #[test]
 fn gpu_matches_cpu_oracle_when_a_triangle_crosses_the_camera_plane() {
-    compare("hard-camera-crossing", SamplerKind::Stratified);
-    compare("hard-camera-crossing", SamplerKind::Random);
+    compare_all_samplers("hard-camera-crossing");
 }
 
 #[test]
 fn gpu_matches_cpu_oracle_on_the_focal_plane_with_huge_blur() {
-    compare("hard-focal-plane", SamplerKind::Stratified);
-    compare("hard-focal-plane", SamplerKind::Random);
+    compare_all_samplers("hard-focal-plane");
 }
 
 #[test]
 fn gpu_matches_cpu_oracle_on_a_static_checker() {
-    compare("static-checker", SamplerKind::Stratified);
-    compare("static-checker", SamplerKind::Random);
+    compare_all_samplers("static-checker");
 }

@@ -96,7 +96,7 @@ impl RenderConfig {
     ) -> FrameUniform {
         let cam = &frame.camera;
         let (seed, table_tile) = match source {
-            SampleSource::Hashed { seed } => (*seed, 1),
+            SampleSource::Hashed { seed, .. } => (*seed, 1),
             SampleSource::Table(t) => (0, t.tile),
         };
         let [r, g, b] = frame.background;
@@ -215,6 +215,19 @@ mod tests {
             .validate(&module)
             .unwrap_or_else(|e| panic!("{name}.wgsl: {e:?}"));
         }
+    }
+
+    #[test]
+    fn sobol_direction_numbers_match_wgsl() {
+        let list: Vec<String> = crate::sampling::sobol_dim1()
+            .iter()
+            .map(|v| format!("0x{v:08x}u"))
+            .collect();
+        let wgsl: String = shaders::COMMON.split_whitespace().collect();
+        assert!(
+            wgsl.contains(&list.join(",")),
+            "SOBOL_DIM1 in common.wgsl is stale"
+        );
     }
 
     #[test]

@@ -43,7 +43,8 @@ pub struct GpuRenderer {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 struct RasterVariant {
     effects: Effects,
-    hashed_samples: bool,
+    /// 0 for table samplers, else the `HashedKind` discriminant.
+    hash_sampler: u32,
     record_ids: bool,
 }
 
@@ -53,7 +54,7 @@ impl RasterVariant {
         [
             ("MOTION", flag(self.effects.motion)),
             ("DEFOCUS", flag(self.effects.defocus)),
-            ("HASHED_SAMPLES", flag(self.hashed_samples)),
+            ("HASH_SAMPLER", self.hash_sampler as f64),
             ("RECORD_IDS", flag(self.record_ids)),
         ]
     }
@@ -426,7 +427,10 @@ impl GpuRenderer {
         let pipeline = self
             .raster_pipeline(RasterVariant {
                 effects: frame.effects,
-                hashed_samples: matches!(source, SampleSource::Hashed { .. }),
+                hash_sampler: match source {
+                    SampleSource::Hashed { kind, .. } => *kind as u32,
+                    SampleSource::Table(_) => 0,
+                },
                 record_ids,
             })
             .clone();

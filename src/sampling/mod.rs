@@ -2,26 +2,38 @@
 //!
 //! A sample is a pure function of (pixel, sample index, seed), after pbrt-v4's sampler
 //! contract. Two kinds of sampler exist:
-//! - hashed ones (`random`) are evaluated on the fly from a counter-based hash, on the GPU
+//! - hashed ones (`random`, `sobol-owen`) are evaluated on the fly from a counter-based hash, on the GPU
 //!   and identically in the CPU oracle, with no repetition across the image;
-//! - table ones (`stratified`, `grid`) are generated on the host as an N×N-pixel tile that repeats
+//! - table ones (all others) are generated on the host as an N×N-pixel tile that repeats
 //!   over the image (study §6.2), N chosen by [`table_tile_size`].
 
+mod best_candidate;
 mod disk;
 mod grid;
+mod halton;
 mod hash;
+mod hwlds;
+mod latin;
+mod pmj02;
 mod rng;
+pub mod sobol;
+mod sobol_owen;
 mod stratified;
 mod table;
+mod zsobol;
 
+pub use best_candidate::Distance;
 pub use disk::{concentric_disk, concentric_disk_f32};
 pub use hash::{SECOND_HASH_KEY, pcg4d, unit_float};
+pub use hwlds::standard_positions;
 pub use rng::Pcg32;
+pub use sobol_owen::sobol_dim1;
 pub use table::{SampleTable, table_tile_size};
 
 use bytemuck::{Pod, Zeroable};
 
 use crate::error::{Error, Result};
+use crate::render::Progress;
 
 /// One sample as the rasterizer consumes it. Keep in sync with `Sample` in
 /// `shaders/common.wgsl`.
@@ -37,7 +49,15 @@ pub struct Sample {
     pub alpha: f32,
     /// Lens position on the unit disk (u, v after the concentric map).
     pub lens: [f32; 2],
-    pub _pad: [f32; 2],
+    /// (u, v) in the unit square, before the concentric map (for export and analysis).
+    pub square: [f32; 2],
+}
+
+impl Sample {
+    /// The five sample dimensions in the unit hypercube: x, y (within the pixel), t, u, v.
+    pub fn unit(&self) -> [f64; 5] {
+        [self.x, self.y, self.t, self.square[0], self.square[1]].map(f64::from)
+    }
 }
 
 /// The sampling patterns, named as everywhere in strata.
@@ -45,27 +65,62 @@ pub struct Sample {
 pub enum SamplerKind {
     Random,
     Stratified,
+    Latin,
+    BestCandidate,
+    BestCandidateSqrt,
+    Hwlds,
     Grid,
+    SobolOwen,
+    Zsobol,
+    Pmj02,
+    Halton,
 }
 
 impl SamplerKind {
-    pub const ALL: [SamplerKind; 3] = [
+    pub const ALL: [SamplerKind; 11] = [
         SamplerKind::Random,
         SamplerKind::Stratified,
+        SamplerKind::Latin,
+        SamplerKind::BestCandidate,
+        SamplerKind::BestCandidateSqrt,
+        SamplerKind::Hwlds,
         SamplerKind::Grid,
+        SamplerKind::SobolOwen,
+        SamplerKind::Zsobol,
+        SamplerKind::Pmj02,
+        SamplerKind::Halton,
     ];
 
     pub fn name(self) -> &'static str {
         match self {
             SamplerKind::Random => "random",
             SamplerKind::Stratified => "stratified",
+            SamplerKind::Latin => "latin",
+            SamplerKind::BestCandidate => "best-candidate",
+            SamplerKind::BestCandidateSqrt => "best-candidate-sqrt",
+            SamplerKind::Hwlds => "hwlds",
             SamplerKind::Grid => "grid",
+            SamplerKind::SobolOwen => "sobol-owen",
+            SamplerKind::Zsobol => "zsobol",
+            SamplerKind::Pmj02 => "pmj02",
+            SamplerKind::Halton => "halton",
         }
     }
 
     /// Hashed samplers need no table: the GPU evaluates them per sample.
     pub fn is_hashed(self) -> bool {
-        matches!(self, SamplerKind::Random)
+        matches!(self, SamplerKind::Random | SamplerKind::SobolOwen)
+    }
+
+    /// Tile width of this sampler's table (1 for hashed samplers, which have none).
+    pub fn tile_size(self, spp: u32) -> u32 {
+        match self {
+            _ if self.is_hashed() => 1,
+            SamplerKind::BestCandidate | SamplerKind::BestCandidateSqrt => {
+                best_candidate::tile_size(spp)
+            }
+            _ => table_tile_size(spp),
+        }
     }
 }
 
@@ -92,34 +147,77 @@ impl std::str::FromStr for SamplerKind {
     }
 }
 
+/// The hash function of a hashed sampler; `HASH_SAMPLER` in `shaders/raster.wgsl`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum HashedKind {
+    Random = 1,
+    SobolOwen = 2,
+}
+
 /// Where the rasterizer gets its samples from.
 #[derive(Debug, Clone)]
 pub enum SampleSource {
-    /// Hash of (pixel, index, seed): `random`.
-    Hashed { seed: u32 },
+    /// Hash of (pixel, index, seed), evaluated per sample on the GPU.
+    Hashed { kind: HashedKind, seed: u32 },
     /// A repeating tile generated on the host.
     Table(SampleTable),
 }
 
 impl SampleSource {
-    /// Builds the source for `kind` at `spp` samples per pixel.
-    pub fn new(kind: SamplerKind, spp: u32, seed: u32) -> Self {
-        match kind {
-            SamplerKind::Random => SampleSource::Hashed { seed },
+    /// Builds the source for `kind` at `spp` samples per pixel. Best-candidate tables are
+    /// slow to make: they come from the on-disk cache when present (see [`table::cached`]).
+    pub fn new(kind: SamplerKind, spp: u32, seed: u32, progress: &Progress) -> Result<Self> {
+        let tile = kind.tile_size(spp);
+        let table = |samples| SampleSource::Table(SampleTable { tile, spp, samples });
+        Ok(match kind {
+            SamplerKind::Random => SampleSource::Hashed {
+                kind: HashedKind::Random,
+                seed,
+            },
+            SamplerKind::SobolOwen => SampleSource::Hashed {
+                kind: HashedKind::SobolOwen,
+                seed,
+            },
             SamplerKind::Stratified => {
                 SampleSource::Table(SampleTable::generate(spp, seed, stratified::pixel_samples))
+            }
+            SamplerKind::Latin => {
+                SampleSource::Table(SampleTable::generate(spp, seed, latin::pixel_samples))
             }
             SamplerKind::Grid => {
                 SampleSource::Table(SampleTable::generate(spp, seed, grid::pixel_samples))
             }
-        }
+            SamplerKind::Pmj02 => {
+                SampleSource::Table(SampleTable::generate(spp, seed, pmj02::pixel_samples))
+            }
+            SamplerKind::Hwlds => table(hwlds::tile_samples(tile, spp, seed)),
+            SamplerKind::Halton => table(halton::tile_samples(tile, spp, seed)),
+            SamplerKind::Zsobol => table(zsobol::tile_samples(tile, spp, seed)),
+            SamplerKind::BestCandidate | SamplerKind::BestCandidateSqrt => {
+                let metric = if kind == SamplerKind::BestCandidate {
+                    Distance::Euclidean
+                } else {
+                    Distance::SqrtSum
+                };
+                table(table::cached(kind.name(), tile, spp, seed, || {
+                    best_candidate::tile_samples(tile, spp, seed, metric, progress)
+                })?)
+            }
+        })
     }
 
     /// Sample `index` of pixel (px, py): what the GPU computes, bit for bit except for the
     /// sin/cos of the lens map in hashed samplers.
     pub fn sample(&self, px: u32, py: u32, index: u32) -> Sample {
         match self {
-            SampleSource::Hashed { seed } => random_sample(px, py, index, *seed),
+            SampleSource::Hashed {
+                kind: HashedKind::Random,
+                seed,
+            } => random_sample(px, py, index, *seed),
+            SampleSource::Hashed {
+                kind: HashedKind::SobolOwen,
+                seed,
+            } => sobol_owen::sample(px, py, index, *seed),
             SampleSource::Table(table) => table.get(px, py, index),
         }
     }
@@ -135,7 +233,21 @@ pub fn random_sample(px: u32, py: u32, index: u32, seed: u32) -> Sample {
         t: unit_float(h0[2]),
         alpha: unit_float(h1[1]),
         lens: concentric_disk_f32(unit_float(h0[3]), unit_float(h1[0])),
-        _pad: [0.0; 2],
+        square: [unit_float(h0[3]), unit_float(h1[0])],
+    }
+}
+
+/// A sample from 0.32 fixed-point values of x, y, t, u, v and the threshold, with the f32
+/// lens map the GPU uses (so hashed samplers built on it agree with the shader).
+pub(crate) fn sample_from_bits(bits: [u32; 6]) -> Sample {
+    let [x, y, t, u, v, alpha] = bits.map(unit_float);
+    Sample {
+        x,
+        y,
+        t,
+        alpha,
+        lens: concentric_disk_f32(u, v),
+        square: [u, v],
     }
 }
 
@@ -148,7 +260,7 @@ pub(crate) fn sample_from_unit(x: f64, y: f64, t: f64, u: f64, v: f64, alpha: f6
         t: below_one(t),
         alpha: below_one(alpha),
         lens: [lens[0] as f32, lens[1] as f32],
-        _pad: [0.0; 2],
+        square: [below_one(u), below_one(v)],
     }
 }
 

@@ -42,3 +42,53 @@ impl SampleTable {
         self.samples[(pixel * self.spp + index) as usize]
     }
 }
+
+/// Where slow tables are cached: `$STRATA_CACHE_DIR`, else `$XDG_CACHE_HOME/strata`, else
+/// `~/.cache/strata`.
+pub fn cache_dir() -> Option<std::path::PathBuf> {
+    if let Some(dir) = std::env::var_os("STRATA_CACHE_DIR") {
+        return Some(dir.into());
+    }
+    let base = std::env::var_os("XDG_CACHE_HOME")
+        .map(std::path::PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| std::path::PathBuf::from(h).join(".cache")))?;
+    Some(base.join("strata"))
+}
+
+const CACHE_MAGIC: &[u8; 16] = b"strata-samples1\n";
+
+/// Loads the table keyed by (sampler, tile, spp, seed) from the cache, or generates it and
+/// stores it (atomically; a cache that cannot be written is skipped, not an error).
+pub fn cached(
+    sampler: &str,
+    tile: u32,
+    spp: u32,
+    seed: u32,
+    generate: impl FnOnce() -> Vec<Sample>,
+) -> crate::Result<Vec<Sample>> {
+    let expected = (tile * tile * spp) as usize;
+    let path = cache_dir().map(|d| d.join(format!("{sampler}-{tile}px-{spp}spp-seed{seed}.bin")));
+    if let Some(path) = &path
+        && let Ok(bytes) = std::fs::read(path)
+        && bytes.len() == CACHE_MAGIC.len() + expected * size_of::<Sample>()
+        && bytes.starts_with(CACHE_MAGIC)
+    {
+        let body = &bytes[CACHE_MAGIC.len()..];
+        return Ok(body
+            .chunks_exact(size_of::<Sample>())
+            .map(bytemuck::pod_read_unaligned)
+            .collect());
+    }
+    let samples = generate();
+    if let Some(path) = &path
+        && let Some(dir) = path.parent()
+        && std::fs::create_dir_all(dir).is_ok()
+    {
+        let _ = crate::image_io::write_atomically(path, |tmp| {
+            let mut bytes = CACHE_MAGIC.to_vec();
+            bytes.extend_from_slice(bytemuck::cast_slice(&samples));
+            std::fs::write(tmp, bytes).map_err(|e| crate::Error::io(tmp, e))
+        });
+    }
+    Ok(samples)
+}
