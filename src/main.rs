@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 mod compare;
+mod lab;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -41,6 +42,12 @@ enum Command {
     Weights(compare::WeightsArgs),
     /// Dither an image to N grey levels (a reference for an (N − 1)-spp render).
     Dither(compare::DitherArgs),
+    /// Export a sampler's samples as CSV and/or a figure of its 2-D projections.
+    Samples(lab::SamplesArgs),
+    /// 5-D star discrepancy of a sampler inside K×K pixel tiles.
+    Discrepancy(lab::DiscrepancyArgs),
+    /// Periodogram, radial power and anisotropy of a 2-D projection.
+    Spectrum(lab::SpectrumArgs),
 }
 
 #[derive(clap::Args)]
@@ -106,6 +113,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Compare(args) => compare::compare(&args),
         Command::Weights(args) => compare::weights(&args),
         Command::Dither(args) => compare::dither(&args),
+        Command::Samples(args) => lab::samples(&args),
+        Command::Discrepancy(args) => lab::discrepancy(&args),
+        Command::Spectrum(args) => lab::spectrum(&args),
     }
 }
 

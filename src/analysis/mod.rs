@@ -1,4 +1,9 @@
-//! Analysis tools: correlation statistics, per-scene normalisation, dithering references.
+//! Analysis tools: star discrepancy, spectra, correlation statistics, per-scene
+//! normalisation, dithering references, and a small canvas for figures.
 
+pub mod discrepancy;
 pub mod dither;
+pub mod patterns;
+pub mod plot;
+pub mod spectrum;
 pub mod stats;

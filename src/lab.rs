@@ -1,0 +1,210 @@
+//! The sampling-laboratory commands of the CLI: `samples`, `discrepancy`, `spectrum`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+
+use strata::analysis::discrepancy::{Discrepancy, star_discrepancy};
+use strata::analysis::patterns::{self, region_samples, unit_coordinates};
+use strata::analysis::spectrum;
+use strata::image_io::write_atomically;
+use strata::sampling::{SampleSource, SamplerKind};
+use strata::{Error, Progress};
+
+fn parse_pixels(text: &str) -> Result<[u32; 2]> {
+    let bad = || anyhow::anyhow!("--pixels {text}: expected WIDTHxHEIGHT, e.g. 4x4");
+    let (w, h) = text.split_once('x').ok_or_else(bad)?;
+    let size = [w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?];
+    if size[0] == 0 || size[1] == 0 {
+        bail!("--pixels {text}: width and height must be ≥ 1");
+    }
+    Ok(size)
+}
+
+fn source(sampler: &str, spp: u32, seed: u32) -> Result<(SamplerKind, SampleSource)> {
+    let kind: SamplerKind = sampler.parse()?;
+    if spp == 0 {
+        bail!("--spp 0: at least 1 sample per pixel");
+    }
+    Ok((kind, SampleSource::new(kind, spp, seed, &Progress::terminal())?))
+}
+
+#[derive(clap::Args)]
+pub struct SamplesArgs {
+    #[arg(long)]
+    sampler: String,
+    #[arg(long)]
+    spp: u32,
+    /// Region of pixels to export, WxH from pixel (0, 0).
+    #[arg(long, default_value = "4x4")]
+    pixels: String,
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    /// Export u, v in the unit square, before the concentric map to the lens disk.
+    #[arg(long)]
+    square: bool,
+    /// CSV output: px,py,i,x,y,t,u,v with x, y absolute pixel coordinates.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Also draw the 10 two-dimensional projections of the region's samples.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+pub fn samples(args: &SamplesArgs) -> Result<()> {
+    let size = parse_pixels(&args.pixels)?;
+    let (kind, source) = source(&args.sampler, args.spp, args.seed)?;
+    let samples = region_samples(&source, args.spp, [0, 0], size);
+    if args.output.is_none() && args.plot.is_none() {
+        bail!("nothing to write: give -o samples.csv and/or --plot figure.png");
+    }
+    if let Some(path) = &args.output {
+        let mut csv = String::from("px,py,i,x,y,t,u,v\n");
+        for s in &samples {
+            let (u, v) = if args.square {
+                (s.sample.square[0], s.sample.square[1])
+            } else {
+                (s.sample.lens[0], s.sample.lens[1])
+            };
+            csv += &format!(
+                "{},{},{},{},{},{},{},{}\n",
+                s.px,
+                s.py,
+                s.index,
+                s.px as f64 + s.sample.x as f64,
+                s.py as f64 + s.sample.y as f64,
+                s.sample.t,
+                u,
+                v
+            );
+        }
+        write_atomically(path, |tmp| std::fs::write(tmp, &csv).map_err(|e| Error::io(tmp, e)))?;
+    }
+    if let Some(path) = &args.plot {
+        let points: Vec<[f64; 5]> = samples.iter().map(|s| unit_coordinates(s, [0, 0], size)).collect();
+        let title = format!("{kind} {} spp, {}x{} pixels, seed {}", args.spp, size[0], size[1], args.seed);
+        patterns::projection_figure(&points, &title, 220).write_png(path)?;
+    }
+    Ok(())
+}
+
+#[derive(clap::Args)]
+pub struct DiscrepancyArgs {
+    #[arg(long)]
+    sampler: String,
+    #[arg(long)]
+    spp: u32,
+    /// Tile width K in pixels: the samples of K×K pixels, x, y normalised over the tile.
+    #[arg(long, default_value_t = 2)]
+    tile: u32,
+    /// Number of tiles averaged, spread over the pattern.
+    #[arg(long, default_value_t = 9)]
+    tiles: u32,
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+}
+
+pub fn discrepancy(args: &DiscrepancyArgs) -> Result<()> {
+    if args.tile == 0 || args.tiles == 0 {
+        bail!("--tile and --tiles must be ≥ 1");
+    }
+    let (kind, source) = source(&args.sampler, args.spp, args.seed)?;
+    let size = [args.tile, args.tile];
+    // Tiles on a grid with a stride that is not a multiple of table widths (powers of two),
+    // so they sample different parts of a repeating pattern.
+    let per_row = (args.tiles as f64).sqrt().ceil() as u32;
+    let stride = args.tile + 3;
+    let start = Instant::now();
+    let mut values = Vec::new();
+    for k in 0..args.tiles {
+        let origin = [(k % per_row) * stride, (k / per_row) * stride];
+        let points: Vec<Vec<f64>> = region_samples(&source, args.spp, origin, size)
+            .iter()
+            .map(|s| unit_coordinates(s, origin, size).to_vec())
+            .collect();
+        values.push(star_discrepancy(&points, k as u64));
+    }
+    let n = args.tile * args.tile * args.spp;
+    let ms = start.elapsed().as_secs_f64() * 1e3;
+    let exact: Vec<f64> = values.iter().filter_map(|v| match v { Discrepancy::Exact(d) => Some(*d), _ => None }).collect();
+    if exact.len() == values.len() {
+        let mean = exact.iter().sum::<f64>() / exact.len() as f64;
+        println!(
+            "{kind} {} spp, {}x{} tiles ({n} points, 5-D): exact star discrepancy {mean:.6} (mean of {}; min {:.6}, max {:.6}) in {ms:.0} ms",
+            args.spp, args.tile, args.tile, values.len(),
+            exact.iter().copied().fold(f64::INFINITY, f64::min),
+            exact.iter().copied().fold(0.0, f64::max),
+        );
+    } else {
+        let (mut lo, mut hi) = (0.0, 0.0);
+        for v in &values {
+            if let Discrepancy::Bounds { lower, upper } = v {
+                lo += lower;
+                hi += upper;
+            }
+        }
+        let count = values.len() as f64;
+        println!(
+            "{kind} {} spp, {}x{} tiles ({n} points, 5-D): too many points for the exact algorithm; \
+             bounds averaged over {} tiles: lower (search) {:.6}, upper (grid bracketing) {:.6}, in {ms:.0} ms",
+            args.spp, args.tile, args.tile, values.len(), lo / count, hi / count
+        );
+    }
+    Ok(())
+}
+
+#[derive(clap::Args)]
+pub struct SpectrumArgs {
+    #[arg(long)]
+    sampler: String,
+    #[arg(long)]
+    spp: u32,
+    /// The 2-D projection: two of x, y, t, u, v.
+    #[arg(long, default_value = "x,y")]
+    dims: String,
+    /// Square region of pixels whose samples are analysed.
+    #[arg(long, default_value_t = 16)]
+    pixels: u32,
+    /// Highest integer frequency per axis (cycles over the region).
+    #[arg(long, default_value_t = 64)]
+    max_frequency: i64,
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    /// PNG figure; the radial statistics go to the same name with .csv.
+    #[arg(short, long)]
+    output: PathBuf,
+}
+
+pub fn spectrum(args: &SpectrumArgs) -> Result<()> {
+    let dims: Vec<usize> = args
+        .dims
+        .split(',')
+        .map(|d| patterns::dimension_index(d.trim()))
+        .collect::<Option<_>>()
+        .filter(|d: &Vec<usize>| d.len() == 2 && d[0] != d[1])
+        .with_context(|| format!("--dims {}: expected two different names of x, y, t, u, v", args.dims))?;
+    if args.pixels == 0 || args.max_frequency < 1 {
+        bail!("--pixels and --max-frequency must be ≥ 1");
+    }
+    let (kind, source) = source(&args.sampler, args.spp, args.seed)?;
+    let size = [args.pixels, args.pixels];
+    let points: Vec<[f64; 2]> = region_samples(&source, args.spp, [0, 0], size)
+        .iter()
+        .map(|s| {
+            let u = unit_coordinates(s, [0, 0], size);
+            [u[dims[0]], u[dims[1]]]
+        })
+        .collect();
+    let power = spectrum::periodogram(&points, args.max_frequency);
+    let rings = spectrum::radial_statistics(&power, args.max_frequency);
+    let title = format!("{kind} {} spp, dims {}, {}x{} pixels", args.spp, args.dims, args.pixels, args.pixels);
+    patterns::spectrum_figure(&power, args.max_frequency, &rings, &title).write_png(&args.output)?;
+    let mut csv = String::from("radius,mean_power,anisotropy_db\n");
+    for r in &rings {
+        csv += &format!("{},{},{}\n", r.radius, r.mean_power, r.anisotropy_db);
+    }
+    let csv_path = args.output.with_extension("csv");
+    write_atomically(&csv_path, |tmp| std::fs::write(tmp, &csv).map_err(|e| Error::io(tmp, e)))?;
+    Ok(())
+}
