@@ -27,7 +27,10 @@ fn source(sampler: &str, spp: u32, seed: u32) -> Result<(SamplerKind, SampleSour
     if spp == 0 {
         bail!("--spp 0: at least 1 sample per pixel");
     }
-    Ok((kind, SampleSource::new(kind, spp, seed, &Progress::terminal())?))
+    Ok((
+        kind,
+        SampleSource::new(kind, spp, seed, &Progress::terminal())?,
+    ))
 }
 
 #[derive(clap::Args)]
@@ -79,11 +82,19 @@ pub fn samples(args: &SamplesArgs) -> Result<()> {
                 v
             );
         }
-        write_atomically(path, |tmp| std::fs::write(tmp, &csv).map_err(|e| Error::io(tmp, e)))?;
+        write_atomically(path, |tmp| {
+            std::fs::write(tmp, &csv).map_err(|e| Error::io(tmp, e))
+        })?;
     }
     if let Some(path) = &args.plot {
-        let points: Vec<[f64; 5]> = samples.iter().map(|s| unit_coordinates(s, [0, 0], size)).collect();
-        let title = format!("{kind} {} spp, {}x{} pixels, seed {}", args.spp, size[0], size[1], args.seed);
+        let points: Vec<[f64; 5]> = samples
+            .iter()
+            .map(|s| unit_coordinates(s, [0, 0], size))
+            .collect();
+        let title = format!(
+            "{kind} {} spp, {}x{} pixels, seed {}",
+            args.spp, size[0], size[1], args.seed
+        );
         patterns::projection_figure(&points, &title, 220).write_png(path)?;
     }
     Ok(())
@@ -127,12 +138,21 @@ pub fn discrepancy(args: &DiscrepancyArgs) -> Result<()> {
     }
     let n = args.tile * args.tile * args.spp;
     let ms = start.elapsed().as_secs_f64() * 1e3;
-    let exact: Vec<f64> = values.iter().filter_map(|v| match v { Discrepancy::Exact(d) => Some(*d), _ => None }).collect();
+    let exact: Vec<f64> = values
+        .iter()
+        .filter_map(|v| match v {
+            Discrepancy::Exact(d) => Some(*d),
+            _ => None,
+        })
+        .collect();
     if exact.len() == values.len() {
         let mean = exact.iter().sum::<f64>() / exact.len() as f64;
         println!(
             "{kind} {} spp, {}x{} tiles ({n} points, 5-D): exact star discrepancy {mean:.6} (mean of {}; min {:.6}, max {:.6}) in {ms:.0} ms",
-            args.spp, args.tile, args.tile, values.len(),
+            args.spp,
+            args.tile,
+            args.tile,
+            values.len(),
             exact.iter().copied().fold(f64::INFINITY, f64::min),
             exact.iter().copied().fold(0.0, f64::max),
         );
@@ -148,7 +168,12 @@ pub fn discrepancy(args: &DiscrepancyArgs) -> Result<()> {
         println!(
             "{kind} {} spp, {}x{} tiles ({n} points, 5-D): too many points for the exact algorithm; \
              bounds averaged over {} tiles: lower (search) {:.6}, upper (grid bracketing) {:.6}, in {ms:.0} ms",
-            args.spp, args.tile, args.tile, values.len(), lo / count, hi / count
+            args.spp,
+            args.tile,
+            args.tile,
+            values.len(),
+            lo / count,
+            hi / count
         );
     }
     Ok(())
@@ -183,7 +208,12 @@ pub fn spectrum(args: &SpectrumArgs) -> Result<()> {
         .map(|d| patterns::dimension_index(d.trim()))
         .collect::<Option<_>>()
         .filter(|d: &Vec<usize>| d.len() == 2 && d[0] != d[1])
-        .with_context(|| format!("--dims {}: expected two different names of x, y, t, u, v", args.dims))?;
+        .with_context(|| {
+            format!(
+                "--dims {}: expected two different names of x, y, t, u, v",
+                args.dims
+            )
+        })?;
     if args.pixels == 0 || args.max_frequency < 1 {
         bail!("--pixels and --max-frequency must be ≥ 1");
     }
@@ -198,13 +228,19 @@ pub fn spectrum(args: &SpectrumArgs) -> Result<()> {
         .collect();
     let power = spectrum::periodogram(&points, args.max_frequency);
     let rings = spectrum::radial_statistics(&power, args.max_frequency);
-    let title = format!("{kind} {} spp, dims {}, {}x{} pixels", args.spp, args.dims, args.pixels, args.pixels);
-    patterns::spectrum_figure(&power, args.max_frequency, &rings, &title).write_png(&args.output)?;
+    let title = format!(
+        "{kind} {} spp, dims {}, {}x{} pixels",
+        args.spp, args.dims, args.pixels, args.pixels
+    );
+    patterns::spectrum_figure(&power, args.max_frequency, &rings, &title)
+        .write_png(&args.output)?;
     let mut csv = String::from("radius,mean_power,anisotropy_db\n");
     for r in &rings {
         csv += &format!("{},{},{}\n", r.radius, r.mean_power, r.anisotropy_db);
     }
     let csv_path = args.output.with_extension("csv");
-    write_atomically(&csv_path, |tmp| std::fs::write(tmp, &csv).map_err(|e| Error::io(tmp, e)))?;
+    write_atomically(&csv_path, |tmp| {
+        std::fs::write(tmp, &csv).map_err(|e| Error::io(tmp, e))
+    })?;
     Ok(())
 }

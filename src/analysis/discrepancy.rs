@@ -20,7 +20,10 @@ pub const EXACT_WORK_LIMIT: f64 = 3e9;
 pub enum Discrepancy {
     Exact(f64),
     /// Lower bound by search and upper bound by grid bracketing.
-    Bounds { lower: f64, upper: f64 },
+    Bounds {
+        lower: f64,
+        upper: f64,
+    },
 }
 
 pub fn exact_is_affordable(n: usize, d: usize) -> bool {
@@ -70,10 +73,23 @@ pub fn star_discrepancy_exact(points: &[Vec<f64>]) -> f64 {
     // A search's lower bound lets the enumeration skip boxes that cannot beat it.
     let (start, _) = search_lower_bound(points, &grid, 0, 8);
     let best = std::sync::atomic::AtomicU64::new(start.to_bits());
-    let ctx = Context { points, grid: &grid, n: n as f64, best: &best };
+    let ctx = Context {
+        points,
+        grid: &grid,
+        n: n as f64,
+        best: &best,
+    };
     grid[0].par_iter().for_each(|&c0| {
-        let closed: Vec<usize> = order.iter().copied().filter(|&i| points[i][0] <= c0).collect();
-        let open: Vec<usize> = order.iter().copied().filter(|&i| points[i][0] < c0).collect();
+        let closed: Vec<usize> = order
+            .iter()
+            .copied()
+            .filter(|&i| points[i][0] <= c0)
+            .collect();
+        let open: Vec<usize> = order
+            .iter()
+            .copied()
+            .filter(|&i| points[i][0] < c0)
+            .collect();
         let found = ctx.recurse(1, c0, &closed, &open);
         best.fetch_max(found.to_bits(), std::sync::atomic::Ordering::Relaxed);
     });
@@ -131,7 +147,8 @@ impl Context<'_> {
             open_c.extend(open.iter().copied().filter(|&i| self.points[i][dim] < c));
             worst = worst.max(self.recurse(dim + 1, vol * c, &closed_c, &open_c));
             if worst > self.best() {
-                self.best.fetch_max(worst.to_bits(), std::sync::atomic::Ordering::Relaxed);
+                self.best
+                    .fetch_max(worst.to_bits(), std::sync::atomic::Ordering::Relaxed);
             }
         }
         worst
@@ -141,8 +158,14 @@ impl Context<'_> {
 fn local_at(points: &[Vec<f64>], corner: &[f64]) -> f64 {
     let n = points.len() as f64;
     let vol: f64 = corner.iter().product();
-    let closed = points.iter().filter(|p| p.iter().zip(corner).all(|(x, c)| x <= c)).count();
-    let open = points.iter().filter(|p| p.iter().zip(corner).all(|(x, c)| x < c)).count();
+    let closed = points
+        .iter()
+        .filter(|p| p.iter().zip(corner).all(|(x, c)| x <= c))
+        .count();
+    let open = points
+        .iter()
+        .filter(|p| p.iter().zip(corner).all(|(x, c)| x < c))
+        .count();
     local(vol, open, closed, n)
 }
 
@@ -159,14 +182,25 @@ pub fn star_discrepancy_bounds(points: &[Vec<f64>], seed: u64) -> (f64, f64) {
 
 /// Best local discrepancy found from `starts` random critical corners, each improved by
 /// coordinate-wise moves while that helps; returns (value, evaluations).
-fn search_lower_bound(points: &[Vec<f64>], grid: &[Vec<f64>], seed: u64, starts: usize) -> (f64, usize) {
+fn search_lower_bound(
+    points: &[Vec<f64>],
+    grid: &[Vec<f64>],
+    seed: u64,
+    starts: usize,
+) -> (f64, usize) {
     let d = grid.len();
     let mut rng = Pcg32::new(seed, 0xd15c);
     let mut lower = 0.0f64;
     let mut evaluations = 0;
     for _ in 0..starts {
-        let mut idx: Vec<usize> = grid.iter().map(|g| rng.below(g.len() as u32) as usize).collect();
-        let mut best = local_at(points, &idx.iter().zip(grid).map(|(&i, g)| g[i]).collect::<Vec<_>>());
+        let mut idx: Vec<usize> = grid
+            .iter()
+            .map(|g| rng.below(g.len() as u32) as usize)
+            .collect();
+        let mut best = local_at(
+            points,
+            &idx.iter().zip(grid).map(|(&i, g)| g[i]).collect::<Vec<_>>(),
+        );
         let mut improved = true;
         while improved {
             improved = false;
@@ -207,7 +241,9 @@ fn grid_upper_bound(points: &[Vec<f64>], d: usize) -> f64 {
         let mut index = 0;
         for j in (0..d).rev() {
             // Cells are (k/m, (k+1)/m], so a point on a grid line counts for the cell below.
-            let k = ((p[j] * m as f64).ceil() as usize).saturating_sub(1).min(m - 1);
+            let k = ((p[j] * m as f64).ceil() as usize)
+                .saturating_sub(1)
+                .min(m - 1);
             index = index * m + k;
         }
         count[index] += 1;
@@ -256,7 +292,9 @@ mod tests {
     #[test]
     fn centred_1d_points_have_discrepancy_one_over_2n() {
         for n in [1usize, 4, 10] {
-            let points: Vec<Vec<f64>> = (0..n).map(|i| vec![(2 * i + 1) as f64 / (2 * n) as f64]).collect();
+            let points: Vec<Vec<f64>> = (0..n)
+                .map(|i| vec![(2 * i + 1) as f64 / (2 * n) as f64])
+                .collect();
             let d = star_discrepancy_exact(&points);
             assert!((d - 1.0 / (2 * n) as f64).abs() < 1e-12, "n = {n}: {d}");
         }
@@ -270,17 +308,27 @@ mod tests {
     #[test]
     fn bounds_bracket_the_exact_value() {
         let mut rng = Pcg32::new(3, 3);
-        let points: Vec<Vec<f64>> = (0..40).map(|_| (0..3).map(|_| rng.next_f64()).collect()).collect();
+        let points: Vec<Vec<f64>> = (0..40)
+            .map(|_| (0..3).map(|_| rng.next_f64()).collect())
+            .collect();
         let exact = star_discrepancy_exact(&points);
         let (lower, upper) = star_discrepancy_bounds(&points, 1);
-        assert!(lower <= exact + 1e-12 && exact <= upper + 1e-12, "{lower} ≤ {exact} ≤ {upper}");
-        assert!(lower > 0.7 * exact, "the search finds most of it: {lower} vs {exact}");
+        assert!(
+            lower <= exact + 1e-12 && exact <= upper + 1e-12,
+            "{lower} ≤ {exact} ≤ {upper}"
+        );
+        assert!(
+            lower > 0.7 * exact,
+            "the search finds most of it: {lower} vs {exact}"
+        );
     }
 
     #[test]
     fn exact_matches_brute_force_on_small_sets() {
         let mut rng = Pcg32::new(5, 5);
-        let points: Vec<Vec<f64>> = (0..9).map(|_| (0..3).map(|_| rng.next_f64()).collect()).collect();
+        let points: Vec<Vec<f64>> = (0..9)
+            .map(|_| (0..3).map(|_| rng.next_f64()).collect())
+            .collect();
         let grid = critical_coordinates(&points, 3);
         let mut brute = 0.0f64;
         for &a in &grid[0] {

@@ -60,7 +60,9 @@ pub fn dimension_index(name: &str) -> Option<usize> {
 
 /// The 10 projections onto pairs of dimensions, 5 × 2 panels of `panel` pixels.
 pub fn projection_figure(points: &[[f64; 5]], title: &str, panel: usize) -> Canvas {
-    let pairs: Vec<(usize, usize)> = (0..5).flat_map(|a| (a + 1..5).map(move |b| (a, b))).collect();
+    let pairs: Vec<(usize, usize)> = (0..5)
+        .flat_map(|a| (a + 1..5).map(move |b| (a, b)))
+        .collect();
     let (margin, label) = (8usize, 14usize);
     let cols = 5;
     let width = cols * (panel + margin) + margin;
@@ -70,13 +72,19 @@ pub fn projection_figure(points: &[[f64; 5]], title: &str, panel: usize) -> Canv
     for (k, &(a, b)) in pairs.iter().enumerate() {
         let x0 = margin + (k % cols) * (panel + margin);
         let y0 = label + margin + (k / cols) * (panel + margin + label) + label;
-        c.frame(x0 as i64 - 1, y0 as i64 - 1, panel as i64 + 2, panel as i64 + 2, GREY);
+        c.frame(
+            x0 as i64 - 1,
+            y0 as i64 - 1,
+            panel as i64 + 2,
+            panel as i64 + 2,
+            GREY,
+        );
         let name = format!("{},{}", DIMENSION_NAMES[a], DIMENSION_NAMES[b]);
         c.text(x0 as i64, y0 as i64 - 12, &name, 2, BLACK);
         for p in points {
             let x = x0 as f64 + p[a] * panel as f64;
             let y = y0 as f64 + (1.0 - p[b]) * panel as f64;
-            c.set(x as i64, y as i64, BLACK);
+            c.fill_rect(x as i64, y as i64, 2, 2, BLACK);
         }
     }
     c
@@ -110,17 +118,46 @@ pub fn spectrum_figure(power: &[f64], max_frequency: i64, rings: &[Ring], title:
         let h = image.max(200);
         c.frame(x0 as i64, top as i64, plot_w as i64, h as i64, GREY);
         c.text(x0 as i64 + 4, top as i64 + 4, label, 2, BLACK);
-        c.text(x0 as i64 + 4, (top + h) as i64 - 14, &format!("{lo}"), 2, GREY);
+        c.text(
+            x0 as i64 + 4,
+            (top + h) as i64 - 14,
+            &format!("{lo}"),
+            2,
+            GREY,
+        );
         c.text(x0 as i64 + 4, top as i64 + 18, &format!("{hi}"), 2, GREY);
         let to_y = |v: f64| (top + h) as f64 - ((v - lo) / (hi - lo)).clamp(0.0, 1.0) * h as f64;
         let to_x = |i: usize| x0 as f64 + (i as f64 + 0.5) / values.len() as f64 * plot_w as f64;
-        c.line(x0 as f64, to_y(1.0f64.min(hi)), (x0 + plot_w) as f64, to_y(1.0f64.min(hi)), GREY);
+        c.line(
+            x0 as f64,
+            to_y(1.0f64.min(hi)),
+            (x0 + plot_w) as f64,
+            to_y(1.0f64.min(hi)),
+            GREY,
+        );
         for i in 1..values.len() {
-            c.line(to_x(i - 1), to_y(values[i - 1]), to_x(i), to_y(values[i]), BLACK);
+            c.line(
+                to_x(i - 1),
+                to_y(values[i - 1]),
+                to_x(i),
+                to_y(values[i]),
+                BLACK,
+            );
         }
     };
-    let max_power = rings.iter().map(|r| r.mean_power).fold(2.0, f64::max).ceil();
-    panel(&mut c, image + 2 * margin, "power", rings.iter().map(|r| r.mean_power).collect(), 0.0, max_power);
+    let max_power = rings
+        .iter()
+        .map(|r| r.mean_power)
+        .fold(2.0, f64::max)
+        .ceil();
+    panel(
+        &mut c,
+        image + 2 * margin,
+        "power",
+        rings.iter().map(|r| r.mean_power).collect(),
+        0.0,
+        max_power,
+    );
     panel(
         &mut c,
         image + 3 * margin + plot_w,

@@ -18,7 +18,7 @@ pub struct Canvas {
     pub pixels: Vec<Rgb>,
 }
 
-/// 3×5 glyphs, one row of 3 bits per line (digits, a few letters and signs).
+/// 3×5 glyphs, one row of 3 bits per line (digits, letters and a few signs).
 fn glyph(c: char) -> [u8; 5] {
     match c.to_ascii_lowercase() {
         '0' => [7, 5, 5, 5, 7],
@@ -37,6 +37,20 @@ fn glyph(c: char) -> [u8; 5] {
         ',' => [0, 0, 0, 2, 4],
         ':' => [0, 2, 0, 2, 0],
         'a' => [2, 5, 7, 5, 5],
+        'b' => [6, 5, 6, 5, 6],
+        'c' => [7, 4, 4, 4, 7],
+        'g' => [7, 4, 5, 5, 7],
+        'h' => [5, 5, 7, 5, 5],
+        'j' => [1, 1, 1, 5, 7],
+        'k' => [5, 5, 6, 5, 5],
+        'l' => [4, 4, 4, 4, 7],
+        'm' => [5, 7, 7, 5, 5],
+        'q' => [7, 5, 5, 7, 1],
+        'z' => [7, 1, 2, 4, 7],
+        '(' => [1, 2, 2, 2, 1],
+        ')' => [4, 2, 2, 2, 4],
+        '/' => [1, 1, 2, 4, 4],
+        '=' => [0, 7, 0, 7, 0],
         'd' => [6, 5, 5, 5, 6],
         'e' => [7, 4, 6, 4, 7],
         'f' => [7, 4, 6, 4, 4],
