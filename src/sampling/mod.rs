@@ -167,6 +167,15 @@ impl SampleSource {
     /// Builds the source for `kind` at `spp` samples per pixel. Best-candidate tables are
     /// slow to make: they come from the on-disk cache when present (see [`table::cached`]).
     pub fn new(kind: SamplerKind, spp: u32, seed: u32, progress: &Progress) -> Result<Self> {
+        Self::build(kind, spp, seed, progress, true)
+    }
+
+    /// Like [`SampleSource::new`] but always generates (benchmarks time the generator).
+    pub fn uncached(kind: SamplerKind, spp: u32, seed: u32, progress: &Progress) -> Result<Self> {
+        Self::build(kind, spp, seed, progress, false)
+    }
+
+    fn build(kind: SamplerKind, spp: u32, seed: u32, progress: &Progress, use_cache: bool) -> Result<Self> {
         let tile = kind.tile_size(spp);
         let table = |samples| SampleSource::Table(SampleTable { tile, spp, samples });
         Ok(match kind {
@@ -199,9 +208,12 @@ impl SampleSource {
                 } else {
                     Distance::SqrtSum
                 };
-                table(table::cached(kind.name(), tile, spp, seed, || {
-                    best_candidate::tile_samples(tile, spp, seed, metric, progress)
-                })?)
+                let generate = || best_candidate::tile_samples(tile, spp, seed, metric, progress);
+                if use_cache {
+                    table(table::cached(kind.name(), tile, spp, seed, generate)?)
+                } else {
+                    table(generate())
+                }
             }
         })
     }

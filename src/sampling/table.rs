@@ -56,6 +56,8 @@ pub fn cache_dir() -> Option<std::path::PathBuf> {
 }
 
 const CACHE_MAGIC: &[u8; 16] = b"strata-samples1\n";
+/// Bump when a cached generator changes, so old tables are not reused.
+const CACHE_VERSION: u32 = 1;
 
 /// Loads the table keyed by (sampler, tile, spp, seed) from the cache, or generates it and
 /// stores it (atomically; a cache that cannot be written is skipped, not an error).
@@ -67,7 +69,7 @@ pub fn cached(
     generate: impl FnOnce() -> Vec<Sample>,
 ) -> crate::Result<Vec<Sample>> {
     let expected = (tile * tile * spp) as usize;
-    let path = cache_dir().map(|d| d.join(format!("{sampler}-{tile}px-{spp}spp-seed{seed}.bin")));
+    let path = cache_dir().map(|d| d.join(format!("{sampler}-v{CACHE_VERSION}-{tile}px-{spp}spp-seed{seed}.bin")));
     if let Some(path) = &path
         && let Ok(bytes) = std::fs::read(path)
         && bytes.len() == CACHE_MAGIC.len() + expected * size_of::<Sample>()
