@@ -48,8 +48,13 @@ fn bench_samplers() -> Result<()> {
     use crate::analysis::discrepancy::{star_discrepancy_bounds, star_discrepancy_exact};
     use crate::sampling::SampleSource;
     println!("machine: {}", machine_description());
-    println!("sample generation (tables uncached; hashed samplers: 64x64 pixels evaluated on the CPU)");
-    println!("{:<22} {:>5} {:>6} {:>10} {:>12} {:>14}", "sampler", "spp", "tile", "samples", "time ms", "ns/sample");
+    println!(
+        "sample generation (tables uncached; hashed samplers: 64x64 pixels evaluated on the CPU)"
+    );
+    println!(
+        "{:<22} {:>5} {:>6} {:>10} {:>12} {:>14}",
+        "sampler", "spp", "tile", "samples", "time ms", "ns/sample"
+    );
     for kind in SamplerKind::ALL {
         for spp in [1u32, 16, 256] {
             let start = std::time::Instant::now();
@@ -70,24 +75,48 @@ fn bench_samplers() -> Result<()> {
                 }
             };
             let ms = start.elapsed().as_secs_f64() * 1e3;
-            let tile = if tile == 0 { "-".to_string() } else { format!("{tile}x{tile}") };
-            println!("{:<22} {spp:>5} {tile:>6} {count:>10} {ms:>12.2} {:>14.1}", kind.name(), ms * 1e6 / count as f64);
+            let tile = if tile == 0 {
+                "-".to_string()
+            } else {
+                format!("{tile}x{tile}")
+            };
+            println!(
+                "{:<22} {spp:>5} {tile:>6} {count:>10} {ms:>12.2} {:>14.1}",
+                kind.name(),
+                ms * 1e6 / count as f64
+            );
         }
     }
-    println!("\n5-D star discrepancy of random points (exact: O(n^5 log n) enumeration with pruning)");
-    println!("{:>6} {:>12} {:>12} {:>12} {:>12}", "points", "exact ms", "D*", "bounds ms", "lower..upper");
+    println!(
+        "\n5-D star discrepancy of random points (exact: O(n^5 log n) enumeration with pruning)"
+    );
+    println!(
+        "{:>6} {:>12} {:>12} {:>12} {:>12}",
+        "points", "exact ms", "D*", "bounds ms", "lower..upper"
+    );
     let mut rng = crate::sampling::Pcg32::new(7, 7);
     for n in [8usize, 16, 32, 48, 64, 96] {
-        let points: Vec<Vec<f64>> = (0..n).map(|_| (0..5).map(|_| rng.next_f64()).collect()).collect();
+        let points: Vec<Vec<f64>> = (0..n)
+            .map(|_| (0..5).map(|_| rng.next_f64()).collect())
+            .collect();
         let start = std::time::Instant::now();
-        let exact = if n <= 64 { Some(star_discrepancy_exact(&points)) } else { None };
+        let exact = if n <= 64 {
+            Some(star_discrepancy_exact(&points))
+        } else {
+            None
+        };
         let exact_ms = start.elapsed().as_secs_f64() * 1e3;
         let start = std::time::Instant::now();
         let (lo, hi) = star_discrepancy_bounds(&points, 1);
         let bounds_ms = start.elapsed().as_secs_f64() * 1e3;
         match exact {
-            Some(d) => println!("{n:>6} {exact_ms:>12.1} {d:>12.5} {bounds_ms:>12.1} {lo:>6.4}..{hi:.4}"),
-            None => println!("{n:>6} {:>12} {:>12} {bounds_ms:>12.1} {lo:>6.4}..{hi:.4}", "(skipped)", "-"),
+            Some(d) => {
+                println!("{n:>6} {exact_ms:>12.1} {d:>12.5} {bounds_ms:>12.1} {lo:>6.4}..{hi:.4}")
+            }
+            None => println!(
+                "{n:>6} {:>12} {:>12} {bounds_ms:>12.1} {lo:>6.4}..{hi:.4}",
+                "(skipped)", "-"
+            ),
         }
     }
     Ok(())

@@ -187,3 +187,23 @@ fn defocused_quad_converges_to_rectangle_convolved_with_disk() {
         "stratified {stratified} vs random {e64} at 64 spp"
     );
 }
+
+#[test]
+fn half_open_shutter_exposes_half_the_motion() {
+    let text = std::fs::read_to_string(format!(
+        "{}/scenes/01-billboard-motion.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .expect("scene 1");
+    let text = text.replace("aperture = 0.0", "aperture = 0.0\nshutter = [0.0, 0.5]");
+    let scene = Scene::from_toml("half-shutter", &text).expect("valid scene");
+    let [w, h] = [128u32, 96u32];
+    let image = render_gpu(&scene, &settings(SamplerKind::Stratified, 64, [w, h]));
+    // The edge now stops at mid-screen: coverage min(1, 2x / width).
+    let expected: Vec<[f32; 3]> = (0..w * h)
+        .map(|i| [(2.0 * ((i % w) as f32 + 0.5) / w as f32).min(1.0); 3])
+        .collect();
+    let worst = max_abs_diff(&image.pixels, &expected);
+    assert!(worst <= 2.5 / 64.0, "half-shutter image off by {worst}");
+    assert!(rmse(&image.pixels, &expected) < 0.01);
+}

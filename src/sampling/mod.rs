@@ -175,7 +175,13 @@ impl SampleSource {
         Self::build(kind, spp, seed, progress, false)
     }
 
-    fn build(kind: SamplerKind, spp: u32, seed: u32, progress: &Progress, use_cache: bool) -> Result<Self> {
+    fn build(
+        kind: SamplerKind,
+        spp: u32,
+        seed: u32,
+        progress: &Progress,
+        use_cache: bool,
+    ) -> Result<Self> {
         let tile = kind.tile_size(spp);
         let table = |samples| SampleSource::Table(SampleTable { tile, spp, samples });
         Ok(match kind {

@@ -69,7 +69,11 @@ pub fn cached(
     generate: impl FnOnce() -> Vec<Sample>,
 ) -> crate::Result<Vec<Sample>> {
     let expected = (tile * tile * spp) as usize;
-    let path = cache_dir().map(|d| d.join(format!("{sampler}-v{CACHE_VERSION}-{tile}px-{spp}spp-seed{seed}.bin")));
+    let path = cache_dir().map(|d| {
+        d.join(format!(
+            "{sampler}-v{CACHE_VERSION}-{tile}px-{spp}spp-seed{seed}.bin"
+        ))
+    });
     if let Some(path) = &path
         && let Ok(bytes) = std::fs::read(path)
         && bytes.len() == CACHE_MAGIC.len() + expected * size_of::<Sample>()

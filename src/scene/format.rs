@@ -38,13 +38,15 @@ pub struct CameraSpec {
     /// Lens radius in scene units; 0 is a pinhole.
     #[serde(default)]
     pub aperture: f64,
-    /// Shutter open and close times; objects' `open`/`close` transforms apply at these times.
+    /// Shutter open and close, in animation time: the `open`/`close` transforms of objects
+    /// and the camera's `motion` are keys at times 0 and 1, and motion between them is
+    /// linear, so `[0.25, 0.75]` exposes the middle half of the movement.
     #[serde(default = "default_shutter")]
     pub shutter: [f64; 2],
     /// Camera-space depth below which nothing is visible.
     #[serde(default = "default_near")]
     pub near: f64,
-    /// Camera pose at shutter close; absent means the camera does not move.
+    /// Camera pose at animation time 1 (the pose above is time 0); absent: no motion.
     #[serde(default)]
     pub motion: Option<CameraMotion>,
 }
@@ -64,10 +66,10 @@ pub struct ObjectSpec {
     pub shape: ShapeSpec,
     #[serde(default)]
     pub material: MaterialSpec,
-    /// Transform at shutter open.
+    /// Transform at animation time 0 (shutter open with the default shutter).
     #[serde(default)]
     pub open: TransformSpec,
-    /// Transform at shutter close; absent means the object does not move.
+    /// Transform at animation time 1; absent means the object does not move.
     #[serde(default)]
     pub close: Option<TransformSpec>,
 }

@@ -91,17 +91,27 @@ impl Scene {
             materials.push(material_of(&obj.material));
             let model_open = transform_of(&obj.open);
             let model_close = obj.close.as_ref().map_or(model_open, transform_of);
-            let to_open = view_open * model_open;
-            let to_close = view_close * model_close;
+            let to_start = view_open * model_open;
+            let to_end = view_close * model_close;
+            let [t0, t1] = cam.shutter;
             let (positions, uvs, indices) = shape_mesh(&obj.shape);
             for tri in indices {
-                let corner = |k: usize, m: &DMat4| {
-                    let p = m.transform_point3(positions[tri[k] as usize]);
+                // Camera-space position at animation time t, linear between the keys.
+                let corner = |k: usize, t: f64| {
+                    let p0 = to_start.transform_point3(positions[tri[k] as usize]);
+                    let p1 = to_end.transform_point3(positions[tri[k] as usize]);
+                    let p = if t == 0.0 {
+                        p0
+                    } else if t == 1.0 {
+                        p1
+                    } else {
+                        p0.lerp(p1, t)
+                    };
                     [p.x as f32, p.y as f32, p.z as f32, 1.0]
                 };
                 triangles.push(Triangle {
-                    open: [0, 1, 2].map(|k| corner(k, &to_open)),
-                    close: [0, 1, 2].map(|k| corner(k, &to_close)),
+                    open: [0, 1, 2].map(|k| corner(k, t0)),
+                    close: [0, 1, 2].map(|k| corner(k, t1)),
                     uv: [0, 1, 2].map(|k| {
                         let uv = uvs[tri[k] as usize];
                         [uv.x as f32, uv.y as f32]
