@@ -223,7 +223,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "sampler: {sampler}, best of {} runs, times are wall clock per frame (setup+bin+raster+readback+resolve)",
         args.repeat.max(1)
     );
-    let mut best_billboard = None;
+    // The reference case per backend: 1024×768, motion + defocus, 16 spp.
+    let mut reference_rates: Vec<(String, f64)> = Vec::new();
     for backend in backends {
         let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
         let device = match &renderer {
@@ -269,21 +270,26 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                     );
                     let is_reference_case =
                         s.effects.motion && s.effects.defocus && size == [1024, 768] && spp == 16;
-                    if backend == Backend::Gpu && is_reference_case {
-                        best_billboard = Some(s.samples as f64 / secs);
+                    if is_reference_case {
+                        reference_rates.push((device.clone(), s.samples as f64 / secs));
                     }
                 }
             }
         }
     }
-    if let Some(rate) = best_billboard {
+    if !reference_rates.is_empty() {
         println!(
-            "\n1024x768 billboard, motion + defocus, 16 spp on the GPU backend: {:.1} M samples/s = {:.1}× pbrt-v4 ({:.1} M/s), {:.2}× Mitsuba 3 LLVM ({:.0} M/s, defocus only)",
+            "\n1024x768 billboard, motion + defocus, 16 spp, against pbrt-v4 ({:.1} M samples/s) and Mitsuba 3 LLVM ({:.0} M samples/s, defocus only) on the reference 2-core machine:",
+            PBRT_V4_SAMPLES_PER_S * 1e-6,
+            MITSUBA3_LLVM_SAMPLES_PER_S * 1e-6
+        );
+    }
+    for (device, rate) in reference_rates {
+        println!(
+            "  {device}: {:.1} M samples/s = {:.1}× pbrt-v4, {:.2}× Mitsuba 3",
             rate * 1e-6,
             rate / PBRT_V4_SAMPLES_PER_S,
-            PBRT_V4_SAMPLES_PER_S * 1e-6,
-            rate / MITSUBA3_LLVM_SAMPLES_PER_S,
-            MITSUBA3_LLVM_SAMPLES_PER_S * 1e-6
+            rate / MITSUBA3_LLVM_SAMPLES_PER_S
         );
     }
     Ok(())
