@@ -1,11 +1,22 @@
 //! The command line on bad input: one clear error naming what and where, a non-zero exit,
-//! and no output file left behind. Plus one good render through the CLI.
+//! and no output file left behind; and every command end to end on small inputs.
 
 use std::path::Path;
 use std::process::Command;
 
 fn strata() -> Command {
     Command::new(env!("CARGO_BIN_EXE_strata"))
+}
+
+/// Runs a command that must succeed; its stderr is the failure message otherwise.
+fn run_ok(command: &mut Command) -> std::process::Output {
+    let out = command.output().expect("run strata");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
 }
 
 const CAMERA: &str =
@@ -191,31 +202,26 @@ fn render_writes_exr_png_and_stats() {
         env!("CARGO_MANIFEST_DIR"),
         "/scenes/01-billboard-motion.toml"
     );
-    let result = strata()
-        .args([
-            "render",
-            scene,
-            "--spp",
-            "4",
-            "--width",
-            "64",
-            "--height",
-            "48",
-            "--backend",
-            "cpu",
-            "-o",
-        ])
-        .arg(&out)
-        .arg("--png")
-        .arg(&png)
-        .arg("--stats")
-        .arg(&stats)
-        .output()
-        .expect("run strata");
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
+    run_ok(
+        strata()
+            .args([
+                "render",
+                scene,
+                "--spp",
+                "4",
+                "--width",
+                "64",
+                "--height",
+                "48",
+                "--backend",
+                "cpu",
+                "-o",
+            ])
+            .arg(&out)
+            .arg("--png")
+            .arg(&png)
+            .arg("--stats")
+            .arg(&stats),
     );
     let (w, h, pixels) = strata::image_io::read_exr(&out).expect("EXR reads back");
     assert_eq!((w, h), (64, 48));
@@ -268,22 +274,14 @@ fn compare_reports_metrics_and_rejects_bad_images() {
         }
     });
     let heat = d.join("heat.png");
-    let out = strata()
-        .args([
-            "compare".as_ref(),
-            a.as_os_str(),
-            b.as_os_str(),
-            "--json".as_ref(),
-            "--heatmap".as_ref(),
-            heat.as_os_str(),
-        ])
-        .output()
-        .expect("run");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(strata().args([
+        "compare".as_ref(),
+        a.as_os_str(),
+        b.as_os_str(),
+        "--json".as_ref(),
+        "--heatmap".as_ref(),
+        heat.as_os_str(),
+    ]));
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     for metric in [
         "bpmse",
@@ -360,18 +358,13 @@ fn weights_prints_the_csf_table_and_fits_scores() {
         csv += &format!("ref.exr,t{level}.exr,{},{}\n", 10 - level, 100 - 3 * level);
     }
     std::fs::write(d.join("scores.csv"), csv).expect("csv");
-    let out = strata()
-        .args(["weights", "--fit"])
-        .arg(d.join("scores.csv"))
-        .args(["--iterations", "50"])
-        .output()
-        .expect("run");
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out = run_ok(
+        strata()
+            .args(["weights", "--fit"])
+            .arg(d.join("scores.csv"))
+            .args(["--iterations", "50"]),
     );
+    let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         text.contains("evolved") && text.contains("|ρ_s| 1.0000"),
         "{text}"
@@ -384,17 +377,12 @@ fn dither_writes_the_requested_levels() {
     let input = dir.path().join("ramp.exr");
     write_exr(&input, 64, 32, |x, _| [x as f32 / 63.0; 3]);
     let output = dir.path().join("dithered.exr");
-    let out = strata()
-        .arg("dither")
-        .arg(&input)
-        .args(["--levels", "5", "--transpose", "-o"])
-        .arg(&output)
-        .output()
-        .expect("run");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out = run_ok(
+        strata()
+            .arg("dither")
+            .arg(&input)
+            .args(["--levels", "5", "--transpose", "-o"])
+            .arg(&output),
     );
     let (w, h, pixels) = strata::image_io::read_exr(&output).expect("read");
     assert_eq!((w, h), (64, 32));

@@ -205,6 +205,18 @@ impl GpuRenderer {
         encoder.finish()
     }
 
+    /// Binds `buffers`, dispatches `workgroups` of `pipeline` and waits for it.
+    fn run_pass(
+        &self,
+        label: &str,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[(u32, &wgpu::Buffer)],
+        workgroups: (u32, u32),
+    ) -> Result<()> {
+        let bind_group = self.bind_group(label, pipeline, buffers);
+        self.submit_and_wait([self.dispatch(label, pipeline, &bind_group, workgroups)])
+    }
+
     fn submit_and_wait(
         &self,
         commands: impl IntoIterator<Item = wgpu::CommandBuffer>,
@@ -330,34 +342,23 @@ impl GpuRenderer {
 
         // setup
         let start = Instant::now();
-        let bg = self.bind_group(
+        let per_triangle = (config.triangle_workgroups.max(1), 1);
+        self.run_pass(
             "strata.setup",
             &self.pipelines.setup,
             &[(0, &frame_buffer), (1, &triangles), (2, &setups)],
-        );
-        let setup_cmd = self.dispatch(
-            "strata.setup",
-            &self.pipelines.setup,
-            &bg,
-            (config.triangle_workgroups.max(1), 1),
-        );
-        self.submit_and_wait([setup_cmd])?;
+            per_triangle,
+        )?;
         timings.setup_ms = seconds_ms(start);
 
         // bin: count, then read the counts back so the lists get their exact size.
         let start = Instant::now();
-        let count_bg = self.bind_group(
+        self.run_pass(
             "strata.bin_count",
             &self.pipelines.bin_count,
             &[(0, &frame_buffer), (1, &setups), (2, &tile_counts)],
-        );
-        let cmd = self.dispatch(
-            "strata.bin_count",
-            &self.pipelines.bin_count,
-            &count_bg,
-            (config.triangle_workgroups.max(1), 1),
-        );
-        self.submit_and_wait([cmd])?;
+            per_triangle,
+        )?;
         let counts: Vec<u32> =
             bytemuck::cast_slice(&self.read_back(&tile_counts, tiles * 4)?).to_vec();
         let entries: u64 = counts.iter().map(|&c| c as u64).sum();
@@ -403,7 +404,7 @@ impl GpuRenderer {
             "strata.bin_scatter",
             &self.pipelines.bin_scatter,
             &scatter_bg,
-            (config.triangle_workgroups.max(1), 1),
+            per_triangle,
         );
         self.submit_and_wait([scan_cmd, encoder.finish(), scatter_cmd])?;
         timings.bin_ms = seconds_ms(start);
