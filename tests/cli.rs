@@ -377,7 +377,7 @@ fn dither_writes_the_requested_levels() {
     let input = dir.path().join("ramp.exr");
     write_exr(&input, 64, 32, |x, _| [x as f32 / 63.0; 3]);
     let output = dir.path().join("dithered.exr");
-    let out = run_ok(
+    run_ok(
         strata()
             .arg("dither")
             .arg(&input)
