@@ -34,6 +34,8 @@ enum Command {
     Adapters,
     /// Render a scene to a 32-bit float linear RGB EXR.
     Render(RenderArgs),
+    /// Render a high-quality reference: padded stratified sampling at 16384 spp (study §6.3).
+    Reference(ReferenceArgs),
     /// Time the renderer on the bundled scenes and print a table.
     Bench(bench::BenchArgs),
     /// Compare a test image with a reference (EXR or PNG) by image metrics.
@@ -84,6 +86,48 @@ struct RenderArgs {
     stats: Option<PathBuf>,
 }
 
+#[derive(clap::Args)]
+struct ReferenceArgs {
+    /// Scene file (TOML).
+    scene: PathBuf,
+    #[arg(long, default_value_t = 16384)]
+    spp: u32,
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    #[arg(long, requires = "height")]
+    width: Option<u32>,
+    #[arg(long, requires = "width")]
+    height: Option<u32>,
+    #[arg(long, default_value = "gpu")]
+    backend: String,
+    #[arg(long)]
+    adapter: Option<String>,
+    #[arg(short, long)]
+    output: PathBuf,
+    #[arg(long)]
+    png: Option<PathBuf>,
+    #[arg(long)]
+    stats: Option<PathBuf>,
+}
+
+impl From<ReferenceArgs> for RenderArgs {
+    fn from(r: ReferenceArgs) -> Self {
+        RenderArgs {
+            scene: r.scene,
+            sampler: "stratified".into(),
+            spp: r.spp,
+            seed: r.seed,
+            width: r.width,
+            height: r.height,
+            backend: r.backend,
+            adapter: r.adapter,
+            output: r.output,
+            png: r.png,
+            stats: r.stats,
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
@@ -109,6 +153,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Render(args) => render(args),
+        Command::Reference(args) => render(args.into()),
         Command::Bench(args) => bench::run(&args).map_err(Into::into),
         Command::Compare(args) => compare::compare(&args),
         Command::Weights(args) => compare::weights(&args),
