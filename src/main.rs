@@ -52,16 +52,11 @@ enum Command {
     Spectrum(lab::SpectrumArgs),
 }
 
+/// What `render` and `reference` share: the scene, the frame and the outputs.
 #[derive(clap::Args)]
-struct RenderArgs {
+struct FrameArgs {
     /// Scene file (TOML).
     scene: PathBuf,
-    /// Sampling pattern: random or stratified.
-    #[arg(long, default_value = "stratified")]
-    sampler: String,
-    /// Samples per pixel.
-    #[arg(long, default_value_t = 16)]
-    spp: u32,
     #[arg(long, default_value_t = 0)]
     seed: u32,
     /// Image width (overrides the scene; the vertical field of view is kept).
@@ -87,45 +82,24 @@ struct RenderArgs {
 }
 
 #[derive(clap::Args)]
-struct ReferenceArgs {
-    /// Scene file (TOML).
-    scene: PathBuf,
-    #[arg(long, default_value_t = 16384)]
+struct RenderArgs {
+    #[command(flatten)]
+    frame: FrameArgs,
+    /// Sampling pattern (see README): random, stratified, latin, best-candidate, …
+    #[arg(long, default_value = "stratified")]
+    sampler: String,
+    /// Samples per pixel.
+    #[arg(long, default_value_t = 16)]
     spp: u32,
-    #[arg(long, default_value_t = 0)]
-    seed: u32,
-    #[arg(long, requires = "height")]
-    width: Option<u32>,
-    #[arg(long, requires = "width")]
-    height: Option<u32>,
-    #[arg(long, default_value = "gpu")]
-    backend: String,
-    #[arg(long)]
-    adapter: Option<String>,
-    #[arg(short, long)]
-    output: PathBuf,
-    #[arg(long)]
-    png: Option<PathBuf>,
-    #[arg(long)]
-    stats: Option<PathBuf>,
 }
 
-impl From<ReferenceArgs> for RenderArgs {
-    fn from(r: ReferenceArgs) -> Self {
-        RenderArgs {
-            scene: r.scene,
-            sampler: "stratified".into(),
-            spp: r.spp,
-            seed: r.seed,
-            width: r.width,
-            height: r.height,
-            backend: r.backend,
-            adapter: r.adapter,
-            output: r.output,
-            png: r.png,
-            stats: r.stats,
-        }
-    }
+#[derive(clap::Args)]
+struct ReferenceArgs {
+    #[command(flatten)]
+    frame: FrameArgs,
+    /// Samples per pixel (padded stratified, like the study's references).
+    #[arg(long, default_value_t = 16384)]
+    spp: u32,
 }
 
 fn main() -> ExitCode {
@@ -153,7 +127,11 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Render(args) => render(args),
-        Command::Reference(args) => render(args.into()),
+        Command::Reference(args) => render(RenderArgs {
+            frame: args.frame,
+            sampler: SamplerKind::Stratified.name().into(),
+            spp: args.spp,
+        }),
         Command::Bench(args) => bench::run(&args).map_err(Into::into),
         Command::Compare(args) => compare::compare(&args),
         Command::Weights(args) => compare::weights(&args),
@@ -192,11 +170,17 @@ fn list_scenes(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-fn render(args: RenderArgs) -> Result<()> {
-    let sampler: SamplerKind = args.sampler.parse()?;
+fn render(
+    RenderArgs {
+        frame: args,
+        sampler,
+        spp,
+    }: RenderArgs,
+) -> Result<()> {
+    let sampler: SamplerKind = sampler.parse()?;
     let backend: Backend = args.backend.parse()?;
     let scene = Scene::load(&args.scene)?;
-    let mut settings = RenderSettings::new(sampler, args.spp);
+    let mut settings = RenderSettings::new(sampler, spp);
     settings.seed = args.seed;
     settings.size = args.width.zip(args.height).map(|(w, h)| [w, h]);
     let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;

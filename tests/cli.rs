@@ -403,3 +403,103 @@ fn dither_writes_the_requested_levels() {
         &["--levels 1"],
     );
 }
+
+#[test]
+fn sampling_lab_commands_write_csv_figures_and_discrepancy() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let csv = d.join("samples.csv");
+    let plot = d.join("projections.png");
+    run_ok(
+        strata()
+            .args([
+                "samples",
+                "--sampler",
+                "latin",
+                "--spp",
+                "4",
+                "--pixels",
+                "3x2",
+                "--square",
+                "-o",
+            ])
+            .arg(&csv)
+            .arg("--plot")
+            .arg(&plot),
+    );
+    let text = std::fs::read_to_string(&csv).expect("csv");
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("px,py,i,x,y,t,u,v"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
+        .collect();
+    assert_eq!(rows.len(), 3 * 2 * 4);
+    for r in &rows {
+        // x, y are absolute pixel coordinates inside their pixel; u, v in the unit square.
+        assert!(r[3] >= r[0] && r[3] < r[0] + 1.0 && r[4] >= r[1] && r[4] < r[1] + 1.0);
+        assert!((0.0..1.0).contains(&r[6]) && (0.0..1.0).contains(&r[7]));
+    }
+    assert!(image::open(&plot).is_ok());
+
+    let out = run_ok(strata().args([
+        "discrepancy",
+        "--sampler",
+        "stratified",
+        "--spp",
+        "4",
+        "--tile",
+        "2",
+        "--tiles",
+        "2",
+    ]));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("exact star discrepancy"), "{text}");
+
+    let psd = d.join("psd.png");
+    run_ok(
+        strata()
+            .args([
+                "spectrum",
+                "--sampler",
+                "random",
+                "--spp",
+                "2",
+                "--pixels",
+                "8",
+                "--max-frequency",
+                "8",
+                "-o",
+            ])
+            .arg(&psd),
+    );
+    assert!(image::open(&psd).is_ok());
+    let rings = std::fs::read_to_string(d.join("psd.csv")).expect("csv");
+    assert_eq!(rings.lines().count(), 1 + 8, "one row per ring:\n{rings}");
+
+    run_fails(
+        &[
+            "samples".as_ref(),
+            "--sampler".as_ref(),
+            "poisson".as_ref(),
+            "--spp".as_ref(),
+            "4".as_ref(),
+            "-o".as_ref(),
+            csv.as_os_str(),
+        ],
+        &["unknown sampler 'poisson'"],
+    );
+    run_fails(
+        &[
+            "spectrum".as_ref(),
+            "--sampler".as_ref(),
+            "random".as_ref(),
+            "--spp".as_ref(),
+            "4".as_ref(),
+            "--dims".as_ref(),
+            "x,w".as_ref(),
+            "-o".as_ref(),
+            psd.as_os_str(),
+        ],
+        &["--dims x,w"],
+    );
+}
