@@ -14,6 +14,14 @@ pub enum Error {
     /// No usable GPU, or the GPU reported an error.
     #[error("{0}")]
     Device(String),
+    /// A render stopped early on request (`RenderSettings::stop_after_chunks`); its
+    /// checkpoint lets the next run resume.
+    #[error("stopped after {done} of {total} sample chunks; run the same command again to resume from {}", checkpoint.display())]
+    Interrupted {
+        done: u32,
+        total: u32,
+        checkpoint: PathBuf,
+    },
     /// Reading or writing a file failed.
     #[error("{}: {cause}", path.display())]
     Io {

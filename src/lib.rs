@@ -19,6 +19,7 @@
 
 pub mod analysis;
 pub mod bench;
+pub mod checkpoint;
 pub mod cpu;
 mod error;
 pub mod gpu;

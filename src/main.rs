@@ -79,6 +79,10 @@ struct FrameArgs {
     /// Write render statistics (timings per pass, samples, tests, STE) as JSON.
     #[arg(long)]
     stats: Option<PathBuf>,
+    /// Stop after N sample chunks, keeping OUTPUT.partial to resume from (GPU backend).
+    /// Every GPU render keeps that checkpoint while it runs and resumes from a matching one.
+    #[arg(long)]
+    stop_after_chunks: Option<u32>,
 }
 
 #[derive(clap::Args)]
@@ -102,11 +106,18 @@ struct ReferenceArgs {
     spp: u32,
 }
 
+/// Exit status of a render stopped by `--stop-after-chunks` (resumable, not a failure).
+const EXIT_INTERRUPTED: u8 = 3;
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
+            if let Some(interrupted @ strata::Error::Interrupted { .. }) = e.downcast_ref() {
+                eprintln!("{interrupted}");
+                return ExitCode::from(EXIT_INTERRUPTED);
+            }
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
@@ -182,6 +193,10 @@ fn render(
     let scene = Scene::load(&args.scene)?;
     let mut settings = RenderSettings::new(sampler, spp);
     settings.seed = args.seed;
+    let mut partial = args.output.clone().into_os_string();
+    partial.push(".partial");
+    settings.checkpoint = Some(partial.into());
+    settings.stop_after_chunks = args.stop_after_chunks;
     settings.size = args.width.zip(args.height).map(|(w, h)| [w, h]);
     let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
     let image = renderer.render(&scene, &settings, &Progress::terminal())?;
@@ -190,6 +205,12 @@ fn render(
         image_io::write_png(png, image.width, image.height, &image.pixels)?;
     }
     let s = &image.stats;
+    if s.resumed_chunks > 0 {
+        eprintln!(
+            "resumed from a checkpoint: {} of {} sample chunks were already done",
+            s.resumed_chunks, s.chunks
+        );
+    }
     if let Some(path) = &args.stats {
         let json = serde_json::to_string_pretty(s)?;
         image_io::write_atomically(path, |tmp| {

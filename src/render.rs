@@ -1,5 +1,6 @@
 //! The front door: render a scene with a sampler on a backend, with timings and statistics.
 
+use std::path::PathBuf;
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
@@ -40,6 +41,12 @@ pub struct RenderSettings {
     pub size: Option<[u32; 2]>,
     /// Record the nearest triangle id of every sample (tests; W·H·spp words).
     pub record_ids: bool,
+    /// Keep the running sums here while rendering and resume from a matching file (GPU
+    /// backend; the CPU oracle renders in one piece).
+    pub checkpoint: Option<PathBuf>,
+    /// Stop with [`crate::Error::Interrupted`] after this many sample chunks, leaving the
+    /// checkpoint (splits a long reference into several runs).
+    pub stop_after_chunks: Option<u32>,
 }
 
 impl RenderSettings {
@@ -50,6 +57,8 @@ impl RenderSettings {
             seed: 0,
             size: None,
             record_ids: false,
+            checkpoint: None,
+            stop_after_chunks: None,
         }
     }
 }
@@ -90,6 +99,8 @@ pub struct RenderStats {
     pub tile_list_entries: u64,
     /// GPU dispatches the samples were split into (bounded memory at any spp).
     pub chunks: u32,
+    /// Chunks taken from a checkpoint instead of rendered in this run.
+    pub resumed_chunks: u32,
     pub samples_per_second: f64,
     pub timings: Timings,
 }
@@ -113,6 +124,7 @@ impl RenderStats {
             ste: 0.0,
             tile_list_entries: 0,
             chunks: 0,
+            resumed_chunks: 0,
             samples_per_second: 0.0,
             timings: Timings::default(),
         }
@@ -196,9 +208,7 @@ impl Renderer {
         let source = SampleSource::new(settings.sampler, settings.spp, settings.seed, progress)?;
         let sample_table_ms = table_start.elapsed().as_secs_f64() * 1e3;
         let mut image = match self {
-            Renderer::Gpu(gpu) => {
-                gpu.render(&frame, &source, settings.spp, settings.record_ids, progress)?
-            }
+            Renderer::Gpu(gpu) => gpu.render(&frame, &source, settings, progress)?,
             Renderer::Cpu => {
                 crate::cpu::render(&frame, &source, settings.spp, settings.record_ids, progress)
             }

@@ -503,3 +503,53 @@ fn sampling_lab_commands_write_csv_figures_and_discrepancy() {
         &["--dims x,w"],
     );
 }
+
+#[test]
+fn reference_stops_and_resumes_through_the_cli() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("ref.exr");
+    let partial = dir.path().join("ref.exr.partial");
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/03-billboard-defocus.toml"
+    );
+    let reference = || {
+        let mut c = strata();
+        c.args([
+            "reference",
+            scene,
+            "--spp",
+            "768",
+            "--width",
+            "16",
+            "--height",
+            "12",
+            "-o",
+        ])
+        .arg(&out);
+        c
+    };
+    let stopped = reference()
+        .args(["--stop-after-chunks", "1"])
+        .output()
+        .expect("run");
+    assert_eq!(
+        stopped.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&stopped.stderr)
+    );
+    let stderr = String::from_utf8_lossy(&stopped.stderr);
+    assert!(
+        stderr.contains("stopped after 1 of 3 sample chunks") && stderr.contains("resume"),
+        "{stderr}"
+    );
+    assert!(partial.exists() && !out.exists());
+    let resumed = run_ok(&mut reference());
+    let stderr = String::from_utf8_lossy(&resumed.stderr);
+    assert!(
+        stderr.contains("1 of 3 sample chunks were already done"),
+        "{stderr}"
+    );
+    assert!(out.exists() && !partial.exists());
+}

@@ -14,8 +14,9 @@ use std::time::Instant;
 
 use wgpu::util::DeviceExt;
 
+use crate::checkpoint::{Accumulation, Checkpoint, fingerprint};
 use crate::error::{Error, Result};
-use crate::render::{Progress, RenderImage, RenderStats, Timings};
+use crate::render::{Progress, RenderImage, RenderSettings, RenderStats, Timings};
 use crate::sampling::{Sample, SampleSource};
 use bytemuck::Zeroable;
 
@@ -58,6 +59,27 @@ impl RasterVariant {
             ("RECORD_IDS", flag(self.record_ids)),
         ]
     }
+}
+
+/// Everything that determines a render's chunk sums, hashed for its checkpoint.
+fn render_key(
+    frame: &FrameGeometry,
+    source: &SampleSource,
+    spp: u32,
+    config: &RenderConfig,
+) -> u64 {
+    let uniform = config.frame_uniform(frame, source, spp);
+    let (kind, table): (u32, &[crate::sampling::Sample]) = match source {
+        SampleSource::Hashed { kind, .. } => (*kind as u32, &[]),
+        SampleSource::Table(t) => (0, &t.samples),
+    };
+    fingerprint([
+        bytemuck::bytes_of(&uniform),
+        bytemuck::cast_slice(&frame.triangles),
+        bytemuck::cast_slice(&frame.materials),
+        bytemuck::cast_slice(table),
+        &kind.to_le_bytes(),
+    ])
 }
 
 fn seconds_ms(start: Instant) -> f64 {
@@ -270,15 +292,14 @@ impl GpuRenderer {
         &mut self,
         frame: &FrameGeometry,
         source: &SampleSource,
-        spp: u32,
-        record_ids: bool,
+        settings: &RenderSettings,
         progress: &Progress,
     ) -> Result<RenderImage> {
         let scope = self
             .ctx
             .device
             .push_error_scope(wgpu::ErrorFilter::Validation);
-        let result = self.render_inner(frame, source, spp, record_ids, progress);
+        let result = self.render_inner(frame, source, settings, progress);
         let error = pollster::block_on(scope.pop());
         match (result, error) {
             (_, Some(e)) => Err(Error::Device(format!("GPU validation error: {e}"))),
@@ -290,10 +311,10 @@ impl GpuRenderer {
         &mut self,
         frame: &FrameGeometry,
         source: &SampleSource,
-        spp: u32,
-        record_ids: bool,
+        settings: &RenderSettings,
         progress: &Progress,
     ) -> Result<RenderImage> {
+        let (spp, record_ids) = (settings.spp, settings.record_ids);
         let config = RenderConfig::new(frame, spp);
         let mut timings = Timings::default();
         let max_triangles = self.ctx.limits.max_compute_workgroups_per_dimension as u64
@@ -450,10 +471,34 @@ impl GpuRenderer {
                 (8, &sample_ids),
             ],
         );
-        let mut sums = vec![[0.0f64; 3]; config.pixels as usize];
-        let (mut tests, mut hits) = (0u64, 0u64);
+        // Recorded ids live only in GPU memory, so such renders cannot resume.
+        let mut checkpoint = settings
+            .checkpoint
+            .as_deref()
+            .filter(|_| !record_ids)
+            .map(|path| Checkpoint::new(path, render_key(frame, source, spp, &config)));
+        let mut acc = checkpoint
+            .as_mut()
+            .and_then(|c| c.load(config.pixels as usize))
+            .unwrap_or_else(|| Accumulation::new(config.pixels as usize));
+        let resumed_chunks = acc.chunks_done;
         progress.start(config.chunks as u64, "gpu raster chunks");
-        for chunk in 0..config.chunks {
+        progress.inc(resumed_chunks as u64);
+        for chunk in resumed_chunks..config.chunks {
+            if let Some(limit) = settings.stop_after_chunks
+                && chunk - resumed_chunks >= limit
+            {
+                progress.finish();
+                let cp = checkpoint.as_mut().ok_or_else(|| {
+                    Error::bad_input("stopping early needs a checkpoint file to resume from")
+                })?;
+                cp.save(&acc)?;
+                return Err(Error::Interrupted {
+                    done: chunk,
+                    total: config.chunks,
+                    checkpoint: settings.checkpoint.clone().expect("checkpoint path"),
+                });
+            }
             let start = Instant::now();
             uniform.sample_offset = chunk * config.chunk_spp;
             uniform.chunk_spp = config.chunk_spp.min(spp - uniform.sample_offset);
@@ -474,17 +519,26 @@ impl GpuRenderer {
             timings.readback_ms += seconds_ms(start);
             let start = Instant::now();
             let out: &[PixelOut] = bytemuck::cast_slice(&bytes);
-            for (acc, p) in sums.iter_mut().zip(out) {
-                for (a, s) in acc.iter_mut().zip(p.sum) {
+            for (sum, p) in acc.sums.iter_mut().zip(out) {
+                for (a, s) in sum.iter_mut().zip(p.sum) {
                     *a += s as f64;
                 }
-                tests += p.tests as u64;
-                hits += p.hits as u64;
+                acc.tests += p.tests as u64;
+                acc.hits += p.hits as u64;
             }
+            acc.chunks_done = chunk + 1;
             timings.resolve_ms += seconds_ms(start);
+            if let Some(cp) = &mut checkpoint
+                && acc.chunks_done < config.chunks
+            {
+                cp.save_if_due(&acc)?;
+            }
             progress.inc(1);
         }
         progress.finish();
+        if let Some(cp) = &checkpoint {
+            cp.remove();
+        }
 
         let sample_ids = if record_ids {
             let start = Instant::now();
@@ -495,7 +549,8 @@ impl GpuRenderer {
             None
         };
         let start = Instant::now();
-        let pixels = sums
+        let pixels = acc
+            .sums
             .iter()
             .map(|s| s.map(|v| (v / spp as f64) as f32))
             .collect();
@@ -505,8 +560,9 @@ impl GpuRenderer {
             backend: "gpu".into(),
             adapter: self.ctx.info.name.clone(),
             samples: config.pixels * spp as u64,
-            sample_tests: tests,
-            hits,
+            sample_tests: acc.tests,
+            hits: acc.hits,
+            resumed_chunks,
             tile_list_entries: entries,
             chunks: config.chunks,
             timings,
