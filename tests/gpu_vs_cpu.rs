@@ -101,3 +101,56 @@ fn gpu_matches_cpu_oracle_on_the_focal_plane_with_huge_blur() {
 fn gpu_matches_cpu_oracle_on_a_static_checker() {
     compare_all_samplers("static-checker");
 }
+
+/// Thousands of small triangles over 768 tiles: every scan thread handles several tiles and
+/// every tile list many triangles, so binning (count → scan → scatter) is exercised at size.
+#[test]
+fn gpu_matches_cpu_oracle_with_thousands_of_binned_triangles() {
+    let text = r#"
+[camera]
+position = [0.0, 0.0, 5.0]
+look_at = [0.0, 0.0, 0.0]
+fov_y = 40.0
+resolution = [512, 384]
+focal_distance = 4.0
+aperture = 0.05
+
+[[object]]
+shape = { type = "quad", size = [8.0, 6.0] }
+material = { type = "checker", a = [0.2, 0.3, 0.4], b = [0.6, 0.5, 0.1], cells = 5 }
+open = { translate = [0.0, 0.0, -1.0] }
+
+[[object]]
+shape = { type = "grid", size = [3.0, 2.2], divisions = [32, 32] }
+material = { type = "gradient", from = [1.0, 0.0, 0.0], to = [0.0, 0.0, 1.0], axis = "v" }
+open = { translate = [-0.4, 0.1, 0.5], rotate = [20.0, 35.0, 10.0] }
+close = { translate = [0.5, -0.2, 0.8], rotate = [25.0, 30.0, 14.0] }
+"#;
+    let scene = strata::Scene::from_toml("binned-grid", text).expect("valid scene");
+    let mut s = settings(SamplerKind::Stratified, 1, [512, 384]);
+    s.record_ids = true;
+    let gpu = render_gpu(&scene, &s);
+    let cpu = render_cpu(&scene, &s);
+    assert!(
+        gpu.stats.tile_list_entries > 4 * 768,
+        "binning produced {} entries",
+        gpu.stats.tile_list_entries
+    );
+    let (g, c) = (gpu.sample_ids.expect("ids"), cpu.sample_ids.expect("ids"));
+    let mismatched = g.iter().zip(&c).filter(|(a, b)| a != b).count();
+    assert_eq!(
+        mismatched,
+        0,
+        "{mismatched} of {} samples hit different triangles",
+        g.len()
+    );
+    assert_eq!(gpu.stats.hits, cpu.stats.hits);
+    assert!(max_abs_diff(&gpu.pixels, &cpu.pixels) < 1e-5);
+    // Binning keeps the GPU far from brute force.
+    assert!(
+        gpu.stats.sample_tests * 20 < cpu.stats.sample_tests,
+        "STE {} vs {}",
+        gpu.stats.ste,
+        cpu.stats.ste
+    );
+}
