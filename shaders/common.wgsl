@@ -66,16 +66,22 @@ struct Sample {
     square: vec2<f32>,
 }
 
+// Time slabs of the shutter with their own pinhole bounds (TriSetup.slabs).
+const TIME_SLABS: u32 = 4u;
+
 // Written by setup: conservative raster-space bounds over the shutter and lens.
 struct TriSetup {
-    // min x, min y, max x, max y in pixels.
+    // Over the whole shutter and lens, for binning: min x, min y, max x, max y in pixels.
     bounds: vec4<f32>,
     // First and last tile, inclusive: x0, y0, x1, y1.
     tiles: vec4<u32>,
+    // Pinhole-projection bounds for t in [k/4, (k+1)/4], with slack.
+    slabs: array<vec4<f32>, 4>,
+    // Signed circle of confusion in pixels per unit lens offset, min and max over the
+    // corners: a sample at lens point l sees the triangle shifted by −l·c, c in this range.
+    coc: vec2<f32>,
     flags: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
+    _pad: u32,
 }
 
 // Written by raster for every pixel and chunk: the sum of the chunk's sample colours.

@@ -33,6 +33,8 @@ struct SampleRay {
     shear: vec2<f32>,
     t: f32,
     raster: vec2<f32>,
+    // Lens point on the unit disk (zero without defocus), for the per-sample bounds.
+    lens: vec2<f32>,
 }
 
 struct Hit {
@@ -60,7 +62,9 @@ fn sample_ray(px: u32, py: u32, s: Sample) -> SampleRay {
     var ray: SampleRay;
     ray.origin = vec2<f32>(0.0);
     ray.shear = vec2<f32>(fx, fy);
+    ray.lens = vec2<f32>(0.0);
     if DEFOCUS {
+        ray.lens = s.lens;
         ray.origin = vec2<f32>(frame.aperture * s.lens.x, frame.aperture * s.lens.y);
         // The ray meets the focal plane z = zf at (fx, fy) · zf.
         ray.shear = vec2<f32>(fx - ray.origin.x / frame.focal_distance,
@@ -69,6 +73,22 @@ fn sample_ray(px: u32, py: u32, s: Sample) -> SampleRay {
     ray.t = s.t;
     ray.raster = vec2<f32>(rx, ry);
     return ray;
+}
+
+// Cheap reject: the pinhole bounds of the sample's time slab, moved by its lens offset
+// (−l·c for c in the triangle's circle-of-confusion range, interval arithmetic).
+fn outside_bounds(ray: SampleRay, slabs: array<vec4<f32>, 4>, coc: vec2<f32>) -> bool {
+    var slab = slabs[0];
+    if MOTION {
+        let k = min(u32(ray.t * f32(TIME_SLABS)), TIME_SLABS - 1u);
+        slab = select(select(select(slabs[0], slabs[1], k == 1u), slabs[2], k == 2u), slabs[3],
+                      k == 3u);
+    }
+    let a = ray.lens * coc.x;
+    let b = ray.lens * coc.y;
+    let lo = slab.xy - max(a, b);
+    let hi = slab.zw - min(a, b);
+    return any(ray.raster < lo) || any(ray.raster > hi);
 }
 
 fn vertex_at(a: vec4<f32>, b: vec4<f32>, t: f32, moving: bool) -> vec3<f32> {
@@ -206,13 +226,13 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
         }
         for (var j = begin; j < end; j++) {
             let id = tile_lists[j];
-            let bounds = setups[id].bounds;
+            let slabs = setups[id].slabs;
+            let coc = setups[id].coc;
             let moving = (setups[id].flags & FLAG_MOVING) != 0u;
             let corners = load_corners(id);
             for (var k = 0u; k < count; k++) {
                 let ray = rays[k];
-                if ray.raster.x < bounds.x || ray.raster.y < bounds.y
-                    || ray.raster.x > bounds.z || ray.raster.y > bounds.w {
+                if outside_bounds(ray, slabs, coc) {
                     continue;
                 }
                 tests += 1u;

@@ -10,9 +10,27 @@ fn pinhole(p: vec3<f32>) -> vec2<f32> {
     return p.xy / p.z / frame.film_per_pixel + vec2<f32>(frame.half_width, frame.half_height);
 }
 
-// Circle-of-confusion radius in pixels at depth z (study §2.3): aperture · |1/z − 1/zf|.
-fn coc_radius(z: f32) -> f32 {
-    return frame.aperture * abs(1.0 / z - 1.0 / frame.focal_distance) / frame.film_per_pixel;
+// Signed circle of confusion in pixels per unit lens offset at depth z (study §2.3):
+// aperture · (1/z − 1/zf); a lens point l moves the image of a depth-z point by −l·c.
+fn signed_coc(z: f32) -> f32 {
+    return frame.aperture * (1.0 / z - 1.0 / frame.focal_distance) / frame.film_per_pixel;
+}
+
+// Bounds of the three vertices' pinhole projections over t in [t0, t1], with slack.
+fn slab_bounds(tri: Triangle, t0: f32, t1: f32) -> vec4<f32> {
+    var lo = vec2<f32>(FAR_DEPTH);
+    var hi = vec2<f32>(-FAR_DEPTH);
+    for (var k = 0u; k < 3u; k++) {
+        let a = tri.open[k].xyz;
+        let b = tri.close[k].xyz;
+        // Each vertex image moves monotonically in x and y while z > 0, so the ends of the
+        // slab bound it.
+        let p0 = pinhole(a + t0 * (b - a));
+        let p1 = pinhole(a + t1 * (b - a));
+        lo = min(lo, min(p0, p1));
+        hi = max(hi, max(p0, p1));
+    }
+    return vec4<f32>(lo - 0.5, hi + 0.5);
 }
 
 @compute @workgroup_size(64)
@@ -54,23 +72,38 @@ fn setup(@builtin(global_invocation_id) gid: vec3<u32>) {
         // pinhole projections grown by the largest circle of confusion holds every image.
         var lo = vec2<f32>(FAR_DEPTH);
         var hi = vec2<f32>(-FAR_DEPTH);
-        var coc = 0.0;
+        var coc = vec2<f32>(FAR_DEPTH, -FAR_DEPTH);
         for (var k = 0u; k < 6u; k++) {
             let p = pinhole(corners[k]);
             lo = min(lo, p);
             hi = max(hi, p);
-            coc = max(coc, coc_radius(corners[k].z));
+            let c = signed_coc(corners[k].z);
+            coc = vec2<f32>(min(coc.x, c), max(coc.y, c));
         }
-        if coc > 0.0 {
+        // Inside the triangle depth lies between the corners', and 1/z with it.
+        coc = vec2<f32>(coc.x - abs(coc.x) * 0.001, coc.y + abs(coc.y) * 0.001);
+        let radius = max(abs(coc.x), abs(coc.y));
+        if radius > 0.0 {
             flags |= FLAG_DEFOCUSED;
         }
         // Half a pixel of slack absorbs rounding in the projection.
-        let grow = coc * 1.001 + 0.5;
+        let grow = radius + 0.5;
         bounds = vec4<f32>(lo - grow, hi + grow);
+        // Tighter per-sample bounds: by time slab, shifted by the sample's lens offset.
+        for (var k = 0u; k < TIME_SLABS; k++) {
+            let t0 = f32(k) / f32(TIME_SLABS);
+            let t1 = f32(k + 1u) / f32(TIME_SLABS);
+            out.slabs[k] = slab_bounds(tri, t0, t1);
+        }
+        out.coc = coc;
     } else if !behind {
         // May reach z ≤ near during the shutter: its image is unbounded, so it gets the whole
         // screen and the raster's exact depth test decides.
         flags |= FLAG_CROSSES_NEAR | FLAG_DEFOCUSED;
+        for (var k = 0u; k < TIME_SLABS; k++) {
+            out.slabs[k] = screen;
+        }
+        out.coc = vec2<f32>(0.0);
     }
     let on_screen = bounds.x < screen.z && bounds.y < screen.w && bounds.z >= 0.0
         && bounds.w >= 0.0;

@@ -44,8 +44,10 @@ pub struct FrameUniform {
 pub struct TriSetup {
     pub bounds: [f32; 4],
     pub tiles: [u32; 4],
+    pub slabs: [[f32; 4]; 4],
+    pub coc: [f32; 2],
     pub flags: u32,
-    pub _pad: [u32; 3],
+    pub _pad: u32,
 }
 
 #[repr(C)]
