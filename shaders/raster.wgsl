@@ -14,6 +14,8 @@ override DEFOCUS: bool = true;
 // 0: samples come from the table; 1: `random`; 2: `sobol-owen` (src/sampling HashedKind).
 override HASH_SAMPLER: u32 = 1u;
 override RECORD_IDS: bool = false;
+// Per-sample reject by time slab and lens offset; off, only the tile binning bounds apply.
+override SAMPLE_BOUNDS: bool = true;
 
 // Samples per batch (see the raster loop).
 const BATCH: u32 = 8u;
@@ -232,7 +234,7 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
             let corners = load_corners(id);
             for (var k = 0u; k < count; k++) {
                 let ray = rays[k];
-                if outside_bounds(ray, slabs, coc) {
+                if SAMPLE_BOUNDS && outside_bounds(ray, slabs, coc) {
                     continue;
                 }
                 tests += 1u;

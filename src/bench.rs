@@ -228,7 +228,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     for backend in backends {
         let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
         let device = match &renderer {
-            Renderer::Gpu(gpu) => format!("gpu: {}", gpu.adapter_name()),
+            Renderer::Gpu(gpu) => format!(
+                "gpu: {}, per-sample bounds {} (${}=0/1)",
+                gpu.adapter_name(),
+                if gpu.sample_bounds() { "on" } else { "off" },
+                crate::gpu::SAMPLE_BOUNDS_ENV
+            ),
             Renderer::Cpu => format!(
                 "cpu oracle: rayon, {} threads",
                 rayon::current_num_threads()

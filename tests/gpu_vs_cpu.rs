@@ -14,8 +14,25 @@ fn compare(name: &str, sampler: SamplerKind) {
     let mut s = settings(sampler, SPP, SIZE);
     s.record_ids = true;
     s.seed = 3;
-    let gpu = render_gpu(&scene, &s);
     let cpu = render_cpu(&scene, &s);
+    for bounds in [true, false] {
+        compare_one(
+            name,
+            sampler,
+            &render_gpu_with_bounds(&scene, &s, bounds),
+            &cpu,
+            &scene,
+        );
+    }
+}
+
+fn compare_one(
+    name: &str,
+    sampler: SamplerKind,
+    gpu: &strata::RenderImage,
+    cpu: &strata::RenderImage,
+    scene: &strata::Scene,
+) {
     let gpu_ids = gpu.sample_ids.as_ref().expect("ids recorded");
     let cpu_ids = cpu.sample_ids.as_ref().expect("ids recorded");
     assert_eq!(gpu_ids.len(), cpu_ids.len());

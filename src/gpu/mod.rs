@@ -38,7 +38,12 @@ pub struct GpuRenderer {
     raster_module: wgpu::ShaderModule,
     /// Raster variants specialised per frame, compiled on first use.
     raster: HashMap<RasterVariant, wgpu::ComputePipeline>,
+    /// Per-sample time-slab and lens bounds (see raster.wgsl `SAMPLE_BOUNDS`).
+    sample_bounds: bool,
 }
+
+/// Environment variable forcing the per-sample bounds on (1) or off (0).
+pub const SAMPLE_BOUNDS_ENV: &str = "STRATA_SAMPLE_BOUNDS";
 
 /// What a raster pipeline is specialised on (WGSL `override` constants in raster.wgsl).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -47,16 +52,18 @@ struct RasterVariant {
     /// 0 for table samplers, else the `HashedKind` discriminant.
     hash_sampler: u32,
     record_ids: bool,
+    sample_bounds: bool,
 }
 
 impl RasterVariant {
-    fn constants(&self) -> [(&'static str, f64); 4] {
+    fn constants(&self) -> [(&'static str, f64); 5] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
             ("DEFOCUS", flag(self.effects.defocus)),
             ("HASH_SAMPLER", self.hash_sampler as f64),
             ("RECORD_IDS", flag(self.record_ids)),
+            ("SAMPLE_BOUNDS", flag(self.sample_bounds)),
         ]
     }
 }
@@ -120,12 +127,30 @@ impl GpuRenderer {
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(Error::Device(format!("GPU pipeline creation failed: {e}")));
         }
+        // A CPU implementation of Vulkan runs both sides of every branch under a lane mask,
+        // so rejecting a sample saves nothing there and the bounds only cost (≈ 10 % on
+        // lavapipe); on GPUs whole warps skip the exact test.
+        let sample_bounds = match std::env::var(SAMPLE_BOUNDS_ENV).as_deref() {
+            Ok("1") => true,
+            Ok("0") => false,
+            _ => ctx.info.device_type != wgpu::DeviceType::Cpu,
+        };
         Ok(Self {
             ctx,
             pipelines,
             raster_module,
             raster: HashMap::new(),
+            sample_bounds,
         })
+    }
+
+    /// Whether the raster rejects samples by per-sample (time-slab, lens) bounds.
+    pub fn sample_bounds(&self) -> bool {
+        self.sample_bounds
+    }
+
+    pub fn set_sample_bounds(&mut self, on: bool) {
+        self.sample_bounds = on;
     }
 
     pub fn adapter_name(&self) -> &str {
@@ -454,6 +479,7 @@ impl GpuRenderer {
                     SampleSource::Table(_) => 0,
                 },
                 record_ids,
+                sample_bounds: self.sample_bounds,
             })
             .clone();
         let raster_bg = self.bind_group(

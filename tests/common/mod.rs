@@ -37,8 +37,21 @@ pub fn settings(sampler: SamplerKind, spp: u32, size: [u32; 2]) -> RenderSetting
     s
 }
 
+/// Renders on the GPU with the per-sample bounds on: the riskier path for correctness,
+/// which lavapipe would otherwise leave out (see `GpuRenderer::sample_bounds`).
 pub fn render_gpu(scene: &Scene, settings: &RenderSettings) -> RenderImage {
+    render_gpu_with_bounds(scene, settings, true)
+}
+
+pub fn render_gpu_with_bounds(
+    scene: &Scene,
+    settings: &RenderSettings,
+    bounds: bool,
+) -> RenderImage {
     let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
+    if let Renderer::Gpu(g) = &mut *gpu {
+        g.set_sample_bounds(bounds);
+    }
     gpu.render(scene, settings, &Progress::hidden())
         .unwrap_or_else(|e| panic!("GPU render of {}: {e}", scene.name))
 }
