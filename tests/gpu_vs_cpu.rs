@@ -171,3 +171,36 @@ close = { translate = [0.5, -0.2, 0.8], rotate = [25.0, 30.0, 14.0] }
         cpu.stats.ste
     );
 }
+
+/// Every bundled scene parses, and the GPU agrees with the oracle on it at a small size.
+#[test]
+fn gpu_matches_cpu_oracle_on_every_bundled_scene() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes");
+    let mut paths: Vec<_> = std::fs::read_dir(dir)
+        .expect("scenes folder")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    paths.sort();
+    assert!(paths.len() >= 17, "bundled scenes: {}", paths.len());
+    for path in paths {
+        let scene = strata::Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        let [w, h] = scene.resolution();
+        let mut s = settings(SamplerKind::Stratified, 4, [w / 16, h / 16]);
+        s.record_ids = true;
+        let gpu = render_gpu(&scene, &s);
+        let cpu = render_cpu(&scene, &s);
+        let (g, c) = (gpu.sample_ids.expect("ids"), cpu.sample_ids.expect("ids"));
+        let mismatched = g.iter().zip(&c).filter(|(a, b)| a != b).count();
+        assert_eq!(
+            mismatched, 0,
+            "{}: {mismatched} samples hit different triangles",
+            scene.name
+        );
+        assert!(
+            max_abs_diff(&gpu.pixels, &cpu.pixels) < 1e-5,
+            "{}",
+            scene.name
+        );
+    }
+}
