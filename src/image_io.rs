@@ -46,10 +46,7 @@ pub fn luminance(p: [f32; 3]) -> f32 {
 /// Reads an EXR (linear) or a PNG/other 8-bit image (sRGB, decoded to linear), and rejects
 /// NaN or infinite pixels.
 pub fn read_image(path: &Path) -> Result<Image> {
-    let is_exr = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
-    let image = if is_exr {
+    let image = if is_exr(path) {
         if !path.exists() {
             return Err(Error::bad_input(format!(
                 "{}: no such file",
@@ -95,12 +92,15 @@ pub fn srgb_to_linear(v: f32) -> f32 {
     }
 }
 
+/// Whether `path` names an EXR file (by extension); other images are 8-bit sRGB.
+pub fn is_exr(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"))
+}
+
 /// Writes an image by extension: `.exr` as linear f32, anything else as an sRGB PNG.
 pub fn write_image(path: &Path, image: &Image) -> Result<()> {
-    let is_exr = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
-    if is_exr {
+    if is_exr(path) {
         write_exr(path, image.width, image.height, &image.pixels)
     } else {
         write_png(path, image.width, image.height, &image.pixels)
@@ -179,21 +179,27 @@ pub fn linear_to_srgb(v: f32) -> f32 {
     }
 }
 
+/// 8-bit sRGB code of a linear value, as a display shows it.
+pub fn srgb8(v: f32) -> u8 {
+    (linear_to_srgb(v) * 255.0 + 0.5) as u8
+}
+
 /// 8-bit sRGB bytes of a linear image (the PNG preview and the viewer's textures).
 pub fn to_srgb8(pixels: &[[f32; 3]]) -> Vec<u8> {
-    pixels
-        .iter()
-        .flat_map(|p| p.map(|v| (linear_to_srgb(v) * 255.0 + 0.5) as u8))
-        .collect()
+    pixels.iter().flat_map(|p| p.map(srgb8)).collect()
 }
 
 pub fn write_png(path: &Path, width: u32, height: u32, pixels: &[[f32; 3]]) -> Result<()> {
     check_size(path, width, height, pixels)?;
-    let bytes = to_srgb8(pixels);
+    write_rgb8_png(path, width, height, &to_srgb8(pixels))
+}
+
+/// Writes 8-bit RGB bytes, row-major, as a PNG (atomically).
+pub fn write_rgb8_png(path: &Path, width: u32, height: u32, bytes: &[u8]) -> Result<()> {
     write_atomically(path, |tmp| {
         image::save_buffer_with_format(
             tmp,
-            &bytes,
+            bytes,
             width,
             height,
             image::ExtendedColorType::Rgb8,

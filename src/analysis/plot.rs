@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use crate::error::{Error, Result};
-use crate::image_io::write_atomically;
+use crate::error::Result;
+use crate::image_io::write_rgb8_png;
 
 pub type Rgb = [u8; 3];
 pub const WHITE: Rgb = [255, 255, 255];
@@ -134,17 +134,11 @@ impl Canvas {
     }
 
     pub fn write_png(&self, path: &Path) -> Result<()> {
-        let bytes: Vec<u8> = self.pixels.concat();
-        write_atomically(path, |tmp| {
-            image::save_buffer_with_format(
-                tmp,
-                &bytes,
-                self.width as u32,
-                self.height as u32,
-                image::ExtendedColorType::Rgb8,
-                image::ImageFormat::Png,
-            )
-            .map_err(|e| Error::bad_input(format!("{}: cannot write PNG: {e}", path.display())))
-        })
+        write_rgb8_png(
+            path,
+            self.width as u32,
+            self.height as u32,
+            &self.pixels.concat(),
+        )
     }
 }

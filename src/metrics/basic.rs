@@ -2,18 +2,24 @@
 
 use super::bpmse::check_same_size;
 use crate::error::Result;
-use crate::image_io::{Image, linear_to_srgb};
+use crate::image_io::{Image, linear_to_srgb, srgb8};
 
-/// Mean over pixels and channels of the squared difference.
-pub fn mse(a: &Image, b: &Image) -> Result<f64> {
+/// Mean over pixels and channels of the squared difference of `value` of each channel.
+fn mean_squared_difference(a: &Image, b: &Image, value: impl Fn(f32) -> f64) -> Result<f64> {
     check_same_size(a, b)?;
+    let value = &value;
     let sum: f64 = a
         .pixels
         .iter()
         .zip(&b.pixels)
-        .flat_map(|(p, q)| (0..3).map(move |c| (p[c] as f64 - q[c] as f64).powi(2)))
+        .flat_map(|(p, q)| (0..3).map(move |c| (value(p[c]) - value(q[c])).powi(2)))
         .sum();
     Ok(sum / (a.pixels.len() * 3) as f64)
+}
+
+/// Mean over pixels and channels of the squared difference.
+pub fn mse(a: &Image, b: &Image) -> Result<f64> {
+    mean_squared_difference(a, b, f64::from)
 }
 
 pub fn rmse(a: &Image, b: &Image) -> Result<f64> {
@@ -25,22 +31,10 @@ pub fn psnr(a: &Image, b: &Image) -> Result<f64> {
     Ok(10.0 * (1.0 / mse(a, b)?).log10())
 }
 
-/// 8-bit sRGB code of a linear value, as a display would show it.
-pub fn srgb8(v: f32) -> u8 {
-    (linear_to_srgb(v) * 255.0 + 0.5) as u8
-}
-
 /// PSNR in dB of both images quantised to 8-bit sRGB, with peak 255: the error a viewer can
 /// see on an 8-bit display.
 pub fn psqnr(a: &Image, b: &Image) -> Result<f64> {
-    check_same_size(a, b)?;
-    let sum: f64 = a
-        .pixels
-        .iter()
-        .zip(&b.pixels)
-        .flat_map(|(p, q)| (0..3).map(move |c| (srgb8(p[c]) as f64 - srgb8(q[c]) as f64).powi(2)))
-        .sum();
-    let mse = sum / (a.pixels.len() * 3) as f64;
+    let mse = mean_squared_difference(a, b, |v| srgb8(v) as f64)?;
     Ok(10.0 * (255.0f64 * 255.0 / mse).log10())
 }
 

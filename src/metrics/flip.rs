@@ -1,10 +1,9 @@
 //! FLIP (Andersson et al. 2020) through NVIDIA's reference implementation (`nv-flip`), the
 //! outside perceptual reference: LDR FLIP on the sRGB-encoded 8-bit images.
 
-use super::basic::srgb8;
 use super::bpmse::check_same_size;
 use crate::error::Result;
-use crate::image_io::Image;
+use crate::image_io::{Image, srgb8};
 
 fn to_flip(image: &Image) -> nv_flip::FlipImageRgb8 {
     let bytes: Vec<u8> = image.pixels.iter().flat_map(|p| p.map(srgb8)).collect();

@@ -70,10 +70,7 @@ pub fn colour8(t: f32) -> [u8; 3] {
 /// Writes a heatmap: `.exr` holds the raw values (grey), anything else a colour-mapped PNG
 /// with a colour bar from 0 to the map's maximum.
 pub fn write_heatmap(path: &Path, values: &Plane) -> Result<()> {
-    let is_exr = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
-    if is_exr {
+    if image_io::is_exr(path) {
         let pixels = values.data.iter().map(|&v| [v; 3]).collect();
         return image_io::write_image(
             path,
