@@ -164,13 +164,6 @@ fn bench_metrics(repeat: u32) -> Result<()> {
     Ok(())
 }
 
-fn parse_size(s: &str) -> Result<[u32; 2]> {
-    let bad =
-        || crate::Error::bad_input(format!("--sizes {s}: expected WIDTHxHEIGHT, e.g. 1024x768"));
-    let (w, h) = s.split_once('x').ok_or_else(bad)?;
-    Ok([w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?])
-}
-
 /// CPU model and core count, for the table header.
 pub fn machine_description() -> String {
     let model = std::fs::read_to_string("/proc/cpuinfo")
@@ -197,7 +190,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let sizes: Vec<[u32; 2]> = args
         .sizes
         .iter()
-        .map(|s| parse_size(s))
+        .map(|s| crate::render::parse_size("--sizes", s))
         .collect::<Result<_>>()?;
     let backends: Vec<Backend> = args
         .backends

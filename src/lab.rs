@@ -12,21 +12,8 @@ use strata::image_io::write_atomically;
 use strata::sampling::{SampleSource, SamplerKind};
 use strata::{Error, Progress};
 
-fn parse_pixels(text: &str) -> Result<[u32; 2]> {
-    let bad = || anyhow::anyhow!("--pixels {text}: expected WIDTHxHEIGHT, e.g. 4x4");
-    let (w, h) = text.split_once('x').ok_or_else(bad)?;
-    let size = [w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?];
-    if size[0] == 0 || size[1] == 0 {
-        bail!("--pixels {text}: width and height must be ≥ 1");
-    }
-    Ok(size)
-}
-
 fn source(sampler: &str, spp: u32, seed: u32) -> Result<(SamplerKind, SampleSource)> {
     let kind: SamplerKind = sampler.parse()?;
-    if spp == 0 {
-        bail!("--spp 0: at least 1 sample per pixel");
-    }
     Ok((
         kind,
         SampleSource::new(kind, spp, seed, &Progress::terminal())?,
@@ -56,7 +43,7 @@ pub struct SamplesArgs {
 }
 
 pub fn samples(args: &SamplesArgs) -> Result<()> {
-    let size = parse_pixels(&args.pixels)?;
+    let size = strata::parse_size("--pixels", &args.pixels)?;
     let (kind, source) = source(&args.sampler, args.spp, args.seed)?;
     let samples = region_samples(&source, args.spp, [0, 0], size);
     if args.output.is_none() && args.plot.is_none() {

@@ -30,6 +30,8 @@ pub mod sampling;
 pub mod scene;
 
 pub use error::{Error, Result};
-pub use render::{Backend, Progress, RenderImage, RenderSettings, RenderStats, Renderer, Timings};
+pub use render::{
+    Backend, Progress, RenderImage, RenderSettings, RenderStats, Renderer, Timings, parse_size,
+};
 pub use sampling::SamplerKind;
 pub use scene::Scene;

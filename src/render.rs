@@ -31,6 +31,21 @@ impl std::str::FromStr for Backend {
     }
 }
 
+/// Parses `WIDTHxHEIGHT` (both ≥ 1) given to the command-line flag `flag`.
+pub fn parse_size(flag: &str, text: &str) -> Result<[u32; 2]> {
+    let bad = || {
+        crate::Error::bad_input(format!(
+            "{flag} {text}: expected WIDTHxHEIGHT with both ≥ 1, e.g. 1024x768"
+        ))
+    };
+    let (w, h) = text.split_once('x').ok_or_else(bad)?;
+    let size: [u32; 2] = [w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?];
+    if size.contains(&0) {
+        return Err(bad());
+    }
+    Ok(size)
+}
+
 /// What to render: sampler, samples per pixel, seed, optional image size override.
 #[derive(Debug, Clone)]
 pub struct RenderSettings {
@@ -197,11 +212,6 @@ impl Renderer {
         settings: &RenderSettings,
         progress: &Progress,
     ) -> Result<RenderImage> {
-        if settings.spp == 0 {
-            return Err(crate::Error::bad_input(
-                "--spp 0: at least 1 sample per pixel",
-            ));
-        }
         let start = Instant::now();
         let frame = scene.geometry(settings.size)?;
         let table_start = Instant::now();

@@ -182,6 +182,9 @@ impl SampleSource {
         progress: &Progress,
         use_cache: bool,
     ) -> Result<Self> {
+        if spp == 0 {
+            return Err(Error::bad_input("--spp 0: at least 1 sample per pixel"));
+        }
         let tile = kind.tile_size(spp);
         let table = |samples| SampleSource::Table(SampleTable { tile, spp, samples });
         Ok(match kind {
