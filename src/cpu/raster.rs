@@ -2,9 +2,7 @@
 //! (same names, same operation order) so both backends agree bit for bit.
 
 use crate::sampling::Sample;
-use crate::scene::{
-    CameraParams, MATERIAL_CHECKER, MATERIAL_GRADIENT, MATERIAL_SOLID, Material, Triangle,
-};
+use crate::scene::{CameraParams, MATERIAL_CHECKER, MATERIAL_GRADIENT, Material, Triangle};
 
 /// No triangle was hit.
 pub const NO_HIT: u32 = u32::MAX;
@@ -137,7 +135,7 @@ pub fn shade(tri: &Triangle, hit: &Hit, materials: &[Material]) -> [f32; 3] {
             let parity = ((u * cells).floor() as i32 + (v * cells).floor() as i32) & 1;
             if parity == 0 { rgb(m.a) } else { rgb(m.b) }
         }
-        MATERIAL_SOLID => rgb(m.a),
+        // MATERIAL_SOLID, as in the shader's fall-through.
         _ => rgb(m.a),
     }
 }
