@@ -1,8 +1,11 @@
 // bin: tile binning like hardware, exact at every size. bin_count counts triangles per tile,
 // bin_scan turns counts into list offsets (one workgroup, no inter-workgroup waits), and
-// bin_scatter writes triangle ids into the per-tile lists. Reads setups; writes tile lists.
+// bin_scatter writes triangle ids (local to the batch) into the per-tile lists. Reads
+// setups; writes tile lists. A triangle covering many tiles is split over workgroup y by
+// rows (`work.rows` each), so no invocation loops more than the device allows.
 
 @group(0) @binding(0) var<uniform> frame: Frame;
+@group(1) @binding(0) var<uniform> work: Pass;
 @group(0) @binding(1) var<storage, read> setups: array<TriSetup>;
 // Counts in bin_count; in bin_scatter the same binding holds each tile's write cursor.
 @group(0) @binding(2) var<storage, read_write> tile_counts: array<atomic<u32>>;
@@ -13,17 +16,26 @@
 const SCAN_THREADS: u32 = 256u;
 var<workgroup> partial: array<u32, SCAN_THREADS>;
 
+// The tile rows [begin, end) of this triangle that row group `group` handles.
+fn row_range(tiles: vec4<u32>, group: u32) -> vec2<u32> {
+    let first = group * work.rows;
+    let begin = max(tiles.y, first);
+    let end = min(tiles.w + 1u, first + work.rows);
+    return vec2<u32>(begin, max(begin, end));
+}
+
 @compute @workgroup_size(64)
 fn bin_count(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if i >= frame.triangle_count {
+    if i >= work.id_count {
         return;
     }
     let s = setups[i];
     if (s.flags & FLAG_VISIBLE) == 0u {
         return;
     }
-    for (var ty = s.tiles.y; ty <= s.tiles.w; ty++) {
+    let rows = row_range(s.tiles, gid.y);
+    for (var ty = rows.x; ty < rows.y; ty++) {
         for (var tx = s.tiles.x; tx <= s.tiles.z; tx++) {
             atomicAdd(&tile_counts[ty * frame.tiles_x + tx], 1u);
         }
@@ -65,14 +77,15 @@ fn bin_scan(@builtin(local_invocation_index) lid: u32) {
 @compute @workgroup_size(64)
 fn bin_scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if i >= frame.triangle_count {
+    if i >= work.id_count {
         return;
     }
     let s = setups[i];
     if (s.flags & FLAG_VISIBLE) == 0u {
         return;
     }
-    for (var ty = s.tiles.y; ty <= s.tiles.w; ty++) {
+    let rows = row_range(s.tiles, gid.y);
+    for (var ty = rows.x; ty < rows.y; ty++) {
         for (var tx = s.tiles.x; tx <= s.tiles.z; tx++) {
             let slot = atomicAdd(&tile_counts[ty * frame.tiles_x + tx], 1u);
             tile_lists[slot] = i;

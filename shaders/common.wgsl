@@ -22,7 +22,7 @@ struct Frame {
     height: u32,
     tiles_x: u32,
     tiles_y: u32,
-    triangle_count: u32,
+    // Samples per pixel of the whole render; the per-sample hit state holds chunk_spp.
     spp: u32,
     // First sample index and sample count of this dispatch (samples run in chunks).
     sample_offset: u32,
@@ -36,6 +36,7 @@ struct Frame {
     focal_distance: f32,
     aperture: f32,
     near: f32,
+    _pad: u32,
     background: vec4<f32>,
 }
 
@@ -84,13 +85,22 @@ struct TriSetup {
     _pad: u32,
 }
 
-// Written by raster for every pixel and chunk: the sum of the chunk's sample colours.
-struct PixelOut {
-    sum: vec4<f32>,
-    tests: u32,
-    hits: u32,
-    _pad0: u32,
-    _pad1: u32,
+// One dispatch's share of the work (group 1): every loop of an invocation is bounded by
+// these counts, which the host sizes below the device's loop budget (src/gpu/plan.rs).
+struct Pass {
+    // The triangle batch: global id of its first triangle and its triangle count.
+    id_base: u32,
+    id_count: u32,
+    // raster: the part of each tile's list this dispatch tests.
+    list_begin: u32,
+    list_count: u32,
+    // shade: the chunk samples this dispatch shades.
+    sample_begin: u32,
+    sample_count: u32,
+    // bin: tile rows per invocation (workgroup y picks which rows).
+    rows: u32,
+    // 1 on the first dispatch of a chunk that writes the state it then accumulates into.
+    fresh: u32,
 }
 
 // pcg4d (Jarzynski & Olano 2020); mirrored in src/sampling/hash.rs.

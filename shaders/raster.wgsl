@@ -1,9 +1,13 @@
-// raster: one workgroup per 16×16-pixel tile and one invocation per pixel; for each sample of
-// this chunk, test every triangle of the tile's list (box reject, then the exact watertight
-// test at the sample's time from its lens point), keep the nearest, shade it, and sum the
-// chunk's colours. Reads frame, triangles, setups, tile lists, materials, samples;
-// writes pixel_out (and sample_ids when RECORD_IDS).
-// Mirrored line by line in src/cpu/raster.rs.
+// raster: stochastic visibility in bounded dispatches. One workgroup per 16×16-pixel tile,
+// one invocation per pixel and batch of BATCH samples (workgroup z): test the samples against
+// one slice of the tile's triangle list (`work.list_begin`, `work.list_count`) and keep the
+// nearest hit per sample in `hits`, which persists across slices and triangle batches. Then
+// `shade` turns each sample's winner into a colour and sums the chunk per pixel.
+// Mirrored in src/cpu/raster.rs.
+//
+// llvmpipe (lavapipe) silently ends every loop of an invocation after 65 535 iterations in
+// total, so no loop here depends on the scene: the host sizes list slices and shaded sample
+// ranges so that each invocation stays under the device's loop budget (src/gpu/plan.rs).
 
 // Specialisation: a scene without motion or defocus compiles to a plain multisample
 // rasterizer (no per-vertex lerp, pinhole rays). Software rasterizers such as lavapipe run
@@ -17,7 +21,8 @@ override RECORD_IDS: bool = false;
 // Per-sample reject by time slab and lens offset; off, only the tile binning bounds apply.
 override SAMPLE_BOUNDS: bool = true;
 
-// Samples per batch (see the raster loop).
+// Samples per raster invocation: each triangle's data is loaded once per batch, not once per
+// sample (on a CPU-based Vulkan those per-lane gathers dominate). `RASTER_BATCH` in plan.rs.
 const BATCH: u32 = 8u;
 
 @group(0) @binding(0) var<uniform> frame: Frame;
@@ -27,8 +32,14 @@ const BATCH: u32 = 8u;
 @group(0) @binding(4) var<storage, read> tile_lists: array<u32>;
 @group(0) @binding(5) var<storage, read> materials: array<Material>;
 @group(0) @binding(6) var<storage, read> samples: array<Sample>;
-@group(0) @binding(7) var<storage, read_write> pixel_out: array<PixelOut>;
-@group(0) @binding(8) var<storage, read_write> sample_ids: array<u32>;
+// Nearest hit per chunk sample: (depth bits, global triangle id), pixel-major.
+@group(0) @binding(7) var<storage, read_write> hits: array<vec2<u32>>;
+// Per pixel: the chunk's colour sum.
+@group(0) @binding(8) var<storage, read_write> pixel_sums: array<vec4<f32>>;
+// Per pixel: exact tests and hits of the chunk.
+@group(0) @binding(9) var<storage, read_write> pixel_counts: array<atomic<u32>>;
+@group(0) @binding(10) var<storage, read_write> sample_ids: array<u32>;
+@group(1) @binding(0) var<uniform> work: Pass;
 
 struct SampleRay {
     origin: vec2<f32>,
@@ -44,6 +55,7 @@ struct Hit {
     depth: f32,
     bary: vec3<f32>,
 }
+
 
 // `table_base` is the first table entry of this pixel's tile position (table samplers).
 fn sample_at(px: u32, py: u32, table_base: u32, index: u32) -> Sample {
@@ -196,73 +208,122 @@ fn shade(id: u32, bary: vec3<f32>) -> vec3<f32> {
     return m.a.xyz;
 }
 
+struct PixelSlot {
+    valid: bool,
+    px: u32,
+    py: u32,
+    pixel: u32,
+    tile: u32,
+    table_base: u32,
+}
+
+fn pixel_slot(wg: vec3<u32>, lid: vec3<u32>) -> PixelSlot {
+    var slot: PixelSlot;
+    slot.px = wg.x * TILE_SIZE + lid.x;
+    slot.py = wg.y * TILE_SIZE + lid.y;
+    slot.valid = slot.px < frame.width && slot.py < frame.height;
+    slot.pixel = slot.py * frame.width + slot.px;
+    slot.tile = wg.y * frame.tiles_x + wg.x;
+    let n = frame.table_tile;
+    slot.table_base = ((slot.py % n) * n + slot.px % n) * frame.spp;
+    return slot;
+}
+
 @compute @workgroup_size(16, 16)
 fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
-    let px = wg.x * TILE_SIZE + lid.x;
-    let py = wg.y * TILE_SIZE + lid.y;
-    if px >= frame.width || py >= frame.height {
+    let slot = pixel_slot(wg, lid);
+    let first = wg.z * BATCH;
+    if !slot.valid || first >= frame.chunk_spp {
         return;
     }
-    let tile = wg.y * frame.tiles_x + wg.x;
-    let begin = tile_offsets[tile];
-    let end = tile_offsets[tile + 1u];
-    let pixel = py * frame.width + px;
-    let n = frame.table_tile;
-    let table_base = ((py % n) * n + px % n) * frame.spp;
-    var sum = vec3<f32>(0.0);
+    let count = min(BATCH, frame.chunk_spp - first);
+    // This dispatch's slice of the tile's list.
+    let list_begin = tile_offsets[slot.tile];
+    let list_len = tile_offsets[slot.tile + 1u] - list_begin;
+    let begin = list_begin + min(work.list_begin, list_len);
+    let end = list_begin + min(work.list_begin + work.list_count, list_len);
+    let state = slot.pixel * frame.chunk_spp + first;
+    var rays: array<SampleRay, BATCH>;
+    var best_depth: array<f32, BATCH>;
+    var best_id: array<u32, BATCH>;
+    for (var k = 0u; k < count; k++) {
+        let s = sample_at(slot.px, slot.py, slot.table_base, frame.sample_offset + first + k);
+        rays[k] = sample_ray(slot.px, slot.py, s);
+        best_depth[k] = FAR_DEPTH;
+        best_id[k] = NO_HIT;
+        if work.fresh == 0u {
+            let h = hits[state + k];
+            best_depth[k] = bitcast<f32>(h.x);
+            best_id[k] = h.y;
+        }
+    }
     var tests = 0u;
-    var hits = 0u;
-    // Samples go in batches so that each triangle's data is loaded once per batch, not once
-    // per sample: on a CPU-based Vulkan (lavapipe) those per-lane gathers dominate.
-    for (var first = 0u; first < frame.chunk_spp; first += BATCH) {
-        let count = min(BATCH, frame.chunk_spp - first);
-        var rays: array<SampleRay, BATCH>;
-        var best_depth: array<f32, BATCH>;
-        var best_id: array<u32, BATCH>;
-        var best_bary: array<vec3<f32>, BATCH>;
+    var found = 0u;
+    for (var j = begin; j < end; j++) {
+        let local = tile_lists[j];
+        let id = work.id_base + local;
+        let slabs = setups[local].slabs;
+        let coc = setups[local].coc;
+        let moving = (setups[local].flags & FLAG_MOVING) != 0u;
+        let corners = load_corners(local);
         for (var k = 0u; k < count; k++) {
-            rays[k] = sample_ray(px, py, sample_at(px, py, table_base, frame.sample_offset + first + k));
-            best_depth[k] = FAR_DEPTH;
-            best_id[k] = NO_HIT;
-            best_bary[k] = vec3<f32>(0.0);
-        }
-        for (var j = begin; j < end; j++) {
-            let id = tile_lists[j];
-            let slabs = setups[id].slabs;
-            let coc = setups[id].coc;
-            let moving = (setups[id].flags & FLAG_MOVING) != 0u;
-            let corners = load_corners(id);
-            for (var k = 0u; k < count; k++) {
-                let ray = rays[k];
-                if SAMPLE_BOUNDS && outside_bounds(ray, slabs, coc) {
-                    continue;
-                }
-                tests += 1u;
-                let hit = intersect(corners, ray, moving);
-                if hit.valid {
-                    hits += 1u;
-                    if hit.depth < best_depth[k] || (hit.depth == best_depth[k] && id < best_id[k]) {
-                        best_depth[k] = hit.depth;
-                        best_id[k] = id;
-                        best_bary[k] = hit.bary;
-                    }
-                }
+            let ray = rays[k];
+            if SAMPLE_BOUNDS && outside_bounds(ray, slabs, coc) {
+                continue;
             }
-        }
-        for (var k = 0u; k < count; k++) {
-            var rgb = frame.background.xyz;
-            if best_id[k] != NO_HIT {
-                rgb = shade(best_id[k], best_bary[k]);
-            }
-            sum += rgb;
-            if RECORD_IDS {
-                sample_ids[pixel * frame.spp + frame.sample_offset + first + k] = best_id[k];
+            tests += 1u;
+            let hit = intersect(corners, ray, moving);
+            if hit.valid {
+                found += 1u;
+                if hit.depth < best_depth[k] || (hit.depth == best_depth[k] && id < best_id[k]) {
+                    best_depth[k] = hit.depth;
+                    best_id[k] = id;
+                }
             }
         }
     }
-    var out: PixelOut;
-    out.sum = vec4<f32>(sum, 0.0);
-    out.tests = tests;
-    out.hits = hits;
-    pixel_out[pixel] = out;
+    for (var k = 0u; k < count; k++) {
+        hits[state + k] = vec2<u32>(bitcast<u32>(best_depth[k]), best_id[k]);
+    }
+    if tests > 0u {
+        atomicAdd(&pixel_counts[slot.pixel * 2u], tests);
+        atomicAdd(&pixel_counts[slot.pixel * 2u + 1u], found);
+    }
+}
+
+// Shades the samples [work.sample_begin, + work.sample_count) of each pixel whose winner lies
+// in this dispatch's triangle batch (the background with the first batch), re-running the
+// winner's exact test for its barycentrics, and adds them to the pixel's chunk sum.
+@compute @workgroup_size(16, 16)
+fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
+                 @builtin(local_invocation_id) lid: vec3<u32>) {
+    let slot = pixel_slot(wg, lid);
+    if !slot.valid {
+        return;
+    }
+    let begin = min(work.sample_begin, frame.chunk_spp);
+    let end = min(work.sample_begin + work.sample_count, frame.chunk_spp);
+    var sum = vec3<f32>(0.0);
+    for (var k = begin; k < end; k++) {
+        let id = hits[slot.pixel * frame.chunk_spp + k].y;
+        let index = frame.sample_offset + k;
+        if id == NO_HIT {
+            if work.id_base == 0u {
+                sum += frame.background.xyz;
+            }
+        } else if id >= work.id_base && id - work.id_base < work.id_count {
+            let local = id - work.id_base;
+            let ray = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base, index));
+            let moving = (setups[local].flags & FLAG_MOVING) != 0u;
+            let hit = intersect(load_corners(local), ray, moving);
+            sum += shade(local, hit.bary);
+        }
+        if RECORD_IDS && work.id_base == 0u {
+            sample_ids[slot.pixel * frame.spp + index] = id;
+        }
+    }
+    if work.fresh == 0u {
+        sum += pixel_sums[slot.pixel].xyz;
+    }
+    pixel_sums[slot.pixel] = vec4<f32>(sum, 0.0);
 }

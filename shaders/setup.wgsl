@@ -1,7 +1,8 @@
 // setup: per triangle, conservative raster bounds over the whole shutter and lens, the tile
-// range they cover, and flags. Reads frame, triangles; writes setups.
+// range they cover, and flags. Reads frame, one batch of triangles; writes setups.
 
 @group(0) @binding(0) var<uniform> frame: Frame;
+@group(1) @binding(0) var<uniform> work: Pass;
 @group(0) @binding(1) var<storage, read> triangles: array<Triangle>;
 @group(0) @binding(2) var<storage, read_write> setups: array<TriSetup>;
 
@@ -36,7 +37,7 @@ fn slab_bounds(tri: Triangle, t0: f32, t1: f32) -> vec4<f32> {
 @compute @workgroup_size(64)
 fn setup(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if i >= frame.triangle_count {
+    if i >= work.id_count {
         return;
     }
     let tri = triangles[i];

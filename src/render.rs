@@ -86,6 +86,7 @@ pub struct Timings {
     pub setup_ms: f64,
     pub bin_ms: f64,
     pub raster_ms: f64,
+    pub shade_ms: f64,
     pub readback_ms: f64,
     pub resolve_ms: f64,
     pub total_ms: f64,
@@ -112,8 +113,12 @@ pub struct RenderStats {
     pub ste: f64,
     /// Triangle references in all tile lists after binning.
     pub tile_list_entries: u64,
-    /// GPU dispatches the samples were split into (bounded memory at any spp).
+    /// Sample chunks the render was split into (bounded memory at any spp).
     pub chunks: u32,
+    /// Triangle batches (each fits one storage binding).
+    pub triangle_batches: u32,
+    /// Raster dispatches per chunk: list slices of every batch, each bounded in loop length.
+    pub raster_dispatches_per_chunk: u32,
     /// Chunks taken from a checkpoint instead of rendered in this run.
     pub resumed_chunks: u32,
     pub samples_per_second: f64,
@@ -139,6 +144,8 @@ impl RenderStats {
             ste: 0.0,
             tile_list_entries: 0,
             chunks: 0,
+            triangle_batches: 0,
+            raster_dispatches_per_chunk: 0,
             resumed_chunks: 0,
             samples_per_second: 0.0,
             timings: Timings::default(),

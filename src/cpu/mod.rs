@@ -91,6 +91,7 @@ pub fn render(
         sample_tests: samples * frame.triangles.len() as u64,
         hits,
         chunks: 1,
+        triangle_batches: 1,
         tile_list_entries: 0,
         timings: Timings {
             raster_ms,

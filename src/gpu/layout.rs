@@ -6,17 +6,12 @@ use bytemuck::{Pod, Zeroable};
 use crate::sampling::SampleSource;
 use crate::scene::FrameGeometry;
 
+use super::plan::FramePlan;
+
 /// Tile width and height in pixels; `TILE_SIZE` in `shaders/common.wgsl`.
 pub const TILE_SIZE: u32 = 16;
 /// Workgroup width of the per-triangle passes (setup, bin_count, bin_scatter).
 pub const TRIANGLE_WORKGROUP: u32 = 64;
-/// Samples one raster dispatch may take on (pixels × chunk spp): bounds the time of a
-/// dispatch, the progress granularity, and keeps per-pixel u32 counters far from overflow.
-pub const SAMPLES_PER_DISPATCH: u64 = 1 << 24;
-/// At most this many samples per pixel per dispatch, so each f32 chunk sum stays exact to
-/// ~1e-5 before it is added in f64 on the host.
-pub const MAX_CHUNK_SPP: u32 = 256;
-
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct FrameUniform {
@@ -24,7 +19,6 @@ pub struct FrameUniform {
     pub height: u32,
     pub tiles_x: u32,
     pub tiles_y: u32,
-    pub triangle_count: u32,
     pub spp: u32,
     pub sample_offset: u32,
     pub chunk_spp: u32,
@@ -36,6 +30,7 @@ pub struct FrameUniform {
     pub focal_distance: f32,
     pub aperture: f32,
     pub near: f32,
+    pub _pad: u32,
     pub background: [f32; 4],
 }
 
@@ -50,77 +45,51 @@ pub struct TriSetup {
     pub _pad: u32,
 }
 
+/// One dispatch's share of the work; `Pass` in `shaders/common.wgsl`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable)]
-pub struct PixelOut {
-    pub sum: [f32; 4],
-    pub tests: u32,
-    pub hits: u32,
-    pub _pad: [u32; 2],
+#[derive(Debug, Clone, Copy, Default, Pod, Zeroable)]
+pub struct PassParams {
+    pub id_base: u32,
+    pub id_count: u32,
+    pub list_begin: u32,
+    pub list_count: u32,
+    pub sample_begin: u32,
+    pub sample_count: u32,
+    pub rows: u32,
+    pub fresh: u32,
 }
 
-/// Sizes and counts derived once from the frame.
-#[derive(Debug, Clone, Copy)]
-pub struct RenderConfig {
-    pub tiles_x: u32,
-    pub tiles_y: u32,
-    pub pixels: u64,
-    pub chunk_spp: u32,
-    pub chunks: u32,
-    pub triangle_workgroups: u32,
-}
-
-impl RenderConfig {
-    pub fn new(frame: &FrameGeometry, spp: u32) -> Self {
-        let (w, h) = (frame.camera.width, frame.camera.height);
-        let pixels = w as u64 * h as u64;
-        let chunk_spp = (SAMPLES_PER_DISPATCH / pixels).clamp(1, MAX_CHUNK_SPP as u64) as u32;
-        let chunk_spp = chunk_spp.min(spp);
-        Self {
-            tiles_x: w.div_ceil(TILE_SIZE),
-            tiles_y: h.div_ceil(TILE_SIZE),
-            pixels,
-            chunk_spp,
-            chunks: spp.div_ceil(chunk_spp),
-            triangle_workgroups: (frame.triangles.len() as u32).div_ceil(TRIANGLE_WORKGROUP),
-        }
-    }
-
-    pub fn tiles(&self) -> u32 {
-        self.tiles_x * self.tiles_y
-    }
-
-    pub fn frame_uniform(
-        &self,
-        frame: &FrameGeometry,
-        source: &SampleSource,
-        spp: u32,
-    ) -> FrameUniform {
-        let cam = &frame.camera;
-        let (seed, table_tile) = match source {
-            SampleSource::Hashed { seed, .. } => (*seed, 1),
-            SampleSource::Table(t) => (0, t.tile),
-        };
-        let [r, g, b] = frame.background;
-        FrameUniform {
-            width: cam.width,
-            height: cam.height,
-            tiles_x: self.tiles_x,
-            tiles_y: self.tiles_y,
-            triangle_count: frame.triangles.len() as u32,
-            spp,
-            sample_offset: 0,
-            chunk_spp: self.chunk_spp,
-            seed,
-            table_tile,
-            half_width: cam.half_width,
-            half_height: cam.half_height,
-            film_per_pixel: cam.film_per_pixel,
-            focal_distance: cam.focal_distance,
-            aperture: cam.aperture,
-            near: cam.near,
-            background: [r, g, b, 0.0],
-        }
+/// The frame uniform of a render (the chunk fields are set per chunk).
+pub fn frame_uniform(
+    frame: &FrameGeometry,
+    source: &SampleSource,
+    spp: u32,
+    plan: &FramePlan,
+) -> FrameUniform {
+    let cam = &frame.camera;
+    let (seed, table_tile) = match source {
+        SampleSource::Hashed { seed, .. } => (*seed, 1),
+        SampleSource::Table(t) => (0, t.tile),
+    };
+    let [r, g, b] = frame.background;
+    FrameUniform {
+        width: cam.width,
+        height: cam.height,
+        tiles_x: plan.tiles_x,
+        tiles_y: plan.tiles_y,
+        spp,
+        sample_offset: 0,
+        chunk_spp: plan.chunk_spp,
+        seed,
+        table_tile,
+        half_width: cam.half_width,
+        half_height: cam.half_height,
+        film_per_pixel: cam.film_per_pixel,
+        focal_distance: cam.focal_distance,
+        aperture: cam.aperture,
+        near: cam.near,
+        _pad: 0,
+        background: [r, g, b, 0.0],
     }
 }
 
@@ -173,7 +142,7 @@ mod tests {
         check(
             "Frame",
             size_of::<FrameUniform>(),
-            offsets!(FrameUniform: width, height, tiles_x, tiles_y, triangle_count, spp,
+            offsets!(FrameUniform: width, height, tiles_x, tiles_y, spp,
                 sample_offset, chunk_spp, seed, table_tile, half_width,
                 half_height, film_per_pixel, focal_distance, aperture, near, background),
         );
@@ -198,9 +167,10 @@ mod tests {
             offsets!(TriSetup: bounds, tiles, flags),
         );
         check(
-            "PixelOut",
-            size_of::<PixelOut>(),
-            offsets!(PixelOut: sum, tests, hits),
+            "Pass",
+            size_of::<PassParams>(),
+            offsets!(PassParams: id_base, id_count, list_begin, list_count, sample_begin,
+                sample_count, rows, fresh),
         );
     }
 
@@ -236,5 +206,7 @@ mod tests {
     fn tile_size_matches_wgsl() {
         assert!(shaders::COMMON.contains(&format!("const TILE_SIZE: u32 = {TILE_SIZE}u;")));
         assert!(shaders::RASTER.contains(&format!("@workgroup_size({TILE_SIZE}, {TILE_SIZE})")));
+        let batch = crate::gpu::plan::RASTER_BATCH;
+        assert!(shaders::RASTER.contains(&format!("const BATCH: u32 = {batch}u;")));
     }
 }

@@ -1,10 +1,13 @@
-//! The wgpu pipeline: setup → bin (count, scan, scatter) → raster per sample chunk → resolve.
+//! The wgpu pipeline: per triangle batch setup → bin (count, scan, scatter); then per sample
+//! chunk, raster slices of every batch into the per-sample hit state, shade, and resolve.
 //!
-//! Host code owns no math the CPU oracle lacks: it uploads, dispatches, reads back, and adds
-//! the per-chunk pixel sums in f64 (the resolve), so 16384-spp references stay exact.
+//! Host code owns no math the CPU oracle lacks: it plans (src/gpu/plan.rs), uploads,
+//! dispatches, reads back, and adds the per-chunk pixel sums in f64 (the resolve), so
+//! 16384-spp references stay exact.
 
 mod context;
 pub mod layout;
+pub mod plan;
 pub mod shaders;
 
 pub use context::{ADAPTER_ENV, GpuContext, adapter_names};
@@ -22,7 +25,8 @@ use bytemuck::Zeroable;
 
 use crate::scene::{Effects, FrameGeometry, Triangle};
 
-use layout::{PixelOut, RenderConfig, TriSetup};
+use layout::{PassParams, TriSetup};
+use plan::{DeviceLimits, FramePlan, HIT_STATE_BYTES};
 
 struct Pipelines {
     setup: wgpu::ComputePipeline,
@@ -31,13 +35,51 @@ struct Pipelines {
     bin_scatter: wgpu::ComputePipeline,
 }
 
+/// The raster and shade entry points of one specialisation.
+#[derive(Clone)]
+struct RasterPipelines {
+    raster: wgpu::ComputePipeline,
+    shade: wgpu::ComputePipeline,
+}
+
+/// One triangle batch on the device, set up and binned once per render.
+struct Batch {
+    range: std::ops::Range<u32>,
+    triangles: wgpu::Buffer,
+    setups: wgpu::Buffer,
+    tile_offsets: wgpu::Buffer,
+    tile_lists: wgpu::Buffer,
+    /// Entries in the longest tile list (sets the raster slices).
+    longest_list: u32,
+    entries: u64,
+}
+
+impl Batch {
+    fn params(&self) -> PassParams {
+        PassParams {
+            id_base: self.range.start,
+            id_count: self.range.end - self.range.start,
+            ..PassParams::default()
+        }
+    }
+}
+
+/// One dispatch: pipeline, its bind groups (group 1 when it reads a `Pass`), workgroups.
+struct Dispatch<'a> {
+    pipeline: &'a wgpu::ComputePipeline,
+    resources: &'a wgpu::BindGroup,
+    work: Option<&'a wgpu::BindGroup>,
+    workgroups: (u32, u32, u32),
+}
+
 /// A GPU renderer: the device plus pipelines, compiled once and reused across frames.
 pub struct GpuRenderer {
     ctx: GpuContext,
     pipelines: Pipelines,
     raster_module: wgpu::ShaderModule,
     /// Raster variants specialised per frame, compiled on first use.
-    raster: HashMap<RasterVariant, wgpu::ComputePipeline>,
+    raster: HashMap<RasterVariant, RasterPipelines>,
+    device_limits: DeviceLimits,
     /// Per-sample time-slab and lens bounds (see raster.wgsl `SAMPLE_BOUNDS`).
     sample_bounds: bool,
 }
@@ -69,13 +111,8 @@ impl RasterVariant {
 }
 
 /// Everything that determines a render's chunk sums, hashed for its checkpoint.
-fn render_key(
-    frame: &FrameGeometry,
-    source: &SampleSource,
-    spp: u32,
-    config: &RenderConfig,
-) -> u64 {
-    let uniform = config.frame_uniform(frame, source, spp);
+fn render_key(frame: &FrameGeometry, source: &SampleSource, spp: u32, plan: &FramePlan) -> u64 {
+    let uniform = layout::frame_uniform(frame, source, spp, plan);
     let (kind, table): (u32, &[crate::sampling::Sample]) = match source {
         SampleSource::Hashed { kind, .. } => (*kind as u32, &[]),
         SampleSource::Table(t) => (0, &t.samples),
@@ -135,11 +172,13 @@ impl GpuRenderer {
             Ok("0") => false,
             _ => ctx.info.device_type != wgpu::DeviceType::Cpu,
         };
+        let device_limits = DeviceLimits::of(&ctx.limits, ctx.info.device_type);
         Ok(Self {
             ctx,
             pipelines,
             raster_module,
             raster: HashMap::new(),
+            device_limits,
             sample_bounds,
         })
     }
@@ -157,54 +196,118 @@ impl GpuRenderer {
         &self.ctx.info.name
     }
 
-    fn raster_pipeline(&mut self, variant: RasterVariant) -> &wgpu::ComputePipeline {
+    fn raster_pipelines(&mut self, variant: RasterVariant) -> &RasterPipelines {
         let device = &self.ctx.device;
         let module = &self.raster_module;
         self.raster.entry(variant).or_insert_with(|| {
             let constants = variant.constants();
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some("strata.raster"),
-                layout: None,
-                module,
-                entry_point: Some("raster"),
-                compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: &constants,
-                    ..Default::default()
-                },
-                cache: None,
-            })
+            let pipeline = |entry: &str| {
+                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(&format!("strata.{entry}")),
+                    layout: None,
+                    module,
+                    entry_point: Some(entry),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &constants,
+                        ..Default::default()
+                    },
+                    cache: None,
+                })
+            };
+            RasterPipelines {
+                raster: pipeline("raster"),
+                shade: pipeline("shade_samples"),
+            }
         })
     }
 
-    fn storage<T: bytemuck::Pod>(&self, label: &str, items: &[T], placeholder: T) -> wgpu::Buffer {
+    /// A storage buffer holding `items`, checked against the binding limit.
+    fn storage<T: bytemuck::Pod>(
+        &self,
+        label: &str,
+        unit: &str,
+        items: &[T],
+        placeholder: T,
+    ) -> Result<wgpu::Buffer> {
+        let bytes = size_of_val(items) as u64;
+        self.device_limits
+            .check_binding(label, items.len() as u64, unit, bytes)?;
         // Bindings must not be empty: an empty list gets one placeholder element.
         let one = [placeholder];
         let data: &[T] = if items.is_empty() { &one } else { items };
-        self.ctx
+        Ok(self
+            .ctx
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),
                 contents: bytemuck::cast_slice(data),
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            })
+            }))
     }
 
-    fn zeroed(&self, label: &str, size: u64, extra: wgpu::BufferUsages) -> Result<wgpu::Buffer> {
-        let limit = self.ctx.limits.max_storage_buffer_binding_size;
-        if size > limit {
-            return Err(Error::Limits(format!(
-                "{label} needs {} MiB, more than this device's {} MiB storage binding limit: \
-                 lower the resolution, the spp of recorded ids, or the blur",
-                size >> 20,
-                limit >> 20
-            )));
-        }
+    /// A zeroed storage buffer of `count` items of `item_bytes`, checked against the limit.
+    fn zeroed(
+        &self,
+        label: &str,
+        count: u64,
+        unit: &str,
+        item_bytes: u64,
+        extra: wgpu::BufferUsages,
+    ) -> Result<wgpu::Buffer> {
+        let size = count
+            .checked_mul(item_bytes)
+            .ok_or_else(|| Error::Limits(format!("{label}: {count} {unit} overflow a size")))?;
+        self.device_limits.check_binding(label, count, unit, size)?;
         Ok(self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(label),
             size: size.max(16),
             usage: wgpu::BufferUsages::STORAGE | extra,
             mapped_at_creation: false,
         }))
+    }
+
+    /// A uniform buffer with one `PassParams` slot per dispatch, at the device's alignment.
+    fn pass_table(&self, params: &[PassParams]) -> (wgpu::Buffer, u64) {
+        let align = self.ctx.limits.min_uniform_buffer_offset_alignment.max(16) as u64;
+        let stride = (size_of::<PassParams>() as u64).next_multiple_of(align);
+        let mut bytes = vec![0u8; (stride * params.len().max(1) as u64) as usize];
+        for (i, p) in params.iter().enumerate() {
+            let at = i * stride as usize;
+            bytes[at..at + size_of::<PassParams>()].copy_from_slice(bytemuck::bytes_of(p));
+        }
+        let buffer = self
+            .ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("strata.passes"),
+                contents: &bytes,
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        (buffer, stride)
+    }
+
+    /// The group-1 bind group of `pipeline` reading slot `slot` of a pass table.
+    fn pass_group(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        table: &(wgpu::Buffer, u64),
+        slot: usize,
+    ) -> wgpu::BindGroup {
+        let (buffer, stride) = table;
+        self.ctx
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("strata.pass"),
+                layout: &pipeline.get_bind_group_layout(1),
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer,
+                        offset: slot as u64 * stride,
+                        size: wgpu::BufferSize::new(size_of::<PassParams>() as u64),
+                    }),
+                }],
+            })
     }
 
     fn bind_group(
@@ -229,39 +332,35 @@ impl GpuRenderer {
             })
     }
 
-    fn dispatch(
-        &self,
-        label: &str,
-        pipeline: &wgpu::ComputePipeline,
-        bind_group: &wgpu::BindGroup,
-        workgroups: (u32, u32),
-    ) -> wgpu::CommandBuffer {
-        let mut encoder = self
-            .ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
-        {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some(label),
-                timestamp_writes: None,
-            });
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, bind_group, &[]);
-            pass.dispatch_workgroups(workgroups.0, workgroups.1, 1);
+    /// Records `dispatches` in order in one compute pass: each dispatch sees the writes of
+    /// the ones before it.
+    fn record(encoder: &mut wgpu::CommandEncoder, label: &str, dispatches: &[Dispatch]) {
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(label),
+            timestamp_writes: None,
+        });
+        for d in dispatches {
+            pass.set_pipeline(d.pipeline);
+            pass.set_bind_group(0, d.resources, &[]);
+            if let Some(work) = d.work {
+                pass.set_bind_group(1, work, &[]);
+            }
+            let (x, y, z) = d.workgroups;
+            pass.dispatch_workgroups(x, y, z);
         }
-        encoder.finish()
     }
 
-    /// Binds `buffers`, dispatches `workgroups` of `pipeline` and waits for it.
-    fn run_pass(
-        &self,
-        label: &str,
-        pipeline: &wgpu::ComputePipeline,
-        buffers: &[(u32, &wgpu::Buffer)],
-        workgroups: (u32, u32),
-    ) -> Result<()> {
-        let bind_group = self.bind_group(label, pipeline, buffers);
-        self.submit_and_wait([self.dispatch(label, pipeline, &bind_group, workgroups)])
+    fn encoder(&self, label: &str) -> wgpu::CommandEncoder {
+        self.ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) })
+    }
+
+    /// Runs `dispatches` in order and waits for them.
+    fn run(&self, label: &str, dispatches: &[Dispatch]) -> Result<()> {
+        let mut encoder = self.encoder(label);
+        Self::record(&mut encoder, label, dispatches);
+        self.submit_and_wait([encoder.finish()])
     }
 
     fn submit_and_wait(
@@ -332,6 +431,145 @@ impl GpuRenderer {
         }
     }
 
+    /// Uploads one triangle batch, sets it up and bins it into exact per-tile lists.
+    fn prepare_batch(
+        &self,
+        frame_buffer: &wgpu::Buffer,
+        plan: &FramePlan,
+        triangles: &[Triangle],
+        range: std::ops::Range<u32>,
+        timings: &mut Timings,
+    ) -> Result<Batch> {
+        let start = Instant::now();
+        let count = (range.end - range.start) as u64;
+        let batch_triangles = &triangles[range.start as usize..range.end as usize];
+        let triangles = self.storage(
+            "triangle batch",
+            "triangles",
+            batch_triangles,
+            Triangle::zeroed(),
+        )?;
+        let usage = wgpu::BufferUsages::empty();
+        let setups = self.zeroed(
+            "triangle setups",
+            count.max(1),
+            "triangles",
+            size_of::<TriSetup>() as u64,
+            usage,
+        )?;
+        let tiles = plan.tiles() as u64;
+        let copy = wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let tile_counts = self.zeroed("tile counts", tiles, "tiles", 4, copy)?;
+        let tile_offsets = self.zeroed("tile offsets", tiles + 1, "tiles", 4, copy)?;
+        let params = PassParams {
+            id_base: range.start,
+            id_count: range.end - range.start,
+            rows: plan.bin_rows,
+            ..PassParams::default()
+        };
+        let table = self.pass_table(&[params]);
+        let p = &self.pipelines;
+        let work =
+            [&p.setup, &p.bin_count, &p.bin_scatter].map(|pl| self.pass_group(pl, &table, 0));
+        let triangle_groups = (count as u32).div_ceil(layout::TRIANGLE_WORKGROUP).max(1);
+        let row_groups = plan.bin_row_groups();
+        timings.upload_ms += seconds_ms(start);
+
+        let start = Instant::now();
+        let setup_bg = self.bind_group(
+            "strata.setup",
+            &p.setup,
+            &[(0, frame_buffer), (1, &triangles), (2, &setups)],
+        );
+        self.run(
+            "strata.setup",
+            &[Dispatch {
+                pipeline: &p.setup,
+                resources: &setup_bg,
+                work: Some(&work[0]),
+                workgroups: (triangle_groups, 1, 1),
+            }],
+        )?;
+        timings.setup_ms += seconds_ms(start);
+
+        // bin: count, then read the counts back so the lists get their exact size.
+        let start = Instant::now();
+        let count_bg = self.bind_group(
+            "strata.bin_count",
+            &p.bin_count,
+            &[(0, frame_buffer), (1, &setups), (2, &tile_counts)],
+        );
+        self.run(
+            "strata.bin_count",
+            &[Dispatch {
+                pipeline: &p.bin_count,
+                resources: &count_bg,
+                work: Some(&work[1]),
+                workgroups: (triangle_groups, row_groups, 1),
+            }],
+        )?;
+        let counts: Vec<u32> =
+            bytemuck::cast_slice(&self.read_back(&tile_counts, tiles * 4)?).to_vec();
+        let entries: u64 = counts.iter().map(|&c| c as u64).sum();
+        let longest_list = counts.iter().copied().max().unwrap_or(0);
+        if entries >= u32::MAX as u64 {
+            return Err(Error::Limits(format!(
+                "tile lists: {entries} entries, more than 32-bit offsets address"
+            )));
+        }
+        let tile_lists = self.zeroed("tile lists", entries.max(1), "entries", 4, usage)?;
+        let scan_bg = self.bind_group(
+            "strata.bin_scan",
+            &p.bin_scan,
+            &[(0, frame_buffer), (2, &tile_counts), (3, &tile_offsets)],
+        );
+        let scatter_bg = self.bind_group(
+            "strata.bin_scatter",
+            &p.bin_scatter,
+            &[
+                (0, frame_buffer),
+                (1, &setups),
+                (2, &tile_counts),
+                (4, &tile_lists),
+            ],
+        );
+        let mut encoder = self.encoder("strata.bin");
+        Self::record(
+            &mut encoder,
+            "strata.bin_scan",
+            &[Dispatch {
+                pipeline: &p.bin_scan,
+                resources: &scan_bg,
+                work: None,
+                workgroups: (1, 1, 1),
+            }],
+        );
+        // The scatter pass uses the counts buffer as per-tile write cursors, starting at each
+        // tile's offset.
+        encoder.copy_buffer_to_buffer(&tile_offsets, 0, &tile_counts, 0, tiles * 4);
+        Self::record(
+            &mut encoder,
+            "strata.bin_scatter",
+            &[Dispatch {
+                pipeline: &p.bin_scatter,
+                resources: &scatter_bg,
+                work: Some(&work[2]),
+                workgroups: (triangle_groups, row_groups, 1),
+            }],
+        );
+        self.submit_and_wait([encoder.finish()])?;
+        timings.bin_ms += seconds_ms(start);
+        Ok(Batch {
+            range,
+            triangles,
+            setups,
+            tile_offsets,
+            tile_lists,
+            longest_list,
+            entries,
+        })
+    }
+
     fn render_inner(
         &mut self,
         frame: &FrameGeometry,
@@ -340,177 +578,210 @@ impl GpuRenderer {
         progress: &Progress,
     ) -> Result<RenderImage> {
         let (spp, record_ids) = (settings.spp, settings.record_ids);
-        let config = RenderConfig::new(frame, spp);
+        let hash_sampler = match source {
+            SampleSource::Hashed { kind, .. } => *kind as u32,
+            SampleSource::Table(_) => 0,
+        };
+        let plan = FramePlan::new(
+            frame.camera.width,
+            frame.camera.height,
+            frame.triangles.len() as u64,
+            spp,
+            record_ids,
+            hash_sampler,
+            &self.device_limits,
+        )?;
         let mut timings = Timings::default();
-        let max_triangles = self.ctx.limits.max_compute_workgroups_per_dimension as u64
-            * layout::TRIANGLE_WORKGROUP as u64;
-        if frame.triangles.len() as u64 > max_triangles {
-            return Err(Error::Limits(format!(
-                "{} triangles: this device dispatches at most {max_triangles} per pass",
-                frame.triangles.len()
-            )));
-        }
 
-        // Upload.
+        // Upload what every batch shares.
         let start = Instant::now();
-        let mut uniform = config.frame_uniform(frame, source, spp);
+        let mut uniform = layout::frame_uniform(frame, source, spp, &plan);
         let device = &self.ctx.device;
         let frame_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("strata.frame"),
             contents: bytemuck::bytes_of(&uniform),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
-        let triangles = self.storage("strata.triangles", &frame.triangles, Triangle::zeroed());
-        let materials = self.storage("strata.materials", &frame.materials, Zeroable::zeroed());
+        let materials = self.storage(
+            "materials",
+            "materials",
+            &frame.materials,
+            Zeroable::zeroed(),
+        )?;
         let table: &[Sample] = match source {
             SampleSource::Table(t) => &t.samples,
             SampleSource::Hashed { .. } => &[],
         };
-        let samples = self.storage("strata.samples", table, Zeroable::zeroed());
-        let tri_count = frame.triangles.len().max(1) as u64;
-        let setups = self.zeroed(
-            "strata.setup.triangles",
-            tri_count * size_of::<TriSetup>() as u64,
+        let samples = self.storage("sample table", "samples", table, Zeroable::zeroed())?;
+        let pixels = plan.pixels;
+        let read = wgpu::BufferUsages::COPY_SRC;
+        let hits = self.zeroed(
+            "per-sample hit state",
+            pixels * plan.chunk_spp as u64,
+            "samples",
+            HIT_STATE_BYTES,
             wgpu::BufferUsages::empty(),
         )?;
-        let tiles = config.tiles() as u64;
-        let tile_counts = self.zeroed(
-            "strata.bin.counts",
-            tiles * 4,
-            wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        let pixel_sums = self.zeroed("pixel sums", pixels, "pixels", 16, read)?;
+        let pixel_counts = self.zeroed(
+            "pixel counts",
+            pixels * 2,
+            "counters",
+            4,
+            read | wgpu::BufferUsages::COPY_DST,
         )?;
-        let tile_offsets = self.zeroed(
-            "strata.bin.offsets",
-            (tiles + 1) * 4,
-            wgpu::BufferUsages::COPY_SRC,
-        )?;
+        let id_words = if record_ids { pixels * spp as u64 } else { 1 };
+        let sample_ids = self.zeroed("recorded sample ids", id_words, "samples", 4, read)?;
         timings.upload_ms = seconds_ms(start);
 
-        // setup
-        let start = Instant::now();
-        let per_triangle = (config.triangle_workgroups.max(1), 1);
-        self.run_pass(
-            "strata.setup",
-            &self.pipelines.setup,
-            &[(0, &frame_buffer), (1, &triangles), (2, &setups)],
-            per_triangle,
-        )?;
-        timings.setup_ms = seconds_ms(start);
-
-        // bin: count, then read the counts back so the lists get their exact size.
-        let start = Instant::now();
-        self.run_pass(
-            "strata.bin_count",
-            &self.pipelines.bin_count,
-            &[(0, &frame_buffer), (1, &setups), (2, &tile_counts)],
-            per_triangle,
-        )?;
-        let counts: Vec<u32> =
-            bytemuck::cast_slice(&self.read_back(&tile_counts, tiles * 4)?).to_vec();
-        let entries: u64 = counts.iter().map(|&c| c as u64).sum();
-        if entries >= u32::MAX as u64 {
+        let mut batches = Vec::with_capacity(plan.batches.len());
+        for range in &plan.batches {
+            batches.push(self.prepare_batch(
+                &frame_buffer,
+                &plan,
+                &frame.triangles,
+                range.clone(),
+                &mut timings,
+            )?);
+        }
+        let entries: u64 = batches.iter().map(|b| b.entries).sum();
+        let longest: u64 = batches.iter().map(|b| b.longest_list as u64).sum();
+        // Per-pixel test counters are u32 per chunk.
+        if longest * plan.chunk_spp as u64 >= u32::MAX as u64 {
             return Err(Error::Limits(format!(
-                "tile lists need {entries} entries, more than 32-bit offsets can address: \
-                 lower the resolution or the blur"
+                "a tile holds {longest} triangles: {} samples per pixel per chunk would                  overflow the per-pixel test counters",
+                plan.chunk_spp
             )));
         }
-        let tile_lists = self.zeroed(
-            "strata.bin.lists",
-            entries.max(1) * 4,
-            wgpu::BufferUsages::empty(),
-        )?;
-        let scan_bg = self.bind_group(
-            "strata.bin_scan",
-            &self.pipelines.bin_scan,
-            &[(0, &frame_buffer), (2, &tile_counts), (3, &tile_offsets)],
-        );
-        let scan_cmd = self.dispatch(
-            "strata.bin_scan",
-            &self.pipelines.bin_scan,
-            &scan_bg,
-            (1, 1),
-        );
-        // The scatter pass uses the counts buffer as per-tile write cursors, starting at each
-        // tile's offset.
-        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("strata.bin.cursors"),
-        });
-        encoder.copy_buffer_to_buffer(&tile_offsets, 0, &tile_counts, 0, tiles * 4);
-        let scatter_bg = self.bind_group(
-            "strata.bin_scatter",
-            &self.pipelines.bin_scatter,
-            &[
-                (0, &frame_buffer),
-                (1, &setups),
-                (2, &tile_counts),
-                (4, &tile_lists),
-            ],
-        );
-        let scatter_cmd = self.dispatch(
-            "strata.bin_scatter",
-            &self.pipelines.bin_scatter,
-            &scatter_bg,
-            per_triangle,
-        );
-        self.submit_and_wait([scan_cmd, encoder.finish(), scatter_cmd])?;
-        timings.bin_ms = seconds_ms(start);
 
-        // raster, one dispatch per sample chunk; resolve adds the chunk sums in f64.
-        let pixel_out = self.zeroed(
-            "strata.raster.pixels",
-            config.pixels * size_of::<PixelOut>() as u64,
-            wgpu::BufferUsages::COPY_SRC,
-        )?;
-        let id_words = if record_ids {
-            config.pixels * spp as u64
-        } else {
-            1
-        };
-        let sample_ids = self.zeroed(
-            "strata.raster.sample_ids",
-            id_words * 4,
-            wgpu::BufferUsages::COPY_SRC,
-        )?;
-        let pipeline = self
-            .raster_pipeline(RasterVariant {
+        let pipelines = self
+            .raster_pipelines(RasterVariant {
                 effects: frame.effects,
-                hash_sampler: match source {
-                    SampleSource::Hashed { kind, .. } => *kind as u32,
-                    SampleSource::Table(_) => 0,
-                },
+                hash_sampler,
                 record_ids,
                 sample_bounds: self.sample_bounds,
             })
             .clone();
-        let raster_bg = self.bind_group(
-            "strata.raster",
-            &pipeline,
-            &[
-                (0, &frame_buffer),
-                (1, &triangles),
-                (2, &setups),
-                (3, &tile_offsets),
-                (4, &tile_lists),
-                (5, &materials),
-                (6, &samples),
-                (7, &pixel_out),
-                (8, &sample_ids),
-            ],
-        );
+        // The dispatches of one chunk: raster slices of every batch, then shading per batch
+        // and sample range. The first of each kind starts the chunk's state afresh.
+        let mut raster_params = Vec::new();
+        let mut shade_params = Vec::new();
+        for (b, batch) in batches.iter().enumerate() {
+            for slice in 0..plan.raster_slices(batch.longest_list) {
+                raster_params.push((
+                    b,
+                    PassParams {
+                        list_begin: slice * plan.raster_slice,
+                        list_count: plan.raster_slice,
+                        fresh: raster_params.is_empty() as u32,
+                        ..batch.params()
+                    },
+                ));
+            }
+            for d in 0..plan.shade_dispatches() {
+                shade_params.push((
+                    b,
+                    PassParams {
+                        sample_begin: d * plan.shade_samples,
+                        sample_count: plan.shade_samples,
+                        fresh: shade_params.is_empty() as u32,
+                        ..batch.params()
+                    },
+                ));
+            }
+        }
+        if raster_params.is_empty() {
+            // No triangle lands on screen: one empty slice still writes the background state.
+            raster_params.push((
+                0,
+                PassParams {
+                    fresh: 1,
+                    ..PassParams::default()
+                },
+            ));
+        }
+        let raster_table = self.pass_table(&raster_params.iter().map(|p| p.1).collect::<Vec<_>>());
+        let shade_table = self.pass_table(&shade_params.iter().map(|p| p.1).collect::<Vec<_>>());
+        let raster_work: Vec<_> = (0..raster_params.len())
+            .map(|i| self.pass_group(&pipelines.raster, &raster_table, i))
+            .collect();
+        let shade_work: Vec<_> = (0..shade_params.len())
+            .map(|i| self.pass_group(&pipelines.shade, &shade_table, i))
+            .collect();
+        let raster_bgs: Vec<_> = batches
+            .iter()
+            .map(|batch| {
+                self.bind_group(
+                    "strata.raster",
+                    &pipelines.raster,
+                    &[
+                        (0, &frame_buffer),
+                        (1, &batch.triangles),
+                        (2, &batch.setups),
+                        (3, &batch.tile_offsets),
+                        (4, &batch.tile_lists),
+                        (6, &samples),
+                        (7, &hits),
+                        (9, &pixel_counts),
+                    ],
+                )
+            })
+            .collect();
+        let shade_bgs: Vec<_> = batches
+            .iter()
+            .map(|batch| {
+                self.bind_group(
+                    "strata.shade",
+                    &pipelines.shade,
+                    &[
+                        (0, &frame_buffer),
+                        (1, &batch.triangles),
+                        (2, &batch.setups),
+                        (5, &materials),
+                        (6, &samples),
+                        (7, &hits),
+                        (8, &pixel_sums),
+                        (10, &sample_ids),
+                    ],
+                )
+            })
+            .collect();
+        let tiles = (plan.tiles_x, plan.tiles_y);
+        let raster_dispatches: Vec<Dispatch> = raster_params
+            .iter()
+            .zip(&raster_work)
+            .map(|(&(b, _), work)| Dispatch {
+                pipeline: &pipelines.raster,
+                resources: &raster_bgs[b],
+                work: Some(work),
+                workgroups: (tiles.0, tiles.1, plan.raster_sample_groups()),
+            })
+            .collect();
+        let shade_dispatches: Vec<Dispatch> = shade_params
+            .iter()
+            .zip(&shade_work)
+            .map(|(&(b, _), work)| Dispatch {
+                pipeline: &pipelines.shade,
+                resources: &shade_bgs[b],
+                work: Some(work),
+                workgroups: (tiles.0, tiles.1, 1),
+            })
+            .collect();
+
         // Recorded ids live only in GPU memory, so such renders cannot resume.
         let mut checkpoint = settings
             .checkpoint
             .as_deref()
             .filter(|_| !record_ids)
-            .map(|path| Checkpoint::new(path, render_key(frame, source, spp, &config)));
+            .map(|path| Checkpoint::new(path, render_key(frame, source, spp, &plan)));
         let mut acc = checkpoint
             .as_mut()
-            .and_then(|c| c.load(config.pixels as usize))
-            .unwrap_or_else(|| Accumulation::new(config.pixels as usize));
+            .and_then(|c| c.load(pixels as usize))
+            .unwrap_or_else(|| Accumulation::new(pixels as usize));
         let resumed_chunks = acc.chunks_done;
-        progress.start(config.chunks as u64, "gpu raster chunks");
+        progress.start(plan.chunks as u64, "gpu raster chunks");
         progress.inc(resumed_chunks as u64);
-        for chunk in resumed_chunks..config.chunks {
+        for chunk in resumed_chunks..plan.chunks {
             if let Some(limit) = settings.stop_after_chunks
                 && chunk - resumed_chunks >= limit
             {
@@ -521,41 +792,46 @@ impl GpuRenderer {
                 cp.save(&acc)?;
                 return Err(Error::Interrupted {
                     done: chunk,
-                    total: config.chunks,
+                    total: plan.chunks,
                     checkpoint: settings.checkpoint.clone().expect("checkpoint path"),
                 });
             }
             let start = Instant::now();
-            uniform.sample_offset = chunk * config.chunk_spp;
-            uniform.chunk_spp = config.chunk_spp.min(spp - uniform.sample_offset);
+            uniform.sample_offset = chunk * plan.chunk_spp;
+            uniform.chunk_spp = plan.chunk_spp.min(spp - uniform.sample_offset);
             self.ctx
                 .queue
                 .write_buffer(&frame_buffer, 0, bytemuck::bytes_of(&uniform));
-            let cmd = self.dispatch(
-                "strata.raster",
-                &pipeline,
-                &raster_bg,
-                (config.tiles_x, config.tiles_y),
-            );
-            self.submit_and_wait([cmd])?;
+            let mut encoder = self.encoder("strata.raster");
+            encoder.clear_buffer(&pixel_counts, 0, None);
+            Self::record(&mut encoder, "strata.raster", &raster_dispatches);
+            self.submit_and_wait([encoder.finish()])?;
             timings.raster_ms += seconds_ms(start);
 
             let start = Instant::now();
-            let bytes = self.read_back(&pixel_out, config.pixels * size_of::<PixelOut>() as u64)?;
+            self.run("strata.shade", &shade_dispatches)?;
+            timings.shade_ms += seconds_ms(start);
+
+            let start = Instant::now();
+            let sums = self.read_back(&pixel_sums, pixels * 16)?;
+            let counts = self.read_back(&pixel_counts, pixels * 8)?;
             timings.readback_ms += seconds_ms(start);
             let start = Instant::now();
-            let out: &[PixelOut] = bytemuck::cast_slice(&bytes);
-            for (sum, p) in acc.sums.iter_mut().zip(out) {
-                for (a, s) in sum.iter_mut().zip(p.sum) {
-                    *a += s as f64;
+            let sums: &[[f32; 4]] = bytemuck::cast_slice(&sums);
+            for (acc_sum, sum) in acc.sums.iter_mut().zip(sums) {
+                for (a, s) in acc_sum.iter_mut().zip(sum) {
+                    *a += *s as f64;
                 }
-                acc.tests += p.tests as u64;
-                acc.hits += p.hits as u64;
+            }
+            let counts: &[[u32; 2]] = bytemuck::cast_slice(&counts);
+            for c in counts {
+                acc.tests += c[0] as u64;
+                acc.hits += c[1] as u64;
             }
             acc.chunks_done = chunk + 1;
             timings.resolve_ms += seconds_ms(start);
             if let Some(cp) = &mut checkpoint
-                && acc.chunks_done < config.chunks
+                && acc.chunks_done < plan.chunks
             {
                 cp.save_if_due(&acc)?;
             }
@@ -585,12 +861,14 @@ impl GpuRenderer {
         let stats = RenderStats {
             backend: "gpu".into(),
             adapter: self.ctx.info.name.clone(),
-            samples: config.pixels * spp as u64,
+            samples: plan.pixels * spp as u64,
             sample_tests: acc.tests,
             hits: acc.hits,
             resumed_chunks,
             tile_list_entries: entries,
-            chunks: config.chunks,
+            chunks: plan.chunks,
+            triangle_batches: batches.len() as u32,
+            raster_dispatches_per_chunk: raster_dispatches.len() as u32,
             timings,
             ..RenderStats::new(frame)
         };

@@ -92,6 +92,17 @@ pub enum ShapeSpec {
     },
 }
 
+impl ShapeSpec {
+    /// Triangles the shape tessellates into.
+    pub fn triangle_count(&self) -> u64 {
+        match self {
+            ShapeSpec::Quad { .. } => 2,
+            ShapeSpec::Grid { divisions, .. } => 2 * divisions[0] as u64 * divisions[1] as u64,
+            ShapeSpec::Mesh { indices, .. } => indices.len() as u64,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, tag = "type", rename_all = "lowercase")]
 pub enum MaterialSpec {
@@ -167,6 +178,10 @@ fn default_scale() -> [f64; 3] {
 
 /// Resolution limit: keeps every per-pixel buffer index inside u32.
 pub const MAX_RESOLUTION: u32 = 16384;
+/// Most cells of one grid shape (two triangles each).
+pub const MAX_GRID_CELLS: u64 = 1 << 23;
+/// Most triangles of a whole scene.
+pub const MAX_SCENE_TRIANGLES: u64 = 1 << 24;
 
 /// Collects the first problem found, phrased as `field = value: reason`.
 struct Checker<'a> {
@@ -238,23 +253,11 @@ impl SceneFile {
                 "close must not be before open",
             ));
         }
-        if !is_valid_view(cam.position, cam.look_at, cam.up) {
-            return Err(check.fail(
-                "camera.look_at",
-                format!("{:?}", cam.look_at),
-                "must differ from camera.position and not lie along camera.up",
-            ));
-        }
+        view_basis(&check, "camera", cam.position, cam.look_at, cam.up)?;
         if let Some(m) = &cam.motion {
             check.finite("camera.motion.position", &m.position)?;
             check.finite("camera.motion.look_at", &m.look_at)?;
-            if !is_valid_view(m.position, m.look_at, cam.up) {
-                return Err(check.fail(
-                    "camera.motion.look_at",
-                    format!("{:?}", m.look_at),
-                    "must differ from camera.motion.position and not lie along camera.up",
-                ));
-            }
+            view_basis(&check, "camera.motion", m.position, m.look_at, cam.up)?;
         }
         for (i, obj) in self.objects.iter().enumerate() {
             obj.validate(&check, &format!("object[{i}]"))?;
@@ -269,11 +272,13 @@ impl ObjectSpec {
             ShapeSpec::Quad { size } => positive_size(check, &format!("{at}.shape.size"), size)?,
             ShapeSpec::Grid { size, divisions } => {
                 positive_size(check, &format!("{at}.shape.size"), size)?;
-                if divisions[0] == 0 || divisions[1] == 0 || divisions[0] * divisions[1] > 1 << 20 {
+                // Counted in u64: [65536, 65536] must not wrap to 0 cells.
+                let cells = divisions[0] as u64 * divisions[1] as u64;
+                if divisions[0] == 0 || divisions[1] == 0 || cells > MAX_GRID_CELLS {
                     return Err(check.fail(
                         &format!("{at}.shape.divisions"),
                         format!("{divisions:?}"),
-                        "each must be ≥ 1 with at most 2^20 cells",
+                        &format!("each must be ≥ 1 with at most {MAX_GRID_CELLS} cells"),
                     ));
                 }
             }
@@ -352,7 +357,53 @@ fn colour(check: &Checker, field: &str, c: &[f64; 3]) -> Result<()> {
 }
 
 /// A view direction must exist and must not be parallel to `up`.
-fn is_valid_view(position: [f64; 3], look_at: [f64; 3], up: [f64; 3]) -> bool {
+/// Fails unless the pose `at` (camera or camera.motion) has a well-defined basis, naming the
+/// field at fault.
+fn view_basis(
+    check: &Checker,
+    at: &str,
+    position: [f64; 3],
+    look_at: [f64; 3],
+    up: [f64; 3],
+) -> Result<()> {
+    match camera_basis(position, look_at, up) {
+        Ok(_) => Ok(()),
+        Err("look_at") => Err(check.fail(
+            &format!("{at}.look_at"),
+            format!("{look_at:?}"),
+            &format!("must differ from {at}.position {position:?} by a finite vector"),
+        )),
+        Err("up") => Err(check.fail("camera.up", format!("{up:?}"), "must be non-zero")),
+        Err(_) => Err(check.fail(
+            "camera.up",
+            format!("{up:?}"),
+            &format!(
+                "must not be parallel to the view direction from {at}.position to {at}.look_at"
+            ),
+        )),
+    }
+}
+
+/// The camera's right, down and forward axes, or why there are none: the basis is built
+/// from rescaled vectors, so huge but finite inputs neither overflow nor collapse it.
+pub(crate) fn camera_basis(
+    position: [f64; 3],
+    look_at: [f64; 3],
+    up: [f64; 3],
+) -> std::result::Result<[glam::DVec3; 3], &'static str> {
+    let unit = |v: glam::DVec3| {
+        let scale = v.abs().max_element();
+        (scale > 0.0 && scale.is_finite()).then(|| (v / scale).normalize())
+    };
     let view = glam::DVec3::from(look_at) - glam::DVec3::from(position);
-    view.length() > 0.0 && view.cross(glam::DVec3::from(up)).length() > 0.0
+    let forward = unit(view).ok_or("look_at")?;
+    let up = unit(glam::DVec3::from(up)).ok_or("up")?;
+    let side = forward.cross(up);
+    // Parallel (or nearly: the basis would lose its precision) view and up.
+    if side.length().is_nan() || side.length() <= 1e-9 {
+        return Err("parallel");
+    }
+    let right = side.normalize();
+    let down = forward.cross(right);
+    Ok([right, down, forward])
 }

@@ -4,8 +4,8 @@ mod format;
 mod geometry;
 
 pub use format::{
-    CameraMotion, CameraSpec, GradientAxis, MAX_RESOLUTION, MaterialSpec, ObjectSpec, SceneFile,
-    ShapeSpec, TransformSpec,
+    CameraMotion, CameraSpec, GradientAxis, MAX_GRID_CELLS, MAX_RESOLUTION, MAX_SCENE_TRIANGLES,
+    MaterialSpec, ObjectSpec, SceneFile, ShapeSpec, TransformSpec,
 };
 pub use geometry::{
     CameraParams, Effects, FrameGeometry, MATERIAL_CHECKER, MATERIAL_GRADIENT, MATERIAL_SOLID,
@@ -84,7 +84,19 @@ impl Scene {
             None => view_open,
         };
 
-        let mut triangles = Vec::new();
+        let count: u64 = self
+            .file
+            .objects
+            .iter()
+            .map(|o| o.shape.triangle_count())
+            .sum();
+        if count > MAX_SCENE_TRIANGLES {
+            return Err(Error::Limits(format!(
+                "{}: {count} triangles, more than the {MAX_SCENE_TRIANGLES} a scene may have",
+                self.name
+            )));
+        }
+        let mut triangles = Vec::with_capacity(count as usize);
         let mut materials = Vec::new();
         for obj in &self.file.objects {
             let material = materials.len() as u32;
@@ -127,10 +139,10 @@ impl Scene {
 }
 
 /// Camera space: x right, y down (like pixel rows), z forward along the view direction.
+/// The pose was validated with the same basis (`camera_basis`).
 fn world_to_camera(position: DVec3, look_at: DVec3, up: DVec3) -> DMat4 {
-    let forward = (look_at - position).normalize();
-    let right = forward.cross(up).normalize();
-    let down = forward.cross(right);
+    let [right, down, forward] = format::camera_basis(position.into(), look_at.into(), up.into())
+        .expect("validated camera pose");
     // Rows of the rotation are the camera axes.
     let rotation = DMat4::from_cols(
         glam::DVec4::new(right.x, down.x, forward.x, 0.0),

@@ -1,0 +1,309 @@
+//! How a frame is cut into GPU work that every device finishes correctly.
+//!
+//! Three limits shape the plan, and each is checked here, before any buffer exists, with an
+//! error naming the quantity, its value and the limit:
+//! - **Storage bindings** (`max_storage_buffer_binding_size`, 128 MiB on lavapipe): triangles
+//!   go in batches whose buffers fit; samples go in chunks whose per-sample hit state fits.
+//! - **Loop iterations per invocation**: llvmpipe ends every loop of one shader invocation
+//!   after 65 535 iterations in total (gallivm `LP_MAX_TGSI_LOOP_ITERATIONS`), silently. Every
+//!   loop in the shaders is bounded by counts this plan sets — triangles per raster slice,
+//!   samples per shade dispatch, tile rows per binning invocation — so an invocation's
+//!   iterations stay under [`loop_budget`] whatever the scene.
+//! - **Dispatch size** (`max_compute_workgroups_per_dimension`).
+
+use std::ops::Range;
+
+use crate::error::{Error, Result};
+
+use super::layout::{TILE_SIZE, TRIANGLE_WORKGROUP, TriSetup};
+use crate::scene::Triangle;
+
+/// llvmpipe's limit on the loop iterations of one invocation (all loops together).
+pub const LLVMPIPE_LOOP_LIMIT: u64 = 65_535;
+/// Samples per raster invocation (`BATCH` in raster.wgsl).
+pub const RASTER_BATCH: u32 = 8;
+/// Samples one chunk may hold (pixels × chunk spp): bounds a chunk's time and the progress
+/// granularity; the per-sample state may lower it further.
+pub const SAMPLES_PER_CHUNK: u64 = 1 << 24;
+/// At most this many samples per pixel per chunk, so each f32 chunk sum stays exact to
+/// ~1e-5 before it is added in f64 on the host.
+pub const MAX_CHUNK_SPP: u32 = 256;
+/// Bytes of hit state per chunk sample: depth bits and triangle id.
+pub const HIT_STATE_BYTES: u64 = 8;
+/// Largest triangle count a frame may have (32-bit ids with NO_HIT reserved; host memory).
+pub const MAX_TRIANGLES: u64 = crate::scene::MAX_SCENE_TRIANGLES;
+/// Threads of the one-workgroup tile scan (`SCAN_THREADS` in bin.wgsl).
+const SCAN_THREADS: u64 = 256;
+
+/// Loop iterations the shaders may run per invocation on a device: half of llvmpipe's limit
+/// on CPU implementations of Vulkan (room for loops a compiler adds), and a bound on a single
+/// dispatch's length elsewhere (GPUs have no such limit, but drivers time out long dispatches).
+pub fn loop_budget(device_type: wgpu::DeviceType) -> u64 {
+    match device_type {
+        wgpu::DeviceType::Cpu => LLVMPIPE_LOOP_LIMIT / 2,
+        _ => 1 << 18,
+    }
+}
+
+/// Loop iterations one sample's generation costs in the shader: `sobol-owen` walks up to 32
+/// bits of its index for each of its three Sobol' pairs; the others have no loop.
+pub fn sample_loop_iterations(hash_sampler: u32) -> u64 {
+    if hash_sampler == crate::sampling::HashedKind::SobolOwen as u32 {
+        3 * 32
+    } else {
+        0
+    }
+}
+
+/// The device numbers a plan depends on.
+#[derive(Debug, Clone, Copy)]
+pub struct DeviceLimits {
+    pub max_binding: u64,
+    pub max_workgroups: u32,
+    pub loop_budget: u64,
+}
+
+impl DeviceLimits {
+    pub fn of(limits: &wgpu::Limits, device_type: wgpu::DeviceType) -> Self {
+        Self {
+            max_binding: limits
+                .max_storage_buffer_binding_size
+                .min(limits.max_buffer_size),
+            max_workgroups: limits.max_compute_workgroups_per_dimension,
+            loop_budget: loop_budget(device_type),
+        }
+    }
+
+    /// Fails unless a buffer of `bytes` for `what` fits one storage binding.
+    pub fn check_binding(&self, what: &str, count: u64, unit: &str, bytes: u64) -> Result<()> {
+        if bytes > self.max_binding {
+            return Err(Error::Limits(format!(
+                "{what}: {count} {unit} need {} MiB, more than this device's storage binding \
+                 limit of {} MiB",
+                bytes.div_ceil(1 << 20),
+                self.max_binding >> 20
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The frame's division into triangle batches, sample chunks and bounded dispatches.
+#[derive(Debug, Clone)]
+pub struct FramePlan {
+    pub tiles_x: u32,
+    pub tiles_y: u32,
+    pub pixels: u64,
+    pub chunk_spp: u32,
+    pub chunks: u32,
+    /// Global triangle id ranges, each small enough for one storage binding.
+    pub batches: Vec<Range<u32>>,
+    /// Tile rows one binning invocation handles.
+    pub bin_rows: u32,
+    /// Tile-list entries one raster invocation tests.
+    pub raster_slice: u32,
+    /// Samples per pixel one shade dispatch handles.
+    pub shade_samples: u32,
+    pub loop_budget: u64,
+}
+
+impl FramePlan {
+    pub fn new(
+        width: u32,
+        height: u32,
+        triangles: u64,
+        spp: u32,
+        record_ids: bool,
+        hash_sampler: u32,
+        device: &DeviceLimits,
+    ) -> Result<Self> {
+        if triangles > MAX_TRIANGLES {
+            return Err(Error::Limits(format!(
+                "{triangles} triangles: strata renders at most {MAX_TRIANGLES} per frame"
+            )));
+        }
+        let pixels = width as u64 * height as u64;
+        let tiles_x = width.div_ceil(TILE_SIZE);
+        let tiles_y = height.div_ceil(TILE_SIZE);
+        let tiles = tiles_x as u64 * tiles_y as u64;
+        let budget = device.loop_budget;
+
+        // Per-pixel buffers and recorded ids.
+        device.check_binding("pixel sums", pixels, "pixels", pixels * 16)?;
+        device.check_binding(
+            "per-sample hit state",
+            pixels,
+            "pixels at 1 sample each",
+            pixels * HIT_STATE_BYTES,
+        )?;
+        if record_ids {
+            let ids = pixels * spp as u64;
+            device.check_binding("recorded sample ids", ids, "samples", ids * 4)?;
+        }
+        let state_spp = device.max_binding / (pixels * HIT_STATE_BYTES);
+        let chunk_spp = (SAMPLES_PER_CHUNK / pixels)
+            .min(state_spp)
+            .clamp(1, MAX_CHUNK_SPP as u64)
+            .min(spp as u64) as u32;
+
+        // Dispatch sizes.
+        let most_groups = device.max_workgroups as u64;
+        if tiles_x as u64 > most_groups || tiles_y as u64 > most_groups {
+            return Err(Error::Limits(format!(
+                "image of {width}×{height} needs {tiles_x}×{tiles_y} tiles, more than this \
+                 device's {most_groups} workgroups per dispatch dimension"
+            )));
+        }
+        // The scan loops twice over its share of the tiles.
+        if tiles.div_ceil(SCAN_THREADS) * 2 + 64 > budget {
+            return Err(Error::Limits(format!(
+                "image of {width}×{height} has {tiles} tiles, more than the tile scan handles \
+                 within this device's loop budget of {budget} iterations"
+            )));
+        }
+        let bin_rows = (budget / (tiles_x as u64 + 1)).clamp(1, tiles_y as u64) as u32;
+
+        // Triangle batches: the triangle and setup buffers of a batch fit one binding, and a
+        // batch fits one dispatch.
+        let per_triangle = size_of::<Triangle>().max(size_of::<TriSetup>()) as u64;
+        let batch = (device.max_binding / per_triangle)
+            .min(most_groups * TRIANGLE_WORKGROUP as u64)
+            .max(1);
+        let batches = (0..triangles.div_ceil(batch))
+            .map(|b| (b * batch) as u32..((b + 1) * batch).min(triangles) as u32)
+            .collect();
+
+        // Raster: sample generation and state for a batch of samples, then the slice of
+        // triangles times (1 + the batch's inner loop).
+        let g = sample_loop_iterations(hash_sampler);
+        let batch_overhead = RASTER_BATCH as u64 * (g + 2) + 16;
+        let raster_slice = budget.saturating_sub(batch_overhead) / (RASTER_BATCH as u64 + 1);
+        // Shade: each sample regenerates its ray.
+        let shade_samples = budget.saturating_sub(16) / (g + 2);
+        if raster_slice == 0 || shade_samples == 0 {
+            return Err(Error::Limits(format!(
+                "this device's loop budget of {budget} iterations cannot hold one batch of \
+                 {RASTER_BATCH} samples"
+            )));
+        }
+        Ok(Self {
+            tiles_x,
+            tiles_y,
+            pixels,
+            chunk_spp,
+            chunks: spp.div_ceil(chunk_spp),
+            batches,
+            bin_rows,
+            raster_slice: raster_slice.min(u32::MAX as u64) as u32,
+            shade_samples: shade_samples.min(MAX_CHUNK_SPP as u64) as u32,
+            loop_budget: budget,
+        })
+    }
+
+    pub fn tiles(&self) -> u32 {
+        self.tiles_x * self.tiles_y
+    }
+
+    /// Workgroups along y of a binning dispatch (row groups).
+    pub fn bin_row_groups(&self) -> u32 {
+        self.tiles_y.div_ceil(self.bin_rows)
+    }
+
+    /// Workgroups along z of a raster dispatch (sample batches of a chunk).
+    pub fn raster_sample_groups(&self) -> u32 {
+        self.chunk_spp.div_ceil(RASTER_BATCH)
+    }
+
+    /// Raster slices a batch needs so that its longest tile list is covered.
+    pub fn raster_slices(&self, longest_list: u32) -> u32 {
+        longest_list.div_ceil(self.raster_slice)
+    }
+
+    /// Shade dispatches per batch and chunk.
+    pub fn shade_dispatches(&self) -> u32 {
+        self.chunk_spp.div_ceil(self.shade_samples)
+    }
+
+    /// Loop iterations of the busiest raster invocation (for tests and documentation).
+    pub fn raster_iterations(&self, hash_sampler: u32) -> u64 {
+        let b = RASTER_BATCH as u64;
+        b * (sample_loop_iterations(hash_sampler) + 2) + self.raster_slice as u64 * (b + 1)
+    }
+
+    /// Loop iterations of the busiest shade invocation.
+    pub fn shade_iterations(&self, hash_sampler: u32) -> u64 {
+        self.shade_samples as u64 * (sample_loop_iterations(hash_sampler) + 2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lavapipe() -> DeviceLimits {
+        DeviceLimits {
+            max_binding: 128 << 20,
+            max_workgroups: 65_535,
+            loop_budget: LLVMPIPE_LOOP_LIMIT / 2,
+        }
+    }
+
+    #[test]
+    fn every_invocation_stays_under_the_loop_budget() {
+        let device = lavapipe();
+        for hash in [0, 1, 2] {
+            for (w, h, spp) in [(1, 1, 1), (16, 12, 256), (1024, 768, 16), (2048, 2048, 1)] {
+                let plan = FramePlan::new(w, h, 1000, spp, false, hash, &device).expect("plan");
+                assert!(plan.raster_iterations(hash) <= device.loop_budget);
+                assert!(plan.shade_iterations(hash) + 16 <= device.loop_budget);
+                assert!(plan.bin_rows as u64 * (plan.tiles_x as u64 + 1) <= device.loop_budget);
+                assert!(
+                    plan.raster_slice >= 1000,
+                    "slices stay useful: {}",
+                    plan.raster_slice
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn large_meshes_split_into_batches_that_fit_a_binding() {
+        let device = lavapipe();
+        let plan = FramePlan::new(64, 48, 4 << 20, 4, false, 0, &device).expect("plan");
+        assert!(plan.batches.len() >= 4);
+        assert_eq!(plan.batches.first().map(|b| b.start), Some(0));
+        assert_eq!(plan.batches.last().map(|b| b.end), Some(4 << 20));
+        for pair in plan.batches.windows(2) {
+            assert_eq!(pair[0].end, pair[1].start);
+        }
+        for b in &plan.batches {
+            let n = (b.end - b.start) as u64;
+            assert!(n * size_of::<Triangle>() as u64 <= device.max_binding);
+            assert!(n * size_of::<TriSetup>() as u64 <= device.max_binding);
+        }
+    }
+
+    #[test]
+    fn chunks_fit_the_hit_state_binding() {
+        let device = lavapipe();
+        let plan = FramePlan::new(1024, 768, 2, 16384, false, 1, &device).expect("plan");
+        assert!(plan.pixels * plan.chunk_spp as u64 * HIT_STATE_BYTES <= device.max_binding);
+        assert_eq!(plan.chunks, 16384u32.div_ceil(plan.chunk_spp));
+    }
+
+    #[test]
+    fn limits_are_named_in_errors() {
+        let device = lavapipe();
+        let too_many = FramePlan::new(16, 16, MAX_TRIANGLES + 1, 1, false, 0, &device);
+        assert!(format!("{}", too_many.expect_err("cap")).contains("triangles"));
+        let ids = FramePlan::new(1024, 1024, 2, 64, true, 0, &device);
+        let text = format!("{}", ids.expect_err("ids too big"));
+        assert!(
+            text.contains("recorded sample ids") && text.contains("128 MiB"),
+            "{text}"
+        );
+        let huge = FramePlan::new(16384, 16384, 2, 1, false, 0, &device);
+        let text = format!("{}", huge.expect_err("image too big"));
+        assert!(text.contains("268435456 pixels"), "{text}");
+    }
+}
