@@ -4,7 +4,6 @@
 const TILE_SIZE: u32 = 16u;
 const NO_HIT: u32 = 0xffffffffu;
 const FAR_DEPTH: f32 = 3.40282347e38;
-const QUARTER_PI: f32 = 0.78539816339744830962;
 
 // TriSetup.flags
 const FLAG_VISIBLE: u32 = 1u;
@@ -122,23 +121,84 @@ fn unit_float(h: u32) -> f32 {
     return f32(h >> 8u) * (1.0 / 16777216.0);
 }
 
-// Concentric square-to-disk map (Shirley & Chiu), study §3.8; mirrored in src/sampling/disk.rs.
-fn concentric_disk(u: f32, v: f32) -> vec2<f32> {
-    let a = 2.0 * u - 1.0;
-    let b = 2.0 * v - 1.0;
-    if a == 0.0 && b == 0.0 {
+// Concentric square-to-disk map (Shirley & Chiu), study §3.8, in integer arithmetic so
+// that every device gives the CPU's lens points bit for bit (sin, cos and division may
+// differ in their last bits between devices; integer ops and one f32 product of exactly
+// representable values do not). Mirrored in src/sampling/disk.rs.
+const QUARTER_PI_Q30: u32 = 843314857u;
+const ONE_Q30: u32 = 1073741824u;
+
+// floor(a * b / 2^30) for a, b <= 2^30, from 16-bit limbs (WGSL has no 64-bit integers).
+fn mul_q30(a: u32, b: u32) -> u32 {
+    let a1 = a >> 16u;
+    let a0 = a & 0xffffu;
+    let b1 = b >> 16u;
+    let b0 = b & 0xffffu;
+    let hi = a1 * b1;
+    let mid = a1 * b0 + a0 * b1;
+    let lo = a0 * b0;
+    return hi * 4u + (mid >> 14u) + (((mid & 0x3fffu) + (lo >> 16u)) >> 14u);
+}
+
+// floor(n * 2^28 / d) for n <= d < 2^25: long division, 7 bits a step.
+fn ratio_q28(n: u32, d: u32) -> u32 {
+    var q = n / d;
+    var r = n % d;
+    r <<= 7u;
+    q = (q << 7u) | (r / d);
+    r %= d;
+    r <<= 7u;
+    q = (q << 7u) | (r / d);
+    r %= d;
+    r <<= 7u;
+    q = (q << 7u) | (r / d);
+    r %= d;
+    r <<= 7u;
+    q = (q << 7u) | (r / d);
+    return q;
+}
+
+fn horner_q30(t2: u32, d: vec4<u32>, last: u32) -> u32 {
+    var y = ONE_Q30 - mul_q30(t2 / d.x, ONE_Q30);
+    y = ONE_Q30 - mul_q30(t2 / d.y, y);
+    y = ONE_Q30 - mul_q30(t2 / d.z, y);
+    y = ONE_Q30 - mul_q30(t2 / d.w, y);
+    return ONE_Q30 - mul_q30(t2 / last, y);
+}
+
+fn q30_to_f32(v: u32) -> f32 {
+    return f32((v + 32u) >> 6u) * (1.0 / 16777216.0);
+}
+
+// cos and sin of pi/4 * x for x = x_q28 / 2^28 in [0, 1], rounded to 24 bits.
+fn cos_sin(x_q28: u32) -> vec2<f32> {
+    let theta = mul_q30(QUARTER_PI_Q30, x_q28 << 2u);
+    let t2 = mul_q30(theta, theta);
+    let c = horner_q30(t2, vec4<u32>(90u, 56u, 30u, 12u), 2u);
+    let s = mul_q30(theta, horner_q30(t2, vec4<u32>(110u, 72u, 42u, 20u), 6u));
+    return vec2<f32>(q30_to_f32(c), q30_to_f32(s));
+}
+
+// The map of (u, v) = (hu >> 8, hv >> 8) / 2^24, the top 24 bits of two hash values.
+fn concentric_disk_bits(hu: u32, hv: u32) -> vec2<f32> {
+    let a = 2 * i32(hu >> 8u) - 16777216;
+    let b = 2 * i32(hv >> 8u) - 16777216;
+    if a == 0 && b == 0 {
         return vec2<f32>(0.0);
     }
-    var r: f32;
-    var phi: f32;
-    if abs(a) > abs(b) {
-        r = a;
-        phi = QUARTER_PI * (b / a);
-    } else {
-        r = b;
-        phi = 2.0 * QUARTER_PI - QUARTER_PI * (a / b);
+    let scale = 1.0 / 16777216.0;
+    let ua = u32(abs(a));
+    let ub = u32(abs(b));
+    // The sign of the ratio b/a (or a/b), which the sine takes.
+    let negative = (a < 0) != (b < 0);
+    if ua > ub {
+        let cs = cos_sin(ratio_q28(ub, ua));
+        let r = f32(a) * scale;
+        return vec2<f32>(r * cs.x, r * select(cs.y, -cs.y, negative));
     }
-    return vec2<f32>(r * cos(phi), r * sin(phi));
+    let cs = cos_sin(ratio_q28(ua, ub));
+    let r = f32(b) * scale;
+    return vec2<f32>(r * select(cs.y, -cs.y, negative), r * cs.x);
 }
 
 // The `random` sampler: independent hash values per dimension; mirrored in src/sampling/mod.rs.
@@ -150,7 +210,7 @@ fn random_sample(px: u32, py: u32, index: u32, seed: u32) -> Sample {
     s.y = unit_float(h0.y);
     s.t = unit_float(h0.z);
     s.alpha = unit_float(h1.y);
-    s.lens = concentric_disk(unit_float(h0.w), unit_float(h1.x));
+    s.lens = concentric_disk_bits(h0.w, h1.x);
     s.square = vec2<f32>(unit_float(h0.w), unit_float(h1.x));
     return s;
 }
@@ -220,6 +280,6 @@ fn sobol_owen_sample(px: u32, py: u32, index: u32, seed: u32) -> Sample {
     s.t = unit_float(ta.x);
     s.alpha = unit_float(ta.y);
     s.square = vec2<f32>(unit_float(uv.x), unit_float(uv.y));
-    s.lens = concentric_disk(s.square.x, s.square.y);
+    s.lens = concentric_disk_bits(uv.x, uv.y);
     return s;
 }

@@ -327,3 +327,19 @@ fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
     }
     pixel_sums[slot.pixel] = vec4<f32>(sum, 0.0);
 }
+
+// Samples `frame.sample_offset + z` of every pixel as the raster sees them, for the test that
+// every backend generates identical samples.
+@group(0) @binding(11) var<storage, read_write> dumped: array<Sample>;
+
+@compute @workgroup_size(16, 16)
+fn dump_samples(@builtin(workgroup_id) wg: vec3<u32>,
+                @builtin(local_invocation_id) lid: vec3<u32>) {
+    let slot = pixel_slot(wg, lid);
+    if !slot.valid {
+        return;
+    }
+    let index = frame.sample_offset + wg.z;
+    dumped[slot.pixel * frame.chunk_spp + wg.z] = sample_at(slot.px, slot.py, slot.table_base,
+                                                            index);
+}

@@ -21,7 +21,6 @@ fn compare(name: &str, sampler: SamplerKind) {
             sampler,
             &render_gpu_with_bounds(&scene, &s, bounds),
             &cpu,
-            &scene,
         );
     }
 }
@@ -31,7 +30,6 @@ fn compare_one(
     sampler: SamplerKind,
     gpu: &strata::RenderImage,
     cpu: &strata::RenderImage,
-    scene: &strata::Scene,
 ) {
     let gpu_ids = gpu.sample_ids.as_ref().expect("ids recorded");
     let cpu_ids = cpu.sample_ids.as_ref().expect("ids recorded");
@@ -39,17 +37,11 @@ fn compare_one(
     let mismatched: Vec<usize> = (0..gpu_ids.len())
         .filter(|&i| gpu_ids[i] != cpu_ids[i])
         .collect();
-    // Hashed samplers map (u, v) to the lens with sin/cos, whose last bits differ between GPU
-    // and CPU, so a sample lying within an ulp of an edge may land on the other side there.
-    let allowed = if sampler.is_hashed() && scene.geometry(None).expect("geometry").effects.defocus
-    {
-        gpu_ids.len() / 10_000
-    } else {
-        0
-    };
+    // Every sampler gives both backends the same samples bit for bit (hashed ones included:
+    // their lens map is integer arithmetic), so no sample may differ.
     assert!(
-        mismatched.len() <= allowed,
-        "{name} ({sampler}): {} of {} samples hit different triangles (allowed {allowed}); first at sample {:?}: gpu {:?} cpu {:?}",
+        mismatched.is_empty(),
+        "{name} ({sampler}): {} of {} samples hit different triangles; first at sample {:?}: gpu {:?} cpu {:?}",
         mismatched.len(),
         gpu_ids.len(),
         mismatched.first(),

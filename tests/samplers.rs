@@ -2,9 +2,11 @@
 //! stratification, (0, 2)-net elementary intervals, standard positions, the disk map, and
 //! discrepancy and distance sanity.
 
-use strata::Progress;
+mod common;
+
 use strata::analysis::discrepancy::star_discrepancy_exact;
 use strata::sampling::{Sample, SampleSource, SamplerKind, concentric_disk, standard_positions};
+use strata::{Progress, Renderer};
 
 fn source(kind: SamplerKind, spp: u32, seed: u32) -> SampleSource {
     SampleSource::new(kind, spp, seed, &Progress::hidden()).expect("sampler")
@@ -289,4 +291,59 @@ fn stratified_has_lower_discrepancy_than_random_at_64_spp() {
         stratified < random,
         "stratified {stratified} vs random {random}"
     );
+}
+
+/// Every sampler's (x, y, t, u, v, threshold) and lens point are bit-identical on the GPU
+/// (lavapipe in CI) and the CPU: tables are uploaded, hashed samplers hash and map the lens
+/// in integer arithmetic on both.
+#[test]
+fn every_sampler_gives_bit_identical_samples_on_gpu_and_cpu() {
+    let mut gpu = common::gpu().lock().unwrap_or_else(|e| e.into_inner());
+    let Renderer::Gpu(gpu) = &mut *gpu else {
+        panic!("GPU renderer")
+    };
+    let size = [37, 21];
+    for kind in SamplerKind::ALL {
+        for (spp, seed) in [(4, 0), (16, 9)] {
+            let src = source(kind, spp, seed);
+            // Hashed samplers have no table: also far along the sequence.
+            let firsts: &[u32] = if kind.is_hashed() {
+                &[0, 1 << 20]
+            } else {
+                &[0]
+            };
+            for &first in firsts {
+                let device = gpu
+                    .device_samples(&src, size, first, spp)
+                    .expect("device samples");
+                let mut differ = 0;
+                for py in 0..size[1] {
+                    for px in 0..size[0] {
+                        for i in 0..spp {
+                            let d = device[((py * size[0] + px) * spp + i) as usize];
+                            let c = src.sample(px, py, first + i);
+                            let bits = |s: &Sample| {
+                                [
+                                    s.x,
+                                    s.y,
+                                    s.t,
+                                    s.alpha,
+                                    s.lens[0],
+                                    s.lens[1],
+                                    s.square[0],
+                                    s.square[1],
+                                ]
+                                .map(f32::to_bits)
+                            };
+                            differ += (bits(&d) != bits(&c)) as u32;
+                        }
+                    }
+                }
+                assert_eq!(
+                    differ, 0,
+                    "{kind} spp {spp} seed {seed} from {first}: {differ} samples differ"
+                );
+            }
+        }
+    }
 }

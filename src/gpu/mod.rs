@@ -431,6 +431,83 @@ impl GpuRenderer {
         }
     }
 
+    /// Samples `first .. first + count` of every pixel of a `width` × `height` image, as the
+    /// raster generates them on this device (pixel-major): to check that every backend sees
+    /// the CPU's samples bit for bit.
+    pub fn device_samples(
+        &mut self,
+        source: &SampleSource,
+        size: [u32; 2],
+        first: u32,
+        count: u32,
+    ) -> Result<Vec<Sample>> {
+        let [width, height] = size;
+        let pixels = width as u64 * height as u64;
+        let (kind, seed, table_tile, table): (u32, u32, u32, &[Sample]) = match source {
+            SampleSource::Hashed { kind, seed } => (*kind as u32, *seed, 1, &[]),
+            SampleSource::Table(t) => (0, 0, t.tile, &t.samples),
+        };
+        let spp = match source {
+            SampleSource::Table(t) => t.spp,
+            SampleSource::Hashed { .. } => first + count,
+        };
+        let uniform = layout::FrameUniform {
+            width,
+            height,
+            tiles_x: width.div_ceil(layout::TILE_SIZE),
+            tiles_y: height.div_ceil(layout::TILE_SIZE),
+            spp,
+            sample_offset: first,
+            chunk_spp: count,
+            seed,
+            table_tile,
+            ..Zeroable::zeroed()
+        };
+        let device = &self.ctx.device;
+        let frame_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("strata.frame"),
+            contents: bytemuck::bytes_of(&uniform),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let samples = self.storage("sample table", "samples", table, Zeroable::zeroed())?;
+        let out_count = pixels * count as u64;
+        let out = self.zeroed(
+            "dumped samples",
+            out_count,
+            "samples",
+            size_of::<Sample>() as u64,
+            wgpu::BufferUsages::COPY_SRC,
+        )?;
+        let constants = [("HASH_SAMPLER", kind as f64)];
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("strata.dump_samples"),
+            layout: None,
+            module: &self.raster_module,
+            entry_point: Some("dump_samples"),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &constants,
+                ..Default::default()
+            },
+            cache: None,
+        });
+        let bg = self.bind_group(
+            "strata.dump_samples",
+            &pipeline,
+            &[(0, &frame_buffer), (6, &samples), (11, &out)],
+        );
+        self.run(
+            "strata.dump_samples",
+            &[Dispatch {
+                pipeline: &pipeline,
+                resources: &bg,
+                work: None,
+                workgroups: (uniform.tiles_x, uniform.tiles_y, count),
+            }],
+        )?;
+        let bytes = self.read_back(&out, out_count * size_of::<Sample>() as u64)?;
+        Ok(bytemuck::cast_slice(&bytes).to_vec())
+    }
+
     /// Uploads one triangle batch, sets it up and bins it into exact per-tile lists.
     fn prepare_batch(
         &self,

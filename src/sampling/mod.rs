@@ -23,7 +23,7 @@ mod table;
 mod zsobol;
 
 pub use best_candidate::Distance;
-pub use disk::{concentric_disk, concentric_disk_f32};
+pub use disk::{concentric_disk, concentric_disk_bits};
 pub use hash::{SECOND_HASH_KEY, pcg4d, unit_float};
 pub use hwlds::standard_positions;
 pub use rng::Pcg32;
@@ -253,13 +253,14 @@ pub fn random_sample(px: u32, py: u32, index: u32, seed: u32) -> Sample {
         y: unit_float(h0[1]),
         t: unit_float(h0[2]),
         alpha: unit_float(h1[1]),
-        lens: concentric_disk_f32(unit_float(h0[3]), unit_float(h1[0])),
+        lens: concentric_disk_bits(h0[3], h1[0]),
         square: [unit_float(h0[3]), unit_float(h1[0])],
     }
 }
 
-/// A sample from 0.32 fixed-point values of x, y, t, u, v and the threshold, with the f32
-/// lens map the GPU uses (so hashed samplers built on it agree with the shader).
+/// A sample from 0.32 fixed-point values of x, y, t, u, v and the threshold, with the
+/// integer lens map the GPU uses (so hashed samplers built on it agree with the shader bit
+/// for bit).
 pub(crate) fn sample_from_bits(bits: [u32; 6]) -> Sample {
     let [x, y, t, u, v, alpha] = bits.map(unit_float);
     Sample {
@@ -267,7 +268,7 @@ pub(crate) fn sample_from_bits(bits: [u32; 6]) -> Sample {
         y,
         t,
         alpha,
-        lens: concentric_disk_f32(u, v),
+        lens: concentric_disk_bits(bits[3], bits[4]),
         square: [u, v],
     }
 }
