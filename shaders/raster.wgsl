@@ -20,6 +20,10 @@ override HASH_SAMPLER: u32 = 1u;
 override RECORD_IDS: bool = false;
 // Per-sample reject by time slab and lens offset; off, only the tile binning bounds apply.
 override SAMPLE_BOUNDS: bool = true;
+// Some ray may be steeper than 45° off the view axis (wide field of view, or a lens offset
+// large against the focal distance): the ray test then permutes axes so the dominant one
+// becomes z, as Woop, Benthin & Wald publish, keeping |shear| ≤ 1. Compiled out otherwise.
+override PERMUTE_AXES: bool = false;
 
 // Samples per raster invocation: each triangle's data is loaded once per batch, not once per
 // sample (on a CPU-based Vulkan those per-lane gathers dominate). `RASTER_BATCH` in plan.rs.
@@ -43,7 +47,11 @@ const BATCH: u32 = 8u;
 
 struct SampleRay {
     origin: vec2<f32>,
-    shear: vec2<f32>,
+    // Shear of the projected axes and scale of the dominant one: (Dx/Dz, Dy/Dz, 1/Dz) in
+    // the permuted frame; (Dx, Dy, 1) without permutation, as the direction has z = 1.
+    shear: vec3<f32>,
+    // Camera axes that become the projected x, y and the dominant z.
+    axes: vec3<u32>,
     t: f32,
     raster: vec2<f32>,
     // Lens point on the unit disk (zero without defocus), for the per-sample bounds.
@@ -75,14 +83,33 @@ fn sample_ray(px: u32, py: u32, s: Sample) -> SampleRay {
     let fy = (ry - frame.half_height) * frame.film_per_pixel;
     var ray: SampleRay;
     ray.origin = vec2<f32>(0.0);
-    ray.shear = vec2<f32>(fx, fy);
+    var dir = vec2<f32>(fx, fy);
     ray.lens = vec2<f32>(0.0);
     if DEFOCUS {
         ray.lens = s.lens;
         ray.origin = vec2<f32>(frame.aperture * s.lens.x, frame.aperture * s.lens.y);
         // The ray meets the focal plane z = zf at (fx, fy) · zf.
-        ray.shear = vec2<f32>(fx - ray.origin.x / frame.focal_distance,
-                              fy - ray.origin.y / frame.focal_distance);
+        dir = vec2<f32>(fx - ray.origin.x / frame.focal_distance,
+                        fy - ray.origin.y / frame.focal_distance);
+    }
+    ray.shear = vec3<f32>(dir, 1.0);
+    ray.axes = vec3<u32>(0u, 1u, 2u);
+    if PERMUTE_AXES && max(abs(dir.x), abs(dir.y)) > 1.0 {
+        let d = vec3<f32>(dir, 1.0);
+        var kz = 0u;
+        if abs(dir.y) > abs(dir.x) {
+            kz = 1u;
+        }
+        var kx = (kz + 1u) % 3u;
+        var ky = (kx + 1u) % 3u;
+        // Keep the winding: a negative dominant component mirrors the projected plane.
+        if d[kz] < 0.0 {
+            let swap = kx;
+            kx = ky;
+            ky = swap;
+        }
+        ray.axes = vec3<u32>(kx, ky, kz);
+        ray.shear = vec3<f32>(d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]);
     }
     ray.t = s.t;
     ray.raster = vec2<f32>(rx, ry);
@@ -100,8 +127,11 @@ fn outside_bounds(ray: SampleRay, slabs: array<vec4<f32>, 4>, coc: vec2<f32>) ->
     }
     let a = ray.lens * coc.x;
     let b = ray.lens * coc.y;
-    let lo = slab.xy - max(a, b);
-    let hi = slab.zw - min(a, b);
+    // Lens shifts can be millions of pixels (a huge aperture against a tiny focal distance),
+    // where f32 rounding alone passes the half-pixel slack of the slabs: widen relatively.
+    let slack = (abs(a) + abs(b)) * 1e-5;
+    let lo = slab.xy - max(a, b) - slack;
+    let hi = slab.zw - min(a, b) + slack;
     return any(ray.raster < lo) || any(ray.raster > hi);
 }
 
@@ -112,10 +142,17 @@ fn vertex_at(a: vec4<f32>, b: vec4<f32>, t: f32, moving: bool) -> vec3<f32> {
     return vec3<f32>(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.z + t * (b.z - a.z));
 }
 
-// Sheared projection (Woop, Benthin & Wald 2013): the ray becomes the origin of a 2-D plane.
+// Sheared projection (Woop, Benthin & Wald 2013): the ray becomes the origin of a 2-D plane,
+// and z the ray parameter's share of the vertex.
 fn project(p: vec3<f32>, ray: SampleRay) -> vec3<f32> {
-    return vec3<f32>((p.x - ray.origin.x) - ray.shear.x * p.z,
-                     (p.y - ray.origin.y) - ray.shear.y * p.z, p.z);
+    if !PERMUTE_AXES {
+        return vec3<f32>((p.x - ray.origin.x) - ray.shear.x * p.z,
+                         (p.y - ray.origin.y) - ray.shear.y * p.z, p.z);
+    }
+    let d = vec3<f32>(p.x - ray.origin.x, p.y - ray.origin.y, p.z);
+    let z = d[ray.axes.z];
+    return vec3<f32>(d[ray.axes.x] - ray.shear.x * z, d[ray.axes.y] - ray.shear.y * z,
+                     ray.shear.z * z);
 }
 
 // Top-left fill rule: of two triangles sharing an edge exactly one owns it.
@@ -156,9 +193,12 @@ fn load_corners(id: u32) -> Corners {
 fn intersect(v: Corners, ray: SampleRay, moving: bool) -> Hit {
     var hit: Hit;
     hit.valid = false;
-    let a = project(vertex_at(v.open0, v.close0, ray.t, moving), ray);
-    let b = project(vertex_at(v.open1, v.close1, ray.t, moving), ray);
-    let c = project(vertex_at(v.open2, v.close2, ray.t, moving), ray);
+    let pa = vertex_at(v.open0, v.close0, ray.t, moving);
+    let pb = vertex_at(v.open1, v.close1, ray.t, moving);
+    let pc = vertex_at(v.open2, v.close2, ray.t, moving);
+    let a = project(pa, ray);
+    let b = project(pb, ray);
+    let c = project(pc, ray);
     // Edge functions: e0 for edge b→c (weight of a), e1 for c→a, e2 for a→b.
     let e0 = b.x * c.y - b.y * c.x;
     let e1 = c.x * a.y - c.y * a.x;
@@ -173,7 +213,13 @@ fn intersect(v: Corners, ray: SampleRay, moving: bool) -> Hit {
         && edge_inside(e2, b.x - a.x, b.y - a.y, positive)) {
         return hit;
     }
-    let depth = (e0 * a.z + e1 * b.z + e2 * c.z) / det;
+    // The ray parameter is the hit's depth (origin z = 0, direction z = 1). The near-plane
+    // rule, shared with setup and the oracle: a hit counts when its depth, clamped to the
+    // vertices' depth range it lies in, exceeds near; so a triangle whose vertices are all
+    // at or behind near (which setup drops) is never hit, whatever the rounding.
+    let z_lo = min(pa.z, min(pb.z, pc.z));
+    let z_hi = max(pa.z, max(pb.z, pc.z));
+    let depth = clamp((e0 * a.z + e1 * b.z + e2 * c.z) / det, z_lo, z_hi);
     if !(depth > frame.near) {
         return hit;
     }

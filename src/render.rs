@@ -161,6 +161,9 @@ pub struct RenderImage {
     pub pixels: Vec<[f32; 3]>,
     /// Nearest triangle id per sample, pixel-major, when requested.
     pub sample_ids: Option<Vec<u32>>,
+    /// The oracle's per-sample `AMBIGUOUS_*` flags (`crate::cpu`), with the ids: where the
+    /// f32 GPU may legitimately differ.
+    pub sample_flags: Option<Vec<u8>>,
     pub stats: RenderStats,
 }
 

@@ -1,5 +1,6 @@
-//! The GPU pipeline (setup bounds, binning, raster) against the brute-force CPU oracle on
-//! the same samples: per-sample nearest triangle ids and per-pixel colours.
+//! The GPU pipeline (setup bounds, binning, f32 raster) against the brute-force f64 oracle
+//! on the same samples: per-sample nearest triangle ids, identical except where the oracle
+//! shows f32 cannot decide, and per-pixel colours.
 
 mod common;
 
@@ -31,44 +32,8 @@ fn compare_one(
     gpu: &strata::RenderImage,
     cpu: &strata::RenderImage,
 ) {
-    let gpu_ids = gpu.sample_ids.as_ref().expect("ids recorded");
-    let cpu_ids = cpu.sample_ids.as_ref().expect("ids recorded");
-    assert_eq!(gpu_ids.len(), cpu_ids.len());
-    let mismatched: Vec<usize> = (0..gpu_ids.len())
-        .filter(|&i| gpu_ids[i] != cpu_ids[i])
-        .collect();
-    // Every sampler gives both backends the same samples bit for bit (hashed ones included:
-    // their lens map is integer arithmetic), so no sample may differ.
-    assert!(
-        mismatched.is_empty(),
-        "{name} ({sampler}): {} of {} samples hit different triangles; first at sample {:?}: gpu {:?} cpu {:?}",
-        mismatched.len(),
-        gpu_ids.len(),
-        mismatched.first(),
-        mismatched.first().map(|&i| gpu_ids[i]),
-        mismatched.first().map(|&i| cpu_ids[i]),
-    );
-    eprintln!(
-        "{name} ({sampler}): {} mismatched of {}, hits gpu {} cpu {}, tests gpu {} cpu {}",
-        mismatched.len(),
-        gpu_ids.len(),
-        gpu.stats.hits,
-        cpu.stats.hits,
-        gpu.stats.sample_tests,
-        cpu.stats.sample_tests
-    );
-    let diff = max_abs_diff(&gpu.pixels, &cpu.pixels);
-    let tolerance = 1e-5 + mismatched.len() as f64 / SPP as f64;
-    assert!(
-        diff <= tolerance,
-        "{name} ({sampler}): max colour difference {diff} > {tolerance}"
-    );
-    if mismatched.is_empty() {
-        assert_eq!(
-            gpu.stats.hits, cpu.stats.hits,
-            "{name} ({sampler}): exact-test hits"
-        );
-    }
+    let what = format!("{name} ({sampler})");
+    assert_agrees_with_oracle(&what, gpu, cpu, 1e-3);
     assert!(
         gpu.stats.sample_tests <= cpu.stats.sample_tests,
         "binning never adds tests"
@@ -145,16 +110,7 @@ close = { translate = [0.5, -0.2, 0.8], rotate = [25.0, 30.0, 14.0] }
         "binning produced {} entries",
         gpu.stats.tile_list_entries
     );
-    let (g, c) = (gpu.sample_ids.expect("ids"), cpu.sample_ids.expect("ids"));
-    let mismatched = g.iter().zip(&c).filter(|(a, b)| a != b).count();
-    assert_eq!(
-        mismatched,
-        0,
-        "{mismatched} of {} samples hit different triangles",
-        g.len()
-    );
-    assert_eq!(gpu.stats.hits, cpu.stats.hits);
-    assert!(max_abs_diff(&gpu.pixels, &cpu.pixels) < 1e-5);
+    assert_agrees_with_oracle("binned grid", &gpu, &cpu, 1e-3);
     // Binning keeps the GPU far from brute force.
     assert!(
         gpu.stats.sample_tests * 20 < cpu.stats.sample_tests,
@@ -182,17 +138,6 @@ fn gpu_matches_cpu_oracle_on_every_bundled_scene() {
         s.record_ids = true;
         let gpu = render_gpu(&scene, &s);
         let cpu = render_cpu(&scene, &s);
-        let (g, c) = (gpu.sample_ids.expect("ids"), cpu.sample_ids.expect("ids"));
-        let mismatched = g.iter().zip(&c).filter(|(a, b)| a != b).count();
-        assert_eq!(
-            mismatched, 0,
-            "{}: {mismatched} samples hit different triangles",
-            scene.name
-        );
-        assert!(
-            max_abs_diff(&gpu.pixels, &cpu.pixels) < 1e-5,
-            "{}",
-            scene.name
-        );
+        assert_agrees_with_oracle(&scene.name, &gpu, &cpu, 1e-3);
     }
 }

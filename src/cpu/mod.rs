@@ -1,6 +1,7 @@
-//! The CPU oracle: the same camera, samples, visibility test and box resolve as the GPU
-//! pipeline, but brute force over every triangle with no bounds and no binning, so a GPU
-//! bug in setup or binning shows up as a difference. Also `--backend cpu`.
+//! The CPU oracle: the same camera, samples and box resolve as the GPU pipeline, but its own
+//! f64 visibility (triangle-by-triangle volumes, not the shader's sheared f32 edge functions;
+//! see `raster`), brute force over every triangle with no bounds and no binning, so a GPU bug
+//! in setup, binning or the f32 test shows up as a difference. Also `--backend cpu`.
 
 pub mod raster;
 
@@ -12,7 +13,13 @@ use crate::render::{Progress, RenderImage, RenderStats, Timings};
 use crate::sampling::SampleSource;
 use crate::scene::FrameGeometry;
 
-use raster::{NO_HIT, intersect, is_nearer, sample_ray, shade};
+use raster::{sample_ray, shade, visible};
+
+/// `RenderImage::sample_flags` bit: f32 arithmetic within the error bound may see another
+/// triangle (or none) at this sample — near an edge, a depth tie or the near plane.
+pub const AMBIGUOUS_VISIBILITY: u8 = 1;
+/// `RenderImage::sample_flags` bit: f32 barycentrics may land in another checker cell.
+pub const AMBIGUOUS_SHADING: u8 = 2;
 
 /// Renders `frame` with `spp` samples per pixel. With `record_ids`, also returns the nearest
 /// triangle id of every sample (`NO_HIT` for background), pixel-major.
@@ -30,43 +37,43 @@ pub fn render(
     let moving: Vec<bool> = frame.triangles.iter().map(|t| t.is_moving()).collect();
     progress.start(h as u64, "cpu raster rows");
 
-    let rows: Vec<(Vec<[f64; 3]>, Vec<u32>, u64)> = (0..h)
+    let near = cam.near as f64;
+    type Row = (Vec<[f64; 3]>, Vec<u32>, Vec<u8>, u64);
+    let rows: Vec<Row> = (0..h)
         .into_par_iter()
         .map(|py| {
             let mut colours = Vec::with_capacity(w as usize);
             let mut ids = Vec::new();
+            let mut flags = Vec::new();
             let mut hits = 0u64;
             for px in 0..w {
                 let mut sum = [0.0f64; 3];
                 for s in 0..spp {
                     let sample = source.sample(px, py, s);
                     let ray = sample_ray(&cam, px, py, &sample, defocus);
-                    let mut best = (f32::MAX, NO_HIT, None);
-                    for (id, tri) in frame.triangles.iter().enumerate() {
-                        if let Some(hit) = intersect(tri, &ray, moving[id], cam.near) {
-                            hits += 1;
-                            if is_nearer(hit.depth, id as u32, best.0, best.1) {
-                                best = (hit.depth, id as u32, Some(hit));
-                            }
-                        }
-                    }
-                    let rgb = match best.2 {
+                    let seen = visible(&frame.triangles, &moving, &ray, near);
+                    hits += seen.hits as u64;
+                    let (rgb, shading_ambiguous) = match &seen.hit {
                         Some(hit) => {
-                            shade(&frame.triangles[best.1 as usize], &hit, &frame.materials)
+                            shade(&frame.triangles[seen.id as usize], hit, &frame.materials)
                         }
-                        None => frame.background,
+                        None => (frame.background.map(f64::from), false),
                     };
                     for c in 0..3 {
-                        sum[c] += rgb[c] as f64;
+                        sum[c] += rgb[c];
                     }
                     if record_ids {
-                        ids.push(best.1);
+                        ids.push(seen.id);
+                        flags.push(
+                            (seen.ambiguous as u8 * AMBIGUOUS_VISIBILITY)
+                                | (shading_ambiguous as u8 * AMBIGUOUS_SHADING),
+                        );
                     }
                 }
                 colours.push(sum);
             }
             progress.inc(1);
-            (colours, ids, hits)
+            (colours, ids, flags, hits)
         })
         .collect();
     progress.finish();
@@ -75,11 +82,13 @@ pub fn render(
     let resolve_start = Instant::now();
     let mut pixels = Vec::with_capacity((w * h) as usize);
     let mut sample_ids = record_ids.then(Vec::new);
+    let mut sample_flags = record_ids.then(Vec::new);
     let mut hits = 0;
-    for (colours, ids, row_hits) in rows {
+    for (colours, ids, flags, row_hits) in rows {
         pixels.extend(colours.iter().map(|c| c.map(|v| (v / spp as f64) as f32)));
-        if let Some(all) = &mut sample_ids {
+        if let (Some(all), Some(all_flags)) = (&mut sample_ids, &mut sample_flags) {
             all.extend(ids);
+            all_flags.extend(flags);
         }
         hits += row_hits;
     }
@@ -105,6 +114,7 @@ pub fn render(
         height: h,
         pixels,
         sample_ids,
+        sample_flags,
         stats,
     }
 }

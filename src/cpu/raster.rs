@@ -1,5 +1,17 @@
-//! The per-sample visibility test and shading, in f32, written as in `shaders/raster.wgsl`
-//! (same names, same operation order) so both backends agree bit for bit.
+//! The oracle's visibility and shading: f64, and formulated apart from the shader.
+//!
+//! The shader shears each ray onto a 2-D plane and runs f32 edge functions there (Woop,
+//! Benthin & Wald 2013). The oracle instead takes the thin-lens ray in 3-D and decides with
+//! triple products: the ray O + τD passes inside triangle (a, b, c) when the three signed
+//! volumes `D · ((b − O) × (c − O))` (and cyclic) share the sign of their sum; depth comes
+//! from the ray–plane intersection, barycentrics from the volumes. Everything is f64 on the
+//! f32 values the renderer is given (vertices, camera, samples): the oracle renders that
+//! scene exactly up to f64 rounding.
+//!
+//! Each decision also carries a forward bound on the GPU's f32 error ([`F32_ERROR`] units of
+//! roundoff on each quantity), so a comparison can tell samples that f32 cannot settle —
+//! within that bound of an edge, of another surface's depth, or of the near plane — from real
+//! disagreements. `Visibility::ambiguous` marks them.
 
 use crate::sampling::Sample;
 use crate::scene::{CameraParams, MATERIAL_CHECKER, MATERIAL_GRADIENT, Material, Triangle};
@@ -7,135 +19,285 @@ use crate::scene::{CameraParams, MATERIAL_CHECKER, MATERIAL_GRADIENT, Material, 
 /// No triangle was hit.
 pub const NO_HIT: u32 = u32::MAX;
 
-/// The ray of one sample in sheared form (Woop, Benthin & Wald 2013): origin on the lens,
-/// direction with z = 1, so a vertex projects to `(p.xy - origin) - shear * p.z`.
-#[derive(Debug, Clone, Copy)]
-pub struct SampleRay {
-    pub origin: [f32; 2],
-    pub shear: [f32; 2],
-    pub t: f32,
-    /// Raster position in pixels, for the bounding-box reject.
-    pub raster: [f32; 2],
+/// Relative error bound assumed for the GPU's f32 quantities: 16 units of f32 roundoff
+/// (2⁻²⁴) on each projected coordinate (lerp, lens offset, shear and projection round about
+/// six times), applied to max-norm magnitudes. The differential tests check that no GPU
+/// result lies outside it.
+pub const F32_ERROR: f64 = 16.0 / 16_777_216.0;
+
+type V3 = [f64; 3];
+
+fn sub(a: V3, b: V3) -> V3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-pub fn sample_ray(cam: &CameraParams, px: u32, py: u32, s: &Sample, defocus: bool) -> SampleRay {
-    let rx = px as f32 + s.x;
-    let ry = py as f32 + s.y;
-    let fx = (rx - cam.half_width) * cam.film_per_pixel;
-    let fy = (ry - cam.half_height) * cam.film_per_pixel;
-    let mut origin = [0.0f32; 2];
-    let mut shear = [fx, fy];
-    if defocus {
-        origin = [cam.aperture * s.lens[0], cam.aperture * s.lens[1]];
-        // The ray meets the focal plane z = zf at (fx, fy) * zf.
-        shear = [
-            fx - origin[0] / cam.focal_distance,
-            fy - origin[1] / cam.focal_distance,
-        ];
-    }
-    SampleRay {
-        origin,
-        shear,
-        t: s.t,
-        raster: [rx, ry],
-    }
-}
-
-/// A hit: camera-space depth and barycentric weights of the three vertices.
-#[derive(Debug, Clone, Copy)]
-pub struct Hit {
-    pub depth: f32,
-    pub bary: [f32; 3],
-}
-
-fn vertex_at(tri: &Triangle, k: usize, t: f32, moving: bool) -> [f32; 3] {
-    let a = tri.open[k];
-    if !moving {
-        return [a[0], a[1], a[2]];
-    }
-    let b = tri.close[k];
+fn cross(a: V3, b: V3) -> V3 {
     [
-        a[0] + t * (b[0] - a[0]),
-        a[1] + t * (b[1] - a[1]),
-        a[2] + t * (b[2] - a[2]),
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
     ]
 }
 
-/// Top-left fill rule on an edge vector d (from the edge's start to its end, oriented so the
-/// triangle lies on the positive side): exactly one of two triangles sharing an edge owns it.
-fn owns_edge(dx: f32, dy: f32) -> bool {
-    dy > 0.0 || (dy == 0.0 && dx < 0.0)
+fn dot(a: V3, b: V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-fn edge_inside(e: f32, dx: f32, dy: f32, positive: bool) -> bool {
-    if positive {
-        e > 0.0 || (e == 0.0 && owns_edge(dx, dy))
+fn norm(a: V3) -> f64 {
+    a[0].abs().max(a[1].abs()).max(a[2].abs())
+}
+
+/// A sample's ray: origin on the lens (z = 0), direction with z = 1 through the sample's
+/// point on the focal plane.
+#[derive(Debug, Clone, Copy)]
+pub struct Ray {
+    pub origin: V3,
+    pub dir: V3,
+    pub t: f64,
+}
+
+/// The thin-lens ray of sample `s` of pixel (px, py) (study §2.3): the film point
+/// ((x − w/2)·fpp, (y − h/2)·fpp) at depth 1 is seen at depth zf through the lens centre; a
+/// ray from lens point aperture·(lx, ly) aims at that focal-plane point.
+pub fn sample_ray(cam: &CameraParams, px: u32, py: u32, s: &Sample, defocus: bool) -> Ray {
+    let fpp = cam.film_per_pixel as f64;
+    let film = [
+        (px as f64 + s.x as f64 - cam.half_width as f64) * fpp,
+        (py as f64 + s.y as f64 - cam.half_height as f64) * fpp,
+    ];
+    let (origin, dir) = if defocus {
+        let zf = cam.focal_distance as f64;
+        let lens = [
+            cam.aperture as f64 * s.lens[0] as f64,
+            cam.aperture as f64 * s.lens[1] as f64,
+        ];
+        let focus = [film[0] * zf, film[1] * zf, zf];
+        let origin = [lens[0], lens[1], 0.0];
+        let d = sub(focus, origin);
+        (origin, [d[0] / zf, d[1] / zf, 1.0])
     } else {
-        e < 0.0 || (e == 0.0 && owns_edge(-dx, -dy))
+        ([0.0; 3], [film[0], film[1], 1.0])
+    };
+    Ray {
+        origin,
+        dir,
+        t: s.t as f64,
     }
 }
 
-/// Watertight ray–triangle test at the sample's time; `None` if missed or nearer than `near`.
-pub fn intersect(tri: &Triangle, ray: &SampleRay, moving: bool, near: f32) -> Option<Hit> {
-    let project = |k: usize| {
-        let p = vertex_at(tri, k, ray.t, moving);
-        [
-            (p[0] - ray.origin[0]) - ray.shear[0] * p[2],
-            (p[1] - ray.origin[1]) - ray.shear[1] * p[2],
-            p[2],
-        ]
+fn vertex(tri: &Triangle, k: usize, t: f64) -> V3 {
+    let a = tri.open[k].map(f64::from);
+    let b = tri.close[k].map(f64::from);
+    [0, 1, 2].map(|i| a[i] + t * (b[i] - a[i]))
+}
+
+/// Which of two triangles sharing an edge owns a ray passing exactly through it: the one on
+/// whose side the edge runs in the positive lexicographic direction. Shared edges traversed
+/// in opposite directions (or equal directions with opposite orientation) get one owner.
+fn owns_edge(from: V3, to: V3, positive: bool) -> bool {
+    let d = sub(to, from);
+    let forward = d[0] > 0.0 || (d[0] == 0.0 && (d[1] > 0.0 || (d[1] == 0.0 && d[2] > 0.0)));
+    forward == positive
+}
+
+/// One triangle as seen by one ray.
+#[derive(Debug, Clone, Copy)]
+pub struct Candidate {
+    /// The exact decision (f64, with the tie rule on edges).
+    pub hit: bool,
+    /// Whether f32 arithmetic within the error bound reaches the same decision.
+    pub certain: bool,
+    /// Camera-space depth of the ray's point on the triangle's plane, clamped to the
+    /// vertices' depth range (the point lies inside their hull when it is a hit).
+    pub depth: f64,
+    pub depth_error: f64,
+    pub bary: V3,
+    pub bary_error: V3,
+}
+
+/// The ray against one triangle at the sample's time; `None` when it certainly misses.
+pub fn intersect(tri: &Triangle, ray: &Ray, moving: bool, near: f64) -> Option<Candidate> {
+    let t = if moving { ray.t } else { 0.0 };
+    let v = [0, 1, 2].map(|k| vertex(tri, k, t));
+    let rel = v.map(|p| sub(p, ray.origin));
+    // The error model follows the GPU's arithmetic: it projects each vertex along the ray,
+    // q = rel − D·rel.z, with an error of about ε·(|rel| + |D|·|rel.z|), then takes 2-D cross
+    // products of the projections; its edge function is the volume below (D.z = 1).
+    let offset = rel.map(|r| {
+        let q = sub(r, [ray.dir[0] * r[2], ray.dir[1] * r[2], r[2]]);
+        (norm(q), norm(r) + norm(ray.dir) * r[2].abs())
+    });
+    // Signed volume for the edge opposite each vertex, and its f32 error bound.
+    let edge = |a: usize| {
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        let volume = dot(ray.dir, cross(rel[b], rel[c]));
+        let ((qb, rb), (qc, rc)) = (offset[b], offset[c]);
+        (volume, F32_ERROR * (qb * rc + rb * qc))
     };
-    let a = project(0);
-    let b = project(1);
-    let c = project(2);
-    // Edge functions: e0 for edge b→c (weight of a), e1 for c→a, e2 for a→b.
-    let e0 = b[0] * c[1] - b[1] * c[0];
-    let e1 = c[0] * a[1] - c[1] * a[0];
-    let e2 = a[0] * b[1] - a[1] * b[0];
-    let det = e0 + e1 + e2;
-    if det == 0.0 {
-        return None;
-    }
+    let e = [edge(0), edge(1), edge(2)];
+    let det = e[0].0 + e[1].0 + e[2].0;
+    let det_error: f64 = e.iter().map(|x| x.1).sum();
     let positive = det > 0.0;
-    if !(edge_inside(e0, c[0] - b[0], c[1] - b[1], positive)
-        && edge_inside(e1, a[0] - c[0], a[1] - c[1], positive)
-        && edge_inside(e2, b[0] - a[0], b[1] - a[1], positive))
-    {
+    let side = |x: f64| if positive { x } else { -x };
+    if det == 0.0 && det_error == 0.0 {
         return None;
     }
-    let depth = (e0 * a[2] + e1 * b[2] + e2 * c[2]) / det;
-    // Written so that a NaN depth is rejected too, like the shader's `!(depth > near)`.
-    if depth.partial_cmp(&near) != Some(std::cmp::Ordering::Greater) {
+    // Clearly outside one edge: a miss whatever f32 rounding does.
+    if e.iter().any(|&(value, err)| side(value) < -err) {
         return None;
     }
-    Some(Hit {
+    let inside = det != 0.0
+        && (0..3).all(|a| {
+            let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+            let value = side(e[a].0);
+            value > 0.0 || (value == 0.0 && owns_edge(v[b], v[c], positive))
+        });
+    let clear_inside = e.iter().all(|&(value, err)| side(value) > err);
+
+    // Depth where the ray meets the triangle's plane (origin z = 0, direction z = 1).
+    let normal = cross(sub(v[1], v[0]), sub(v[2], v[0]));
+    let facing = dot(ray.dir, normal);
+    let plane_depth = if facing != 0.0 {
+        dot(sub(v[0], ray.origin), normal) / facing
+    } else {
+        v[0][2]
+    };
+    let (z_lo, z_hi) = v.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+        (lo.min(p[2]), hi.max(p[2]))
+    });
+    let depth = plane_depth.clamp(z_lo, z_hi);
+    let z_scale = v.iter().map(|p| p[2].abs()).fold(0.0, f64::max);
+    // A triangle of constant depth (facing the camera) is hit at exactly that depth on the
+    // GPU too, whose depth is clamped to the same range: coplanar overlaps tie exactly.
+    let depth_error = if z_lo == z_hi {
+        0.0
+    } else if det != 0.0 {
+        (0..3)
+            .map(|a| e[a].1 * (v[a][2] - depth).abs())
+            .sum::<f64>()
+            / det.abs()
+            + F32_ERROR * z_scale
+    } else {
+        f64::INFINITY
+    };
+    let bary = if det != 0.0 {
+        [e[0].0 / det, e[1].0 / det, e[2].0 / det]
+    } else {
+        [1.0 / 3.0; 3]
+    };
+    let bary_error = [0, 1, 2].map(|a| {
+        if det != 0.0 {
+            (e[a].1 + bary[a].abs() * det_error) / det.abs()
+        } else {
+            f64::INFINITY
+        }
+    });
+    let in_front = depth > near;
+    let near_certain = (depth - near).abs() > depth_error;
+    if !in_front && near_certain {
+        return None;
+    }
+    Some(Candidate {
+        hit: inside && in_front,
+        certain: clear_inside && near_certain,
         depth,
-        bary: [e0 / det, e1 / det, e2 / det],
+        depth_error,
+        bary,
+        bary_error,
     })
 }
 
-/// Nearest wins; equal depth goes to the lower triangle id, so the result is order-free.
-pub fn is_nearer(depth: f32, id: u32, best_depth: f32, best_id: u32) -> bool {
-    depth < best_depth || (depth == best_depth && id < best_id)
+/// A sample's visible surface.
+#[derive(Debug, Clone, Copy)]
+pub struct Visibility {
+    pub id: u32,
+    pub hit: Option<Candidate>,
+    /// Exact hits found (every triangle's exact decision).
+    pub hits: u32,
+    /// f32 arithmetic within the error bound may pick another triangle (or none).
+    pub ambiguous: bool,
 }
 
-pub fn shade(tri: &Triangle, hit: &Hit, materials: &[Material]) -> [f32; 3] {
+/// The nearest triangle along `ray`, by brute force; equal depth goes to the lower id.
+pub fn visible(triangles: &[Triangle], moving: &[bool], ray: &Ray, near: f64) -> Visibility {
+    let mut best: Option<(u32, Candidate)> = None;
+    let mut others: Vec<(u32, Candidate)> = Vec::new();
+    let mut hits = 0;
+    for (id, tri) in triangles.iter().enumerate() {
+        let Some(c) = intersect(tri, ray, moving[id], near) else {
+            continue;
+        };
+        let id = id as u32;
+        hits += c.hit as u32;
+        let nearer = |b: &Option<(u32, Candidate)>| match b {
+            None => true,
+            Some((bid, bc)) => c.depth < bc.depth || (c.depth == bc.depth && id < *bid),
+        };
+        if c.hit && nearer(&best) {
+            if let Some(old) = best.take() {
+                others.push(old);
+            }
+            best = Some((id, c));
+        } else {
+            others.push((id, c));
+        }
+    }
+    // Ambiguous when the winner itself is uncertain, or another surface could take its
+    // place: an uncertain one not clearly behind it, or a hit at a depth f32 cannot order.
+    let ambiguous = match &best {
+        None => others.iter().any(|(_, c)| !c.certain),
+        Some((_, b)) => {
+            !b.certain
+                || others.iter().any(|(_, c)| {
+                    let reach = c.depth_error + b.depth_error;
+                    if c.certain {
+                        c.hit && (c.depth - b.depth).abs() <= reach
+                    } else {
+                        c.depth - b.depth <= reach
+                    }
+                })
+        }
+    };
+    Visibility {
+        id: best.map_or(NO_HIT, |b| b.0),
+        hit: best.map(|b| b.1),
+        hits,
+        ambiguous,
+    }
+}
+
+/// Colour at a hit, and whether f32 barycentrics could land in another checker cell.
+pub fn shade(tri: &Triangle, hit: &Candidate, materials: &[Material]) -> ([f64; 3], bool) {
     let m = &materials[tri.material as usize];
     let b = hit.bary;
-    let u = b[0] * tri.uv[0][0] + b[1] * tri.uv[1][0] + b[2] * tri.uv[2][0];
-    let v = b[0] * tri.uv[0][1] + b[1] * tri.uv[1][1] + b[2] * tri.uv[2][1];
-    let rgb = |c: [f32; 4]| [c[0], c[1], c[2]];
+    let interpolate = |k: usize| -> (f64, f64) {
+        let value: f64 = (0..3).map(|i| b[i] * tri.uv[i][k] as f64).sum();
+        let error: f64 = (0..3)
+            .map(|i| hit.bary_error[i] * (tri.uv[i][k] as f64).abs())
+            .sum::<f64>()
+            + F32_ERROR * value.abs();
+        (value, error)
+    };
+    let (u, du) = interpolate(0);
+    let (v, dv) = interpolate(1);
+    let rgb = |c: [f32; 4]| [c[0] as f64, c[1] as f64, c[2] as f64];
     match m.kind {
         MATERIAL_GRADIENT => {
             let w = (if m.axis == 0 { u } else { v }).clamp(0.0, 1.0);
-            [0, 1, 2].map(|i| m.a[i] + (m.b[i] - m.a[i]) * w)
+            let (a, z) = (rgb(m.a), rgb(m.b));
+            ([0, 1, 2].map(|i| a[i] + (z[i] - a[i]) * w), false)
         }
         MATERIAL_CHECKER => {
-            let cells = m.cells as f32;
-            let parity = ((u * cells).floor() as i32 + (v * cells).floor() as i32) & 1;
-            if parity == 0 { rgb(m.a) } else { rgb(m.b) }
+            let cells = m.cells as f64;
+            let near_line = |x: f64, dx: f64| {
+                let s = x * cells;
+                (s - s.round()).abs() <= dx * cells + F32_ERROR * s.abs()
+            };
+            let parity = ((u * cells).floor() as i64 + (v * cells).floor() as i64) & 1;
+            let colour = if parity == 0 { rgb(m.a) } else { rgb(m.b) };
+            (colour, near_line(u, du) || near_line(v, dv))
         }
-        // MATERIAL_SOLID, as in the shader's fall-through.
-        _ => rgb(m.a),
+        // MATERIAL_SOLID.
+        _ => (rgb(m.a), false),
     }
 }

@@ -95,10 +95,11 @@ struct RasterVariant {
     hash_sampler: u32,
     record_ids: bool,
     sample_bounds: bool,
+    permute_axes: bool,
 }
 
 impl RasterVariant {
-    fn constants(&self) -> [(&'static str, f64); 5] {
+    fn constants(&self) -> [(&'static str, f64); 6] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
@@ -106,8 +107,22 @@ impl RasterVariant {
             ("HASH_SAMPLER", self.hash_sampler as f64),
             ("RECORD_IDS", flag(self.record_ids)),
             ("SAMPLE_BOUNDS", flag(self.sample_bounds)),
+            ("PERMUTE_AXES", flag(self.permute_axes)),
         ]
     }
+}
+
+/// Whether some ray of the frame may leave the view axis by more than 45° (a film corner
+/// beyond unit slope, or a lens offset large against the focal distance), so the ray test
+/// needs its axis permutation (raster.wgsl `PERMUTE_AXES`). Slightly conservative.
+fn needs_axis_permutation(cam: &crate::scene::CameraParams, defocus: bool) -> bool {
+    let film = cam.half_width.max(cam.half_height) as f64 * cam.film_per_pixel as f64;
+    let lens = if defocus {
+        cam.aperture as f64 / cam.focal_distance as f64
+    } else {
+        0.0
+    };
+    film + lens >= 0.999
 }
 
 /// Everything that determines a render's chunk sums, hashed for its checkpoint.
@@ -737,6 +752,7 @@ impl GpuRenderer {
                 hash_sampler,
                 record_ids,
                 sample_bounds: self.sample_bounds,
+                permute_axes: needs_axis_permutation(&frame.camera, frame.effects.defocus),
             })
             .clone();
         // The dispatches of one chunk: raster slices of every batch, then shading per batch
@@ -954,6 +970,7 @@ impl GpuRenderer {
             height: frame.camera.height,
             pixels,
             sample_ids,
+            sample_flags: None,
             stats,
         })
     }

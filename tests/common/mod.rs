@@ -79,3 +79,84 @@ pub fn max_abs_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
         .flat_map(|(p, q)| (0..3).map(move |c| (p[c] as f64 - q[c] as f64).abs()))
         .fold(0.0, f64::max)
 }
+
+/// How a GPU render compares with the oracle's, sample by sample.
+#[derive(Debug, Clone, Copy)]
+pub struct Agreement {
+    pub samples: usize,
+    /// Samples whose nearest triangle differs.
+    pub mismatched: usize,
+    /// Samples the oracle marks as beyond f32's reach (`AMBIGUOUS_VISIBILITY`).
+    pub ambiguous: usize,
+}
+
+/// The GPU's per-sample ids equal the oracle's except where the oracle marks the sample
+/// ambiguous for f32 (within the error bound of an edge, a depth tie or the near plane); at
+/// most `max_ambiguous` of all samples may be so marked, so the tolerance cannot swallow a
+/// real error. Pixel colours agree to 1e-5 plus, per pixel, the share of its samples marked
+/// (for visibility or for checker shading) times the colour range 1.
+pub fn assert_agrees_with_oracle(
+    what: &str,
+    gpu: &RenderImage,
+    cpu: &RenderImage,
+    max_ambiguous: f64,
+) -> Agreement {
+    let g = gpu.sample_ids.as_ref().expect("GPU ids recorded");
+    let c = cpu.sample_ids.as_ref().expect("oracle ids recorded");
+    let flags = cpu.sample_flags.as_ref().expect("oracle flags recorded");
+    assert_eq!(g.len(), c.len(), "{what}: sample counts");
+    let mut agreement = Agreement {
+        samples: g.len(),
+        mismatched: 0,
+        ambiguous: 0,
+    };
+    let mut unexplained = Vec::new();
+    for i in 0..g.len() {
+        let ambiguous = flags[i] & strata::cpu::AMBIGUOUS_VISIBILITY != 0;
+        agreement.ambiguous += ambiguous as usize;
+        if g[i] != c[i] {
+            agreement.mismatched += 1;
+            if !ambiguous {
+                unexplained.push(i);
+            }
+        }
+    }
+    assert!(
+        unexplained.is_empty(),
+        "{what}: {} of {} samples hit different triangles where f32 is not in doubt; first \
+         at sample {} (pixel {}): gpu {} oracle {}",
+        unexplained.len(),
+        g.len(),
+        unexplained[0],
+        unexplained[0] / (g.len() / gpu.pixels.len()),
+        g[unexplained[0]],
+        c[unexplained[0]],
+    );
+    let share = agreement.ambiguous as f64 / g.len() as f64;
+    assert!(
+        share <= max_ambiguous,
+        "{what}: {} of {} samples ambiguous for f32 ({share:.2e} > {max_ambiguous:.0e})",
+        agreement.ambiguous,
+        g.len()
+    );
+    let spp = g.len() / gpu.pixels.len();
+    for (p, (a, b)) in gpu.pixels.iter().zip(&cpu.pixels).enumerate() {
+        let flagged = flags[p * spp..(p + 1) * spp]
+            .iter()
+            .filter(|&&f| f != 0)
+            .count();
+        let tolerance = 1e-5 + flagged as f64 / spp as f64;
+        for ch in 0..3 {
+            let diff = (a[ch] as f64 - b[ch] as f64).abs();
+            assert!(
+                diff <= tolerance,
+                "{what}: pixel {p} channel {ch} differs by {diff} > {tolerance}"
+            );
+        }
+    }
+    eprintln!(
+        "{what}: {} mismatched, {} ambiguous of {} samples",
+        agreement.mismatched, agreement.ambiguous, agreement.samples
+    );
+    agreement
+}
