@@ -143,3 +143,143 @@ fn degenerate_camera_up_vectors_name_camera_up() {
         assert!(error.contains("camera.up"), "{up}: {error}");
     }
 }
+
+/// A scene with the camera at z = 5 looking down −z, so world z = 5 − d is camera depth d.
+fn axis_camera_scene(camera: &str, objects: &str) -> Scene {
+    let text = format!(
+        r#"
+background = [0.05, 0.05, 0.05]
+
+[camera]
+position = [0.0, 0.0, 5.0]
+look_at = [0.0, 0.0, 0.0]
+resolution = [48, 32]
+{camera}
+
+{objects}
+"#
+    );
+    Scene::from_toml("hard-case", &text).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn render_both_ways(scene: &Scene, sampler: SamplerKind, spp: u32, max_ambiguous: f64) {
+    let mut s = settings(sampler, spp, scene.resolution());
+    s.record_ids = true;
+    s.seed = 11;
+    let cpu = render_cpu(scene, &s);
+    for bounds in [false, true] {
+        let gpu = render_gpu_with_bounds(scene, &s, bounds);
+        let what = format!("{} ({sampler}, sample bounds {bounds})", scene.name);
+        assert_agrees_with_oracle(&what, &gpu, &cpu, max_ambiguous);
+    }
+}
+
+/// A sliver 10⁻⁶ units across seen through a lens far larger than its focal distance (rays
+/// up to 60° off axis): without the axis permutation the f32 shear is unbounded and the GPU
+/// found hits far outside the sliver; exact arithmetic finds none there.
+#[test]
+fn a_sliver_has_no_hit_outside_its_exact_extent() {
+    let scene = axis_camera_scene(
+        "fov_y = 120.0\nfocal_distance = 0.05\naperture = 1.5",
+        r#"
+[[object]]
+shape = { type = "mesh", positions = [[-30.0, -10.0, 4.7], [30.0, 10.0, 4.7], [30.0, 10.000001, 4.7]], indices = [[0, 1, 2]] }
+material = { type = "solid", color = [1.0, 1.0, 1.0] }
+
+[[object]]
+shape = { type = "quad", size = [60.0, 40.0] }
+material = { type = "solid", color = [0.0, 0.0, 1.0] }
+open = { translate = [0.0, 0.0, 4.6], rotate = [0.0, 40.0, 0.0] }
+"#,
+    );
+    for sampler in [SamplerKind::Random, SamplerKind::Stratified] {
+        render_both_ways(&scene, sampler, 16, 2e-2);
+    }
+}
+
+/// Radius 100 against a focal distance of 0.001: lens shifts of millions of pixels, where the
+/// per-sample bounds lost 11 pixels to f32 rounding.
+#[test]
+fn a_huge_lens_keeps_every_hit_with_per_sample_bounds() {
+    let scene = axis_camera_scene(
+        "fov_y = 40.0\nfocal_distance = 0.001\naperture = 100.0",
+        r#"
+[[object]]
+shape = { type = "quad", size = [3.0, 2.0] }
+material = { type = "checker", a = [1.0, 0.5, 0.0], b = [0.0, 0.5, 1.0], cells = 4 }
+open = { rotate = [10.0, 20.0, 0.0] }
+"#,
+    );
+    render_both_ways(&scene, SamplerKind::Stratified, 8, 1e-2);
+}
+
+/// A quad exactly on z = near: setup drops it and the raster's depth is clamped to its
+/// vertices', so no sample sees it on either backend (the oracle's depth used to round one
+/// ulp above near for 30 % of the samples). A quad crossing near is cut there alike.
+#[test]
+fn a_triangle_on_the_near_plane_agrees_on_both_backends() {
+    let on_near = axis_camera_scene(
+        "fov_y = 40.0\nfocal_distance = 2.0\naperture = 0.0\nnear = 0.5",
+        r#"
+[[object]]
+shape = { type = "quad", size = [0.6, 0.4] }
+material = { type = "solid", color = [1.0, 0.0, 0.0] }
+open = { translate = [0.0, 0.0, 4.5] }
+"#,
+    );
+    let geometry = on_near.geometry(None).expect("geometry");
+    assert!(
+        geometry
+            .triangles
+            .iter()
+            .all(|t| t.open.iter().all(|v| v[2] == 0.5))
+    );
+    let mut s = settings(SamplerKind::Random, 4, on_near.resolution());
+    s.record_ids = true;
+    for image in [render_cpu(&on_near, &s), render_gpu(&on_near, &s)] {
+        assert_eq!(
+            image.stats.hits, 0,
+            "{} sees the quad on near",
+            image.stats.backend
+        );
+    }
+    let crossing = axis_camera_scene(
+        "fov_y = 40.0\nfocal_distance = 2.0\naperture = 0.05\nnear = 0.5",
+        r#"
+[[object]]
+shape = { type = "quad", size = [0.8, 0.8] }
+material = { type = "gradient", from = [1.0, 0.0, 0.0], to = [0.0, 1.0, 0.0], axis = "u" }
+open = { translate = [0.0, 0.0, 4.5], rotate = [0.0, 70.0, 0.0] }
+"#,
+    );
+    render_both_ways(&crossing, SamplerKind::Stratified, 4, 1e-2);
+}
+
+/// Two coplanar quads facing the camera overlap: every overlapped sample is a depth tie,
+/// which both backends give to the lower id (the clamped depth is exact there). With the
+/// hashed samplers' lens map in integer arithmetic the samples are identical too, so the
+/// backends agree sample for sample (265 of 3072 pixels differed with device sin/cos).
+#[test]
+fn coplanar_overlaps_agree_exactly_with_hashed_samplers() {
+    let scene = axis_camera_scene(
+        "fov_y = 40.0\nfocal_distance = 3.0\naperture = 0.2",
+        r#"
+[[object]]
+shape = { type = "quad", size = [2.0, 1.2] }
+material = { type = "solid", color = [1.0, 0.2, 0.2] }
+
+[[object]]
+shape = { type = "quad", size = [1.2, 2.0] }
+material = { type = "solid", color = [0.2, 0.2, 1.0] }
+open = { rotate = [0.0, 0.0, 30.0] }
+"#,
+    );
+    for sampler in [SamplerKind::Random, SamplerKind::SobolOwen] {
+        let mut s = settings(sampler, 8, [64, 48]);
+        s.record_ids = true;
+        let cpu = render_cpu(&scene, &s);
+        let gpu = render_gpu(&scene, &s);
+        let a = assert_agrees_with_oracle(&format!("coplanar ({sampler})"), &gpu, &cpu, 1e-3);
+        assert_eq!(a.mismatched, 0, "coplanar ({sampler})");
+    }
+}

@@ -120,19 +120,25 @@ pub fn intersect(tri: &Triangle, ray: &Ray, moving: bool, near: f64) -> Option<C
     let t = if moving { ray.t } else { 0.0 };
     let v = [0, 1, 2].map(|k| vertex(tri, k, t));
     let rel = v.map(|p| sub(p, ray.origin));
-    // The error model follows the GPU's arithmetic: it projects each vertex along the ray,
-    // q = rel − D·rel.z, with an error of about ε·(|rel| + |D|·|rel.z|), then takes 2-D cross
-    // products of the projections; its edge function is the volume below (D.z = 1).
+    // The error model follows the GPU's arithmetic (Woop et al.): along the ray's dominant
+    // axis k it projects each vertex, q = rel − D′·rel[k] with D′ = D / D[k] (|D′| ≤ 1), with
+    // an error of about ε·(|rel| + |D′|·|rel[k]|), and takes 2-D cross products of the
+    // projections; its edge function is the volume below divided by D[k].
+    let k = (0..3)
+        .max_by(|&i, &j| ray.dir[i].abs().total_cmp(&ray.dir[j].abs()))
+        .unwrap_or(2);
+    let unit = ray.dir.map(|d| d / ray.dir[k]);
     let offset = rel.map(|r| {
-        let q = sub(r, [ray.dir[0] * r[2], ray.dir[1] * r[2], r[2]]);
-        (norm(q), norm(r) + norm(ray.dir) * r[2].abs())
+        let q = sub(r, unit.map(|d| d * r[k]));
+        (norm(q), norm(r) + norm(unit) * r[k].abs())
     });
+    let volume_scale = F32_ERROR * ray.dir[k].abs();
     // Signed volume for the edge opposite each vertex, and its f32 error bound.
     let edge = |a: usize| {
         let (b, c) = ((a + 1) % 3, (a + 2) % 3);
         let volume = dot(ray.dir, cross(rel[b], rel[c]));
         let ((qb, rb), (qc, rc)) = (offset[b], offset[c]);
-        (volume, F32_ERROR * (qb * rc + rb * qc))
+        (volume, volume_scale * (qb * rc + rb * qc))
     };
     let e = [edge(0), edge(1), edge(2)];
     let det = e[0].0 + e[1].0 + e[2].0;
@@ -251,7 +257,8 @@ pub fn visible(triangles: &[Triangle], moving: &[bool], ray: &Ray, near: f64) ->
                 || others.iter().any(|(_, c)| {
                     let reach = c.depth_error + b.depth_error;
                     if c.certain {
-                        c.hit && (c.depth - b.depth).abs() <= reach
+                        // Exact depths (reach 0) tie the same way on both: the lower id.
+                        c.hit && reach > 0.0 && (c.depth - b.depth).abs() <= reach
                     } else {
                         c.depth - b.depth <= reach
                     }
