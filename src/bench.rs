@@ -40,6 +40,10 @@ pub struct BenchArgs {
     /// Time sample generation and the discrepancy algorithms instead of the renderer.
     #[arg(long)]
     pub samplers: bool,
+    /// Instead of the scenes: a 4×3 grid of about N triangles in motion and out of focus
+    /// (the peers' heavy scene) for each N, on every backend, with peak memory.
+    #[arg(long, num_args = 1..)]
+    pub triangles: Vec<u64>,
 }
 
 /// Sample-table generation per sampler at 1, 16, 256 spp, hashed-sample evaluation, and
@@ -179,6 +183,115 @@ pub fn machine_description() -> String {
     format!("{model}, {cores} cores")
 }
 
+/// The heavy benchmark scene: a 4×3 grid of `divisions`² cells at z = 0 seen from z = 5,
+/// moving 0.25 to the right over the shutter, lens radius 0.05 focused at 4.
+fn grid_scene(divisions: u32) -> Result<Scene> {
+    let text = format!(
+        r#"
+description = "bench: {divisions}x{divisions} grid, motion + defocus"
+[camera]
+position = [0.0, 0.0, 5.0]
+look_at = [0.0, 0.0, 0.0]
+fov_y = 40.0
+resolution = [1024, 768]
+focal_distance = 4.0
+aperture = 0.05
+
+[[object]]
+shape = {{ type = "grid", size = [4.0, 3.0], divisions = [{divisions}, {divisions}] }}
+material = {{ type = "solid", color = [1.0, 1.0, 1.0] }}
+close = {{ translate = [0.25, 0.0, 0.0] }}
+"#
+    );
+    Scene::from_toml(&format!("grid-{}", 2 * divisions as u64 * divisions as u64), &text)
+}
+
+/// Resets the process's peak resident set (Linux `clear_refs`); false where unsupported.
+fn reset_peak_memory() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+/// Peak resident set in MiB since the last reset (lavapipe's buffers are host memory).
+fn peak_memory_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+/// Time, tests/s, STE and peak memory against triangle count.
+fn bench_triangles(args: &BenchArgs, sampler: SamplerKind, sizes: &[[u32; 2]]) -> Result<()> {
+    println!("machine: {}", machine_description());
+    println!(
+        "scene: 4x3 grid of N triangles at depth 5, motion 0.25, lens r 0.05 focus 4; sampler \
+         {sampler}, best of {} runs",
+        args.repeat.max(1)
+    );
+    for backend in &args.backends {
+        let backend: Backend = backend.parse()?;
+        let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
+        let device = match &renderer {
+            Renderer::Gpu(gpu) => format!("gpu: {}", gpu.adapter_name()),
+            Renderer::Cpu => "cpu oracle (brute force, f64)".to_string(),
+        };
+        println!("\n{device}");
+        println!(
+            "{:>10} {:>10} {:>5} {:>10} {:>10} {:>9} {:>7} {:>8} {:>11} {:>9}",
+            "triangles",
+            "size",
+            "spp",
+            "time ms",
+            "Mtests/s",
+            "tests/spl",
+            "STE",
+            "batches",
+            "dispatches",
+            "peak MiB"
+        );
+        for &n in &args.triangles {
+            let divisions = ((n as f64 / 2.0).sqrt().round() as u32).max(1);
+            let scene = grid_scene(divisions)?;
+            for &size in sizes {
+                for &spp in &args.spp {
+                    let mut settings = RenderSettings::new(sampler, spp);
+                    settings.size = Some(size);
+                    let mut best: Option<crate::RenderStats> = None;
+                    let mut peak = None;
+                    for _ in 0..args.repeat.max(1) {
+                        let tracked = reset_peak_memory();
+                        let image = renderer.render(&scene, &settings, &Progress::terminal())?;
+                        if tracked {
+                            peak = peak_memory_mib().map(|m| peak.map_or(m, |p: f64| p.max(m)));
+                        }
+                        if best
+                            .as_ref()
+                            .is_none_or(|b| image.stats.timings.total_ms < b.timings.total_ms)
+                        {
+                            best = Some(image.stats);
+                        }
+                    }
+                    let s = best.expect("at least one run");
+                    let secs = s.timings.total_ms * 1e-3;
+                    println!(
+                        "{:>10} {:>10} {:>5} {:>10.1} {:>10.1} {:>9.1} {:>7.3} {:>8} {:>11} {:>9}",
+                        s.triangles,
+                        format!("{}x{}", size[0], size[1]),
+                        spp,
+                        s.timings.total_ms,
+                        s.sample_tests as f64 / secs * 1e-6,
+                        s.sample_tests as f64 / s.samples as f64,
+                        s.ste,
+                        s.triangle_batches,
+                        s.raster_dispatches_per_chunk as u64 * s.chunks as u64,
+                        peak.map_or("-".to_string(), |m| format!("{m:.0}"))
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 pub fn run(args: &BenchArgs) -> Result<()> {
     if args.metrics {
         return bench_metrics(args.repeat.max(3));
@@ -192,6 +305,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         .iter()
         .map(|s| crate::render::parse_size("--sizes", s))
         .collect::<Result<_>>()?;
+    if !args.triangles.is_empty() {
+        return bench_triangles(args, sampler, &sizes);
+    }
     let backends: Vec<Backend> = args
         .backends
         .iter()
