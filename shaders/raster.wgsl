@@ -24,6 +24,10 @@ override SAMPLE_BOUNDS: bool = true;
 // large against the focal distance): the ray test then permutes axes so the dominant one
 // becomes z, as Woop, Benthin & Wald publish, keeping |shear| ≤ 1. Compiled out otherwise.
 override PERMUTE_AXES: bool = false;
+// One batch of triangles, one list slice and one sample batch per pixel: the winners are
+// final in the raster itself, which shades them and skips the hit state and the shade pass,
+// so a simple frame costs what one multisampling pass costs.
+override FUSED_SHADE: bool = false;
 
 // Samples per raster invocation: each triangle's data is loaded once per batch, not once per
 // sample (on a CPU-based Vulkan those per-lane gathers dominate). `RASTER_BATCH` in plan.rs.
@@ -36,8 +40,9 @@ const BATCH: u32 = 8u;
 @group(0) @binding(4) var<storage, read> tile_lists: array<u32>;
 @group(0) @binding(5) var<storage, read> materials: array<Material>;
 @group(0) @binding(6) var<storage, read> samples: array<Sample>;
-// Nearest hit per chunk sample: (depth bits, global triangle id), pixel-major.
-@group(0) @binding(7) var<storage, read_write> hits: array<vec2<u32>>;
+// Nearest hit per chunk sample: (depth bits, global triangle id, barycentrics 1 and 2 bits),
+// pixel-major.
+@group(0) @binding(7) var<storage, read_write> hits: array<vec4<u32>>;
 // Per pixel: the chunk's colour sum.
 @group(0) @binding(8) var<storage, read_write> pixel_sums: array<vec4<f32>>;
 // Per pixel: exact tests and hits of the chunk.
@@ -230,10 +235,13 @@ fn intersect(v: Corners, ray: SampleRay, moving: bool) -> Hit {
 }
 
 fn shade(id: u32, bary: vec3<f32>) -> vec3<f32> {
-    let tri = triangles[id];
-    let m = materials[tri.material];
-    let u = bary.x * tri.uv[0].x + bary.y * tri.uv[1].x + bary.z * tri.uv[2].x;
-    let v = bary.x * tri.uv[0].y + bary.y * tri.uv[1].y + bary.z * tri.uv[2].y;
+    // Field by field: on a CPU Vulkan every load is a per-lane gather.
+    let uv0 = triangles[id].uv[0];
+    let uv1 = triangles[id].uv[1];
+    let uv2 = triangles[id].uv[2];
+    let m = materials[triangles[id].material];
+    let u = bary.x * uv0.x + bary.y * uv1.x + bary.z * uv2.x;
+    let v = bary.x * uv0.y + bary.y * uv1.y + bary.z * uv2.y;
     if m.kind == MATERIAL_GRADIENT {
         var w = v;
         if m.axis == 0u {
@@ -292,15 +300,18 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     var rays: array<SampleRay, BATCH>;
     var best_depth: array<f32, BATCH>;
     var best_id: array<u32, BATCH>;
+    var best_bary: array<vec2<f32>, BATCH>;
     for (var k = 0u; k < count; k++) {
         let s = sample_at(slot.px, slot.py, slot.table_base, frame.sample_offset + first + k);
         rays[k] = sample_ray(slot.px, slot.py, s);
         best_depth[k] = FAR_DEPTH;
         best_id[k] = NO_HIT;
+        best_bary[k] = vec2<f32>(0.0);
         if work.fresh == 0u {
             let h = hits[state + k];
             best_depth[k] = bitcast<f32>(h.x);
             best_id[k] = h.y;
+            best_bary[k] = bitcast<vec2<f32>>(h.zw);
         }
     }
     var tests = 0u;
@@ -324,12 +335,30 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
                 if hit.depth < best_depth[k] || (hit.depth == best_depth[k] && id < best_id[k]) {
                     best_depth[k] = hit.depth;
                     best_id[k] = id;
+                    best_bary[k] = hit.bary.yz;
                 }
             }
         }
     }
-    for (var k = 0u; k < count; k++) {
-        hits[state + k] = vec2<u32>(bitcast<u32>(best_depth[k]), best_id[k]);
+    if FUSED_SHADE {
+        var sum = vec3<f32>(0.0);
+        for (var k = 0u; k < count; k++) {
+            var rgb = frame.background.xyz;
+            if best_id[k] != NO_HIT {
+                let b = best_bary[k];
+                rgb = shade(best_id[k], vec3<f32>(1.0 - b.x - b.y, b.x, b.y));
+            }
+            sum += rgb;
+            if RECORD_IDS {
+                sample_ids[slot.pixel * frame.spp + frame.sample_offset + k] = best_id[k];
+            }
+        }
+        pixel_sums[slot.pixel] = vec4<f32>(sum, 0.0);
+    } else {
+        for (var k = 0u; k < count; k++) {
+            hits[state + k] = vec4<u32>(bitcast<u32>(best_depth[k]), best_id[k],
+                                        bitcast<vec2<u32>>(best_bary[k]));
+        }
     }
     if tests > 0u {
         atomicAdd(&pixel_counts[slot.pixel * 2u], tests);
@@ -338,8 +367,8 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
 }
 
 // Shades the samples [work.sample_begin, + work.sample_count) of each pixel whose winner lies
-// in this dispatch's triangle batch (the background with the first batch), re-running the
-// winner's exact test for its barycentrics, and adds them to the pixel's chunk sum.
+// in this dispatch's triangle batch (the background with the first batch) from the hit state,
+// and adds them to the pixel's chunk sum.
 @compute @workgroup_size(16, 16)
 fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
                  @builtin(local_invocation_id) lid: vec3<u32>) {
@@ -351,21 +380,18 @@ fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
     let end = min(work.sample_begin + work.sample_count, frame.chunk_spp);
     var sum = vec3<f32>(0.0);
     for (var k = begin; k < end; k++) {
-        let id = hits[slot.pixel * frame.chunk_spp + k].y;
-        let index = frame.sample_offset + k;
+        let h = hits[slot.pixel * frame.chunk_spp + k];
+        let id = h.y;
         if id == NO_HIT {
             if work.id_base == 0u {
                 sum += frame.background.xyz;
             }
         } else if id >= work.id_base && id - work.id_base < work.id_count {
-            let local = id - work.id_base;
-            let ray = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base, index));
-            let moving = (setups[local].flags & FLAG_MOVING) != 0u;
-            let hit = intersect(load_corners(local), ray, moving);
-            sum += shade(local, hit.bary);
+            let b = bitcast<vec2<f32>>(h.zw);
+            sum += shade(id - work.id_base, vec3<f32>(1.0 - b.x - b.y, b.x, b.y));
         }
         if RECORD_IDS && work.id_base == 0u {
-            sample_ids[slot.pixel * frame.spp + index] = id;
+            sample_ids[slot.pixel * frame.spp + frame.sample_offset + k] = id;
         }
     }
     if work.fresh == 0u {

@@ -203,7 +203,10 @@ material = {{ type = "solid", color = [1.0, 1.0, 1.0] }}
 close = {{ translate = [0.25, 0.0, 0.0] }}
 "#
     );
-    Scene::from_toml(&format!("grid-{}", 2 * divisions as u64 * divisions as u64), &text)
+    Scene::from_toml(
+        &format!("grid-{}", 2 * divisions as u64 * divisions as u64),
+        &text,
+    )
 }
 
 /// Resets the process's peak resident set (Linux `clear_refs`); false where unsupported.

@@ -1,5 +1,6 @@
 //! Seeded differential test: random adversarial scenes rendered by the GPU pipeline and by
-//! the f64 oracle for every sampler, with per-sample bounds on and off. Every sample's
+//! the f64 oracle for every sampler, with per-sample bounds on and off (and, with them on,
+//! in list slices of two triangles). Every sample's
 //! nearest triangle must agree, except where the oracle shows f32 cannot decide; the share
 //! of such samples over the whole run stays small, so the tolerance cannot hide errors.
 //!
@@ -199,14 +200,17 @@ fn random_adversarial_scenes_agree_with_the_oracle() {
         let text = random_scene(seed);
         let scene = Scene::from_toml(&format!("fuzz-{seed}"), &text)
             .unwrap_or_else(|e| panic!("seed {seed}: generated scene invalid: {e}\n{text}"));
-        let spp = 1 + (seed % 4) as u32;
+        // 12 spp takes two sample batches per pixel: the separate shade pass.
+        let spp = [1, 3, 4, 12][(seed % 4) as usize];
         for sampler in SamplerKind::ALL {
             let mut s = settings(sampler, spp, scene.resolution());
             s.record_ids = true;
             s.seed = seed as u32;
             let cpu = render_cpu(&scene, &s);
+            // With the bounds on, also at most 2 triangles per tile and dispatch: many list
+            // slices carrying the hit state between them.
             for bounds in [false, true] {
-                let gpu = render_gpu_with_bounds(&scene, &s, bounds);
+                let gpu = render_gpu_with(&scene, &s, bounds, bounds.then_some(2));
                 let what = format!("seed {seed}, {sampler}, sample bounds {bounds}");
                 let result =
                     std::panic::catch_unwind(|| assert_agrees_with_oracle(&what, &gpu, &cpu, 1.0));

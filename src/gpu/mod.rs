@@ -96,10 +96,11 @@ struct RasterVariant {
     record_ids: bool,
     sample_bounds: bool,
     permute_axes: bool,
+    fused_shade: bool,
 }
 
 impl RasterVariant {
-    fn constants(&self) -> [(&'static str, f64); 6] {
+    fn constants(&self) -> [(&'static str, f64); 7] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
@@ -108,6 +109,7 @@ impl RasterVariant {
             ("RECORD_IDS", flag(self.record_ids)),
             ("SAMPLE_BOUNDS", flag(self.sample_bounds)),
             ("PERMUTE_AXES", flag(self.permute_axes)),
+            ("FUSED_SHADE", flag(self.fused_shade)),
         ]
     }
 }
@@ -205,6 +207,12 @@ impl GpuRenderer {
 
     pub fn set_sample_bounds(&mut self, on: bool) {
         self.sample_bounds = on;
+    }
+
+    /// Caps the triangles one raster dispatch tests per tile (`None`: as the device's loop
+    /// budget allows). For tests: many list slices on small scenes.
+    pub fn set_raster_slice_cap(&mut self, cap: Option<u32>) {
+        self.device_limits.slice_cap = cap.unwrap_or(u32::MAX);
     }
 
     pub fn adapter_name(&self) -> &str {
@@ -458,6 +466,12 @@ impl GpuRenderer {
     ) -> Result<Vec<Sample>> {
         let [width, height] = size;
         let pixels = width as u64 * height as u64;
+        if count > self.device_limits.max_workgroups {
+            return Err(Error::Limits(format!(
+                "{count} samples per pixel: one dispatch reads back at most {}",
+                self.device_limits.max_workgroups
+            )));
+        }
         let (kind, seed, table_tile, table): (u32, u32, u32, &[Sample]) = match source {
             SampleSource::Hashed { kind, seed } => (*kind as u32, *seed, 1, &[]),
             SampleSource::Table(t) => (0, 0, t.tile, &t.samples),
@@ -741,11 +755,13 @@ impl GpuRenderer {
         // Per-pixel test counters are u32 per chunk.
         if longest * plan.chunk_spp as u64 >= u32::MAX as u64 {
             return Err(Error::Limits(format!(
-                "a tile holds {longest} triangles: {} samples per pixel per chunk would                  overflow the per-pixel test counters",
+                "a tile holds {longest} triangles: {} samples per pixel per chunk would \
+                 overflow the per-pixel test counters",
                 plan.chunk_spp
             )));
         }
 
+        let fused_shade = plan.fused_shade(longest as u32);
         let pipelines = self
             .raster_pipelines(RasterVariant {
                 effects: frame.effects,
@@ -753,6 +769,7 @@ impl GpuRenderer {
                 record_ids,
                 sample_bounds: self.sample_bounds,
                 permute_axes: needs_axis_permutation(&frame.camera, frame.effects.defocus),
+                fused_shade,
             })
             .clone();
         // The dispatches of one chunk: raster slices of every batch, then shading per batch
@@ -771,7 +788,12 @@ impl GpuRenderer {
                     },
                 ));
             }
-            for d in 0..plan.shade_dispatches() {
+            let shade_dispatches = if fused_shade {
+                0
+            } else {
+                plan.shade_dispatches()
+            };
+            for d in 0..shade_dispatches {
                 shade_params.push((
                     b,
                     PassParams {
@@ -813,9 +835,12 @@ impl GpuRenderer {
                         (2, &batch.setups),
                         (3, &batch.tile_offsets),
                         (4, &batch.tile_lists),
+                        (5, &materials),
                         (6, &samples),
                         (7, &hits),
+                        (8, &pixel_sums),
                         (9, &pixel_counts),
+                        (10, &sample_ids),
                     ],
                 )
             })
@@ -829,9 +854,7 @@ impl GpuRenderer {
                     &[
                         (0, &frame_buffer),
                         (1, &batch.triangles),
-                        (2, &batch.setups),
                         (5, &materials),
-                        (6, &samples),
                         (7, &hits),
                         (8, &pixel_sums),
                         (10, &sample_ids),
@@ -901,9 +924,11 @@ impl GpuRenderer {
             self.submit_and_wait([encoder.finish()])?;
             timings.raster_ms += seconds_ms(start);
 
-            let start = Instant::now();
-            self.run("strata.shade", &shade_dispatches)?;
-            timings.shade_ms += seconds_ms(start);
+            if !shade_dispatches.is_empty() {
+                let start = Instant::now();
+                self.run("strata.shade", &shade_dispatches)?;
+                timings.shade_ms += seconds_ms(start);
+            }
 
             let start = Instant::now();
             let sums = self.read_back(&pixel_sums, pixels * 16)?;

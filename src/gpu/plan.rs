@@ -28,8 +28,8 @@ pub const SAMPLES_PER_CHUNK: u64 = 1 << 24;
 /// At most this many samples per pixel per chunk, so each f32 chunk sum stays exact to
 /// ~1e-5 before it is added in f64 on the host.
 pub const MAX_CHUNK_SPP: u32 = 256;
-/// Bytes of hit state per chunk sample: depth bits and triangle id.
-pub const HIT_STATE_BYTES: u64 = 8;
+/// Bytes of hit state per chunk sample: depth, triangle id and two barycentrics.
+pub const HIT_STATE_BYTES: u64 = 16;
 /// Largest triangle count a frame may have (32-bit ids with NO_HIT reserved; host memory).
 pub const MAX_TRIANGLES: u64 = crate::scene::MAX_SCENE_TRIANGLES;
 /// Threads of the one-workgroup tile scan (`SCAN_THREADS` in bin.wgsl).
@@ -61,6 +61,9 @@ pub struct DeviceLimits {
     pub max_binding: u64,
     pub max_workgroups: u32,
     pub loop_budget: u64,
+    /// Caps the tile-list entries per raster slice below what the budget allows (tests use
+    /// it to exercise many slices on small scenes); `u32::MAX` normally.
+    pub slice_cap: u32,
 }
 
 impl DeviceLimits {
@@ -71,6 +74,7 @@ impl DeviceLimits {
                 .min(limits.max_buffer_size),
             max_workgroups: limits.max_compute_workgroups_per_dimension,
             loop_budget: loop_budget(device_type),
+            slice_cap: u32::MAX,
         }
     }
 
@@ -141,10 +145,14 @@ impl FramePlan {
             device.check_binding("recorded sample ids", ids, "samples", ids * 4)?;
         }
         let state_spp = device.max_binding / (pixels * HIT_STATE_BYTES);
-        let chunk_spp = (SAMPLES_PER_CHUNK / pixels)
+        let mut chunk_spp = (SAMPLES_PER_CHUNK / pixels)
             .min(state_spp)
             .clamp(1, MAX_CHUNK_SPP as u64)
             .min(spp as u64) as u32;
+        // Whole raster batches, so no invocation runs a partial one it could have filled.
+        if chunk_spp > RASTER_BATCH && chunk_spp < spp {
+            chunk_spp -= chunk_spp % RASTER_BATCH;
+        }
 
         // Dispatch sizes.
         let most_groups = device.max_workgroups as u64;
@@ -178,8 +186,8 @@ impl FramePlan {
         let g = sample_loop_iterations(hash_sampler);
         let batch_overhead = RASTER_BATCH as u64 * (g + 2) + 16;
         let raster_slice = budget.saturating_sub(batch_overhead) / (RASTER_BATCH as u64 + 1);
-        // Shade: each sample regenerates its ray.
-        let shade_samples = budget.saturating_sub(16) / (g + 2);
+        // Shade: a state read and a material per sample.
+        let shade_samples = budget.saturating_sub(16) / 2;
         if raster_slice == 0 || shade_samples == 0 {
             return Err(Error::Limits(format!(
                 "this device's loop budget of {budget} iterations cannot hold one batch of \
@@ -194,7 +202,7 @@ impl FramePlan {
             chunks: spp.div_ceil(chunk_spp),
             batches,
             bin_rows,
-            raster_slice: raster_slice.min(u32::MAX as u64) as u32,
+            raster_slice: raster_slice.min(device.slice_cap.max(1) as u64) as u32,
             shade_samples: shade_samples.min(MAX_CHUNK_SPP as u64) as u32,
             loop_budget: budget,
         })
@@ -219,6 +227,14 @@ impl FramePlan {
         longest_list.div_ceil(self.raster_slice)
     }
 
+    /// Whether the raster can shade its samples itself (raster.wgsl `FUSED_SHADE`): one
+    /// triangle batch whose longest list fits one slice, and one sample batch per chunk.
+    pub fn fused_shade(&self, longest_list: u32) -> bool {
+        self.batches.len() <= 1
+            && self.raster_slices(longest_list) <= 1
+            && self.raster_sample_groups() == 1
+    }
+
     /// Shade dispatches per batch and chunk.
     pub fn shade_dispatches(&self) -> u32 {
         self.chunk_spp.div_ceil(self.shade_samples)
@@ -231,8 +247,8 @@ impl FramePlan {
     }
 
     /// Loop iterations of the busiest shade invocation.
-    pub fn shade_iterations(&self, hash_sampler: u32) -> u64 {
-        self.shade_samples as u64 * (sample_loop_iterations(hash_sampler) + 2)
+    pub fn shade_iterations(&self) -> u64 {
+        self.shade_samples as u64 * 2
     }
 }
 
@@ -245,6 +261,7 @@ mod tests {
             max_binding: 128 << 20,
             max_workgroups: 65_535,
             loop_budget: LLVMPIPE_LOOP_LIMIT / 2,
+            slice_cap: u32::MAX,
         }
     }
 
@@ -255,7 +272,7 @@ mod tests {
             for (w, h, spp) in [(1, 1, 1), (16, 12, 256), (1024, 768, 16), (2048, 2048, 1)] {
                 let plan = FramePlan::new(w, h, 1000, spp, false, hash, &device).expect("plan");
                 assert!(plan.raster_iterations(hash) <= device.loop_budget);
-                assert!(plan.shade_iterations(hash) + 16 <= device.loop_budget);
+                assert!(plan.shade_iterations() + 16 <= device.loop_budget);
                 assert!(plan.bin_rows as u64 * (plan.tiles_x as u64 + 1) <= device.loop_budget);
                 assert!(
                     plan.raster_slice >= 1000,

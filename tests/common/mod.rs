@@ -48,12 +48,27 @@ pub fn render_gpu_with_bounds(
     settings: &RenderSettings,
     bounds: bool,
 ) -> RenderImage {
+    render_gpu_with(scene, settings, bounds, None)
+}
+
+/// Renders on the GPU with per-sample bounds on or off and, with `slice_cap`, at most that
+/// many triangles per tile and raster dispatch (many slices, the shade pass, no fusion).
+pub fn render_gpu_with(
+    scene: &Scene,
+    settings: &RenderSettings,
+    bounds: bool,
+    slice_cap: Option<u32>,
+) -> RenderImage {
     let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
     if let Renderer::Gpu(g) = &mut *gpu {
         g.set_sample_bounds(bounds);
+        g.set_raster_slice_cap(slice_cap);
     }
-    gpu.render(scene, settings, &Progress::hidden())
-        .unwrap_or_else(|e| panic!("GPU render of {}: {e}", scene.name))
+    let image = gpu.render(scene, settings, &Progress::hidden());
+    if let Renderer::Gpu(g) = &mut *gpu {
+        g.set_raster_slice_cap(None);
+    }
+    image.unwrap_or_else(|e| panic!("GPU render of {}: {e}", scene.name))
 }
 
 pub fn render_cpu(scene: &Scene, settings: &RenderSettings) -> RenderImage {
