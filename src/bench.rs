@@ -222,6 +222,32 @@ fn peak_memory_mib() -> Option<f64> {
     Some(kib / 1024.0)
 }
 
+/// Renders `repeat` times (at least once): the fastest run's stats and the largest peak
+/// memory seen, where the system reports it.
+fn fastest_run(
+    renderer: &mut Renderer,
+    scene: &Scene,
+    settings: &RenderSettings,
+    repeat: u32,
+) -> Result<(crate::RenderStats, Option<f64>)> {
+    let mut best: Option<crate::RenderStats> = None;
+    let mut peak: Option<f64> = None;
+    for _ in 0..repeat.max(1) {
+        let tracked = reset_peak_memory();
+        let image = renderer.render(scene, settings, &Progress::terminal())?;
+        if let Some(m) = peak_memory_mib().filter(|_| tracked) {
+            peak = Some(peak.map_or(m, |p| p.max(m)));
+        }
+        if best
+            .as_ref()
+            .is_none_or(|b| image.stats.timings.total_ms < b.timings.total_ms)
+        {
+            best = Some(image.stats);
+        }
+    }
+    Ok((best.expect("at least one run"), peak))
+}
+
 /// Time, tests/s, STE and peak memory against triangle count.
 fn bench_triangles(args: &BenchArgs, sampler: SamplerKind, sizes: &[[u32; 2]]) -> Result<()> {
     println!("machine: {}", machine_description());
@@ -258,22 +284,7 @@ fn bench_triangles(args: &BenchArgs, sampler: SamplerKind, sizes: &[[u32; 2]]) -
                 for &spp in &args.spp {
                     let mut settings = RenderSettings::new(sampler, spp);
                     settings.size = Some(size);
-                    let mut best: Option<crate::RenderStats> = None;
-                    let mut peak = None;
-                    for _ in 0..args.repeat.max(1) {
-                        let tracked = reset_peak_memory();
-                        let image = renderer.render(&scene, &settings, &Progress::terminal())?;
-                        if tracked {
-                            peak = peak_memory_mib().map(|m| peak.map_or(m, |p: f64| p.max(m)));
-                        }
-                        if best
-                            .as_ref()
-                            .is_none_or(|b| image.stats.timings.total_ms < b.timings.total_ms)
-                        {
-                            best = Some(image.stats);
-                        }
-                    }
-                    let s = best.expect("at least one run");
+                    let (s, peak) = fastest_run(&mut renderer, &scene, &settings, args.repeat)?;
                     let secs = s.timings.total_ms * 1e-3;
                     println!(
                         "{:>10} {:>10} {:>5} {:>10.1} {:>10.1} {:>9.1} {:>7.3} {:>8} {:>11} {:>9}",
@@ -361,17 +372,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 for &spp in &args.spp {
                     let mut settings = RenderSettings::new(sampler, spp);
                     settings.size = Some(size);
-                    let mut best: Option<crate::RenderStats> = None;
-                    for _ in 0..args.repeat.max(1) {
-                        let image = renderer.render(scene, &settings, &Progress::hidden())?;
-                        if best
-                            .as_ref()
-                            .is_none_or(|b| image.stats.timings.total_ms < b.timings.total_ms)
-                        {
-                            best = Some(image.stats);
-                        }
-                    }
-                    let s = best.expect("at least one run");
+                    let (s, _) = fastest_run(&mut renderer, scene, &settings, args.repeat)?;
                     let secs = s.timings.total_ms * 1e-3;
                     println!(
                         "{:<28} {:>10} {:>5} {:>10.1} {:>12.2} {:>12.2} {:>7.3} {:>7.0}% {:>9}",
