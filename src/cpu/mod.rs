@@ -46,12 +46,13 @@ pub fn render(
             let mut ids = Vec::new();
             let mut flags = Vec::new();
             let mut hits = 0u64;
+            let mut scratch = Vec::new();
             for px in 0..w {
                 let mut sum = [0.0f64; 3];
                 for s in 0..spp {
                     let sample = source.sample(px, py, s);
                     let ray = sample_ray(&cam, px, py, &sample, defocus);
-                    let seen = visible(&frame.triangles, &moving, &ray, near);
+                    let seen = visible(&frame.triangles, &moving, &ray, near, &mut scratch);
                     hits += seen.hits as u64;
                     let (rgb, shading_ambiguous) = match &seen.hit {
                         Some(hit) => {

@@ -128,6 +128,19 @@ pub fn intersect(tri: &Triangle, ray: &Ray, moving: bool, near: f64) -> Option<C
         .max_by(|&i, &j| ray.dir[i].abs().total_cmp(&ray.dir[j].abs()))
         .unwrap_or(2);
     let unit = ray.dir.map(|d| d / ray.dir[k]);
+    let volume = |b: usize, c: usize| dot(ray.dir, cross(rel[b], rel[c]));
+    // Cheap early out for the many triangles far from the ray: the error bound below is at
+    // most 2·ε·|D[k]|·R²·(1 + |D′|)², R the largest vertex offset.
+    let reach = rel.iter().map(|&r| norm(r)).fold(0.0, f64::max) * (1.0 + norm(unit));
+    let coarse = 2.0 * F32_ERROR * ray.dir[k].abs() * reach * reach;
+    let volumes = [volume(1, 2), volume(2, 0), volume(0, 1)];
+    let sum = volumes[0] + volumes[1] + volumes[2];
+    if volumes
+        .iter()
+        .any(|&x| if sum > 0.0 { x < -coarse } else { x > coarse })
+    {
+        return None;
+    }
     let offset = rel.map(|r| {
         let q = sub(r, unit.map(|d| d * r[k]));
         (norm(q), norm(r) + norm(unit) * r[k].abs())
@@ -136,9 +149,8 @@ pub fn intersect(tri: &Triangle, ray: &Ray, moving: bool, near: f64) -> Option<C
     // Signed volume for the edge opposite each vertex, and its f32 error bound.
     let edge = |a: usize| {
         let (b, c) = ((a + 1) % 3, (a + 2) % 3);
-        let volume = dot(ray.dir, cross(rel[b], rel[c]));
         let ((qb, rb), (qc, rc)) = (offset[b], offset[c]);
-        (volume, volume_scale * (qb * rc + rb * qc))
+        (volumes[a], volume_scale * (qb * rc + rb * qc))
     };
     let e = [edge(0), edge(1), edge(2)];
     let det = e[0].0 + e[1].0 + e[2].0;
@@ -225,9 +237,16 @@ pub struct Visibility {
 }
 
 /// The nearest triangle along `ray`, by brute force; equal depth goes to the lower id.
-pub fn visible(triangles: &[Triangle], moving: &[bool], ray: &Ray, near: f64) -> Visibility {
+/// `others` is scratch space, reused across calls to save an allocation per sample.
+pub fn visible(
+    triangles: &[Triangle],
+    moving: &[bool],
+    ray: &Ray,
+    near: f64,
+    others: &mut Vec<(u32, Candidate)>,
+) -> Visibility {
     let mut best: Option<(u32, Candidate)> = None;
-    let mut others: Vec<(u32, Candidate)> = Vec::new();
+    others.clear();
     let mut hits = 0;
     for (id, tri) in triangles.iter().enumerate() {
         let Some(c) = intersect(tri, ray, moving[id], near) else {
