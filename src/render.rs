@@ -167,38 +167,112 @@ pub struct RenderImage {
     pub stats: RenderStats,
 }
 
-/// Progress for long work: an indicatif bar on a terminal, nothing elsewhere.
-pub struct Progress(ProgressBar);
+/// Progress for long work: an indicatif bar on a terminal; elsewhere (a log, CI, a pipe) a
+/// plain line on stderr every [`PLAIN_INTERVAL`] once the work has run that long, so short
+/// commands stay quiet and long ones still show they are alive.
+pub struct Progress {
+    bar: ProgressBar,
+    plain: Option<std::sync::Mutex<PlainProgress>>,
+}
+
+/// How often plain progress lines are written.
+pub const PLAIN_INTERVAL: std::time::Duration = std::time::Duration::from_secs(10);
+
+struct PlainProgress {
+    message: &'static str,
+    len: u64,
+    pos: u64,
+    started: Instant,
+    last_line: Option<Instant>,
+}
+
+impl PlainProgress {
+    fn line(&mut self, now: Instant) {
+        self.last_line = Some(now);
+        eprintln!(
+            "strata: {} {}/{} ({:.0} s)",
+            self.message,
+            self.pos,
+            self.len,
+            (now - self.started).as_secs_f64()
+        );
+    }
+}
 
 impl Progress {
     pub fn hidden() -> Self {
-        Self(ProgressBar::hidden())
+        Self {
+            bar: ProgressBar::hidden(),
+            plain: None,
+        }
     }
 
-    /// A bar on stderr (indicatif draws nothing when stderr is not a terminal).
+    /// A bar on stderr when it is a terminal, plain lines otherwise.
     pub fn terminal() -> Self {
+        use std::io::IsTerminal;
+        if !std::io::stderr().is_terminal() {
+            return Self {
+                bar: ProgressBar::hidden(),
+                plain: Some(std::sync::Mutex::new(PlainProgress {
+                    message: "",
+                    len: 0,
+                    pos: 0,
+                    started: Instant::now(),
+                    last_line: None,
+                })),
+            };
+        }
         let bar = ProgressBar::new(0);
         bar.set_style(
             ProgressStyle::with_template("{msg:>18} [{bar:40}] {pos}/{len} ({eta})")
                 .expect("static template")
                 .progress_chars("=> "),
         );
-        Self(bar)
+        Self { bar, plain: None }
+    }
+
+    fn with_plain(&self, f: impl FnOnce(&mut PlainProgress)) {
+        if let Some(plain) = &self.plain {
+            f(&mut plain.lock().unwrap_or_else(|e| e.into_inner()));
+        }
     }
 
     pub fn start(&self, len: u64, message: &'static str) {
-        self.0.reset();
-        self.0.set_length(len);
-        self.0.set_position(0);
-        self.0.set_message(message);
+        self.bar.reset();
+        self.bar.set_length(len);
+        self.bar.set_position(0);
+        self.bar.set_message(message);
+        self.with_plain(|p| {
+            *p = PlainProgress {
+                message,
+                len,
+                pos: 0,
+                started: Instant::now(),
+                last_line: None,
+            }
+        });
     }
 
     pub fn inc(&self, n: u64) {
-        self.0.inc(n);
+        self.bar.inc(n);
+        self.with_plain(|p| {
+            p.pos += n;
+            let now = Instant::now();
+            if now - p.last_line.unwrap_or(p.started) >= PLAIN_INTERVAL {
+                p.line(now);
+            }
+        });
     }
 
     pub fn finish(&self) {
-        self.0.finish_and_clear();
+        self.bar.finish_and_clear();
+        // Close a reported run with its final count.
+        self.with_plain(|p| {
+            if p.last_line.is_some() && p.pos > 0 {
+                p.line(Instant::now());
+                p.last_line = None;
+            }
+        });
     }
 }
 

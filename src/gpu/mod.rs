@@ -84,6 +84,9 @@ pub struct GpuRenderer {
     sample_bounds: bool,
 }
 
+/// Raster dispatches submitted together (progress moves between submissions).
+const RASTER_SUBMIT: usize = 8;
+
 /// Environment variable forcing the per-sample bounds on (1) or off (0).
 pub const SAMPLE_BOUNDS_ENV: &str = "STRATA_SAMPLE_BOUNDS";
 
@@ -895,8 +898,9 @@ impl GpuRenderer {
             .and_then(|c| c.load(pixels as usize))
             .unwrap_or_else(|| Accumulation::new(pixels as usize));
         let resumed_chunks = acc.chunks_done;
-        progress.start(plan.chunks as u64, "gpu raster chunks");
-        progress.inc(resumed_chunks as u64);
+        let per_chunk = raster_dispatches.len() as u64;
+        progress.start(plan.chunks as u64 * per_chunk, "gpu raster dispatches");
+        progress.inc(resumed_chunks as u64 * per_chunk);
         for chunk in resumed_chunks..plan.chunks {
             if let Some(limit) = settings.stop_after_chunks
                 && chunk - resumed_chunks >= limit
@@ -918,10 +922,17 @@ impl GpuRenderer {
             self.ctx
                 .queue
                 .write_buffer(&frame_buffer, 0, bytemuck::bytes_of(&uniform));
-            let mut encoder = self.encoder("strata.raster");
-            encoder.clear_buffer(&pixel_counts, 0, None);
-            Self::record(&mut encoder, "strata.raster", &raster_dispatches);
-            self.submit_and_wait([encoder.finish()])?;
+            // Large meshes take many dispatches a chunk: submit them in groups so progress
+            // moves during a chunk, not only between chunks.
+            for (i, group) in raster_dispatches.chunks(RASTER_SUBMIT).enumerate() {
+                let mut encoder = self.encoder("strata.raster");
+                if i == 0 {
+                    encoder.clear_buffer(&pixel_counts, 0, None);
+                }
+                Self::record(&mut encoder, "strata.raster", group);
+                self.submit_and_wait([encoder.finish()])?;
+                progress.inc(group.len() as u64);
+            }
             timings.raster_ms += seconds_ms(start);
 
             if !shade_dispatches.is_empty() {
@@ -953,7 +964,6 @@ impl GpuRenderer {
             {
                 cp.save_if_due(&acc)?;
             }
-            progress.inc(1);
         }
         progress.finish();
         if let Some(cp) = &checkpoint {
