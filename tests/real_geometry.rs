@@ -283,3 +283,57 @@ open = { rotate = [0.0, 0.0, 30.0] }
         assert_eq!(a.mismatched, 0, "coplanar ({sampler})");
     }
 }
+
+/// Two grids at the cell cap exceed the scene's triangle cap: one error naming the count,
+/// before any triangle is built.
+#[test]
+fn too_many_triangles_is_one_named_error() {
+    let grid = r#"
+[[object]]
+shape = { type = "grid", size = [2.0, 2.0], divisions = [4096, 2048] }
+material = { type = "solid", color = [1.0, 1.0, 1.0] }
+"#;
+    let scene = axis_camera_scene(
+        "fov_y = 40.0\nfocal_distance = 2.0\naperture = 0.0",
+        &format!("{grid}{grid}{grid}"),
+    );
+    let error = scene.geometry(None).expect_err("over the cap").to_string();
+    assert!(
+        error.contains("50331648 triangles") && error.contains("16777216"),
+        "{error}"
+    );
+}
+
+/// A buffer past the device's binding limit is refused before anything runs, naming the
+/// quantity, its size and the limit (it used to surface as a wgpu validation error).
+#[test]
+fn buffers_over_the_binding_limit_are_named() {
+    let scene = axis_camera_scene(
+        "fov_y = 40.0\nfocal_distance = 2.0\naperture = 0.0",
+        r#"
+[[object]]
+shape = { type = "quad", size = [1.0, 1.0] }
+material = { type = "solid", color = [1.0, 1.0, 1.0] }
+"#,
+    );
+    let mut s = settings(SamplerKind::Stratified, 9, [2048, 2048]);
+    s.record_ids = true;
+    let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
+    let limit = match &*gpu {
+        strata::Renderer::Gpu(g) => g.max_binding_size(),
+        strata::Renderer::Cpu => unreachable!("GPU renderer"),
+    };
+    let ids = 2048u64 * 2048 * 9 * 4;
+    let result = gpu.render(&scene, &s, &strata::Progress::hidden());
+    if ids <= limit {
+        eprintln!("this device binds {limit} bytes: {ids} bytes of ids fit, nothing to refuse");
+        assert!(result.is_ok());
+        return;
+    }
+    let error = result.expect_err("ids over the limit").to_string();
+    assert!(
+        error.contains("recorded sample ids") && error.contains("37748736 samples"),
+        "{error}"
+    );
+    assert!(error.contains(&format!("{} MiB", limit >> 20)), "{error}");
+}

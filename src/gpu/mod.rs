@@ -218,6 +218,11 @@ impl GpuRenderer {
         self.device_limits.slice_cap = cap.unwrap_or(u32::MAX);
     }
 
+    /// The largest storage binding this device allows, in bytes.
+    pub fn max_binding_size(&self) -> u64 {
+        self.device_limits.max_binding
+    }
+
     pub fn adapter_name(&self) -> &str {
         &self.ctx.info.name
     }
