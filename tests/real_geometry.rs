@@ -337,3 +337,31 @@ material = { type = "solid", color = [1.0, 1.0, 1.0] }
     );
     assert!(error.contains(&format!("{} MiB", limit >> 20)), "{error}");
 }
+
+/// A scene without objects is the background on both backends (one empty triangle batch).
+#[test]
+fn an_empty_scene_is_its_background() {
+    let text = r#"
+background = [0.25, 0.5, 0.75]
+
+[camera]
+position = [0.0, 0.0, 5.0]
+look_at = [0.0, 0.0, 0.0]
+fov_y = 40.0
+resolution = [20, 10]
+focal_distance = 2.0
+aperture = 0.1
+"#;
+    let scene = Scene::from_toml("empty", text).expect("valid scene");
+    for spp in [1, 12] {
+        let mut s = settings(SamplerKind::Random, spp, [20, 10]);
+        s.record_ids = true;
+        for image in [render_gpu(&scene, &s), render_cpu(&scene, &s)] {
+            assert!(
+                image.pixels.iter().all(|p| *p == [0.25, 0.5, 0.75]),
+                "{} at {spp} spp",
+                image.stats.backend
+            );
+        }
+    }
+}

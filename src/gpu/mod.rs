@@ -64,6 +64,59 @@ impl Batch {
     }
 }
 
+/// The buffers every triangle batch and chunk of a render shares.
+struct SharedBuffers {
+    frame: wgpu::Buffer,
+    materials: wgpu::Buffer,
+    samples: wgpu::Buffer,
+    /// Nearest hit per chunk sample.
+    hits: wgpu::Buffer,
+    pixel_sums: wgpu::Buffer,
+    pixel_counts: wgpu::Buffer,
+    sample_ids: wgpu::Buffer,
+}
+
+/// The bind groups of one chunk's dispatches, built once per render: (batch, pass) for each
+/// raster slice and shade range, and each batch's resources.
+struct ChunkWork {
+    raster: Vec<(usize, wgpu::BindGroup)>,
+    shade: Vec<(usize, wgpu::BindGroup)>,
+    raster_resources: Vec<wgpu::BindGroup>,
+    shade_resources: Vec<wgpu::BindGroup>,
+}
+
+impl ChunkWork {
+    /// The raster and the shade dispatches of a chunk, in order.
+    fn dispatches<'a>(
+        &'a self,
+        pipelines: &'a RasterPipelines,
+        plan: &FramePlan,
+    ) -> (Vec<Dispatch<'a>>, Vec<Dispatch<'a>>) {
+        let (x, y) = (plan.tiles_x, plan.tiles_y);
+        let raster = self
+            .raster
+            .iter()
+            .map(|(b, work)| Dispatch {
+                pipeline: &pipelines.raster,
+                resources: &self.raster_resources[*b],
+                work: Some(work),
+                workgroups: (x, y, plan.raster_sample_groups()),
+            })
+            .collect();
+        let shade = self
+            .shade
+            .iter()
+            .map(|(b, work)| Dispatch {
+                pipeline: &pipelines.shade,
+                resources: &self.shade_resources[*b],
+                work: Some(work),
+                workgroups: (x, y, 1),
+            })
+            .collect();
+        (raster, shade)
+    }
+}
+
 /// One dispatch: pipeline, its bind groups (group 1 when it reads a `Pass`), workgroups.
 struct Dispatch<'a> {
     pipeline: &'a wgpu::ComputePipeline,
@@ -545,6 +598,163 @@ impl GpuRenderer {
         Ok(bytemuck::cast_slice(&bytes).to_vec())
     }
 
+    /// The buffers every triangle batch and chunk shares.
+    fn shared_buffers(
+        &self,
+        frame: &FrameGeometry,
+        source: &SampleSource,
+        plan: &FramePlan,
+        uniform: &layout::FrameUniform,
+        record_ids: bool,
+    ) -> Result<SharedBuffers> {
+        let device = &self.ctx.device;
+        let table: &[Sample] = match source {
+            SampleSource::Table(t) => &t.samples,
+            SampleSource::Hashed { .. } => &[],
+        };
+        let pixels = plan.pixels;
+        let read = wgpu::BufferUsages::COPY_SRC;
+        let id_words = if record_ids {
+            pixels * uniform.spp as u64
+        } else {
+            1
+        };
+        Ok(SharedBuffers {
+            frame: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("strata.frame"),
+                contents: bytemuck::bytes_of(uniform),
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            }),
+            materials: self.storage(
+                "materials",
+                "materials",
+                &frame.materials,
+                Zeroable::zeroed(),
+            )?,
+            samples: self.storage("sample table", "samples", table, Zeroable::zeroed())?,
+            hits: self.zeroed(
+                "per-sample hit state",
+                pixels * plan.chunk_spp as u64,
+                "samples",
+                HIT_STATE_BYTES,
+                wgpu::BufferUsages::empty(),
+            )?,
+            pixel_sums: self.zeroed("pixel sums", pixels, "pixels", 16, read)?,
+            pixel_counts: self.zeroed(
+                "pixel counts",
+                pixels * 2,
+                "counters",
+                4,
+                read | wgpu::BufferUsages::COPY_DST,
+            )?,
+            sample_ids: self.zeroed("recorded sample ids", id_words, "samples", 4, read)?,
+        })
+    }
+
+    /// The bind groups of one chunk's dispatches: raster slices of every batch, then shading
+    /// per batch and sample range (none when the raster shades itself). The first of each
+    /// kind starts the chunk's state afresh.
+    fn chunk_work(
+        &self,
+        plan: &FramePlan,
+        batches: &[Batch],
+        pipelines: &RasterPipelines,
+        shared: &SharedBuffers,
+        fused_shade: bool,
+    ) -> ChunkWork {
+        let mut raster = Vec::new();
+        let mut shade = Vec::new();
+        for (b, batch) in batches.iter().enumerate() {
+            for slice in 0..plan.raster_slices(batch.longest_list) {
+                let fresh = raster.is_empty() as u32;
+                raster.push((
+                    b,
+                    PassParams {
+                        list_begin: slice * plan.raster_slice,
+                        list_count: plan.raster_slice,
+                        fresh,
+                        ..batch.params()
+                    },
+                ));
+            }
+            let dispatches = if fused_shade {
+                0
+            } else {
+                plan.shade_dispatches()
+            };
+            for d in 0..dispatches {
+                let fresh = shade.is_empty() as u32;
+                shade.push((
+                    b,
+                    PassParams {
+                        sample_begin: d * plan.shade_samples,
+                        sample_count: plan.shade_samples,
+                        fresh,
+                        ..batch.params()
+                    },
+                ));
+            }
+        }
+        if raster.is_empty() {
+            // No triangle lands on screen: one empty slice still writes the background state.
+            let fresh = PassParams {
+                fresh: 1,
+                ..batches[0].params()
+            };
+            raster.push((0, fresh));
+        }
+        let groups = |pipeline: &wgpu::ComputePipeline, params: &[(usize, PassParams)]| {
+            let table = self.pass_table(&params.iter().map(|p| p.1).collect::<Vec<_>>());
+            (0..params.len())
+                .map(|i| (params[i].0, self.pass_group(pipeline, &table, i)))
+                .collect()
+        };
+        let s = shared;
+        ChunkWork {
+            raster: groups(&pipelines.raster, &raster),
+            shade: groups(&pipelines.shade, &shade),
+            raster_resources: batches
+                .iter()
+                .map(|batch| {
+                    self.bind_group(
+                        "strata.raster",
+                        &pipelines.raster,
+                        &[
+                            (0, &s.frame),
+                            (1, &batch.triangles),
+                            (2, &batch.setups),
+                            (3, &batch.tile_offsets),
+                            (4, &batch.tile_lists),
+                            (5, &s.materials),
+                            (6, &s.samples),
+                            (7, &s.hits),
+                            (8, &s.pixel_sums),
+                            (9, &s.pixel_counts),
+                            (10, &s.sample_ids),
+                        ],
+                    )
+                })
+                .collect(),
+            shade_resources: batches
+                .iter()
+                .map(|batch| {
+                    self.bind_group(
+                        "strata.shade",
+                        &pipelines.shade,
+                        &[
+                            (0, &s.frame),
+                            (1, &batch.triangles),
+                            (5, &s.materials),
+                            (7, &s.hits),
+                            (8, &s.pixel_sums),
+                            (10, &s.sample_ids),
+                        ],
+                    )
+                })
+                .collect(),
+        }
+    }
+
     /// Uploads one triangle batch, sets it up and bins it into exact per-tile lists.
     fn prepare_batch(
         &self,
@@ -707,51 +917,15 @@ impl GpuRenderer {
         )?;
         let mut timings = Timings::default();
 
-        // Upload what every batch shares.
         let start = Instant::now();
         let mut uniform = layout::frame_uniform(frame, source, spp, &plan);
-        let device = &self.ctx.device;
-        let frame_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("strata.frame"),
-            contents: bytemuck::bytes_of(&uniform),
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        });
-        let materials = self.storage(
-            "materials",
-            "materials",
-            &frame.materials,
-            Zeroable::zeroed(),
-        )?;
-        let table: &[Sample] = match source {
-            SampleSource::Table(t) => &t.samples,
-            SampleSource::Hashed { .. } => &[],
-        };
-        let samples = self.storage("sample table", "samples", table, Zeroable::zeroed())?;
-        let pixels = plan.pixels;
-        let read = wgpu::BufferUsages::COPY_SRC;
-        let hits = self.zeroed(
-            "per-sample hit state",
-            pixels * plan.chunk_spp as u64,
-            "samples",
-            HIT_STATE_BYTES,
-            wgpu::BufferUsages::empty(),
-        )?;
-        let pixel_sums = self.zeroed("pixel sums", pixels, "pixels", 16, read)?;
-        let pixel_counts = self.zeroed(
-            "pixel counts",
-            pixels * 2,
-            "counters",
-            4,
-            read | wgpu::BufferUsages::COPY_DST,
-        )?;
-        let id_words = if record_ids { pixels * spp as u64 } else { 1 };
-        let sample_ids = self.zeroed("recorded sample ids", id_words, "samples", 4, read)?;
+        let shared = self.shared_buffers(frame, source, &plan, &uniform, record_ids)?;
         timings.upload_ms = seconds_ms(start);
 
         let mut batches = Vec::with_capacity(plan.batches.len());
         for range in &plan.batches {
             batches.push(self.prepare_batch(
-                &frame_buffer,
+                &shared.frame,
                 &plan,
                 &frame.triangles,
                 range.clone(),
@@ -780,117 +954,17 @@ impl GpuRenderer {
                 fused_shade,
             })
             .clone();
-        // The dispatches of one chunk: raster slices of every batch, then shading per batch
-        // and sample range. The first of each kind starts the chunk's state afresh.
-        let mut raster_params = Vec::new();
-        let mut shade_params = Vec::new();
-        for (b, batch) in batches.iter().enumerate() {
-            for slice in 0..plan.raster_slices(batch.longest_list) {
-                raster_params.push((
-                    b,
-                    PassParams {
-                        list_begin: slice * plan.raster_slice,
-                        list_count: plan.raster_slice,
-                        fresh: raster_params.is_empty() as u32,
-                        ..batch.params()
-                    },
-                ));
-            }
-            let shade_dispatches = if fused_shade {
-                0
-            } else {
-                plan.shade_dispatches()
-            };
-            for d in 0..shade_dispatches {
-                shade_params.push((
-                    b,
-                    PassParams {
-                        sample_begin: d * plan.shade_samples,
-                        sample_count: plan.shade_samples,
-                        fresh: shade_params.is_empty() as u32,
-                        ..batch.params()
-                    },
-                ));
-            }
-        }
-        if raster_params.is_empty() {
-            // No triangle lands on screen: one empty slice still writes the background state.
-            raster_params.push((
-                0,
-                PassParams {
-                    fresh: 1,
-                    ..PassParams::default()
-                },
-            ));
-        }
-        let raster_table = self.pass_table(&raster_params.iter().map(|p| p.1).collect::<Vec<_>>());
-        let shade_table = self.pass_table(&shade_params.iter().map(|p| p.1).collect::<Vec<_>>());
-        let raster_work: Vec<_> = (0..raster_params.len())
-            .map(|i| self.pass_group(&pipelines.raster, &raster_table, i))
-            .collect();
-        let shade_work: Vec<_> = (0..shade_params.len())
-            .map(|i| self.pass_group(&pipelines.shade, &shade_table, i))
-            .collect();
-        let raster_bgs: Vec<_> = batches
-            .iter()
-            .map(|batch| {
-                self.bind_group(
-                    "strata.raster",
-                    &pipelines.raster,
-                    &[
-                        (0, &frame_buffer),
-                        (1, &batch.triangles),
-                        (2, &batch.setups),
-                        (3, &batch.tile_offsets),
-                        (4, &batch.tile_lists),
-                        (5, &materials),
-                        (6, &samples),
-                        (7, &hits),
-                        (8, &pixel_sums),
-                        (9, &pixel_counts),
-                        (10, &sample_ids),
-                    ],
-                )
-            })
-            .collect();
-        let shade_bgs: Vec<_> = batches
-            .iter()
-            .map(|batch| {
-                self.bind_group(
-                    "strata.shade",
-                    &pipelines.shade,
-                    &[
-                        (0, &frame_buffer),
-                        (1, &batch.triangles),
-                        (5, &materials),
-                        (7, &hits),
-                        (8, &pixel_sums),
-                        (10, &sample_ids),
-                    ],
-                )
-            })
-            .collect();
-        let tiles = (plan.tiles_x, plan.tiles_y);
-        let raster_dispatches: Vec<Dispatch> = raster_params
-            .iter()
-            .zip(&raster_work)
-            .map(|(&(b, _), work)| Dispatch {
-                pipeline: &pipelines.raster,
-                resources: &raster_bgs[b],
-                work: Some(work),
-                workgroups: (tiles.0, tiles.1, plan.raster_sample_groups()),
-            })
-            .collect();
-        let shade_dispatches: Vec<Dispatch> = shade_params
-            .iter()
-            .zip(&shade_work)
-            .map(|(&(b, _), work)| Dispatch {
-                pipeline: &pipelines.shade,
-                resources: &shade_bgs[b],
-                work: Some(work),
-                workgroups: (tiles.0, tiles.1, 1),
-            })
-            .collect();
+        let work = self.chunk_work(&plan, &batches, &pipelines, &shared, fused_shade);
+        let (raster_dispatches, shade_dispatches) = work.dispatches(&pipelines, &plan);
+        let SharedBuffers {
+            frame: frame_buffer,
+            pixel_sums,
+            pixel_counts,
+            sample_ids,
+            ..
+        } = &shared;
+        let pixels = plan.pixels;
+        let id_words = if record_ids { pixels * spp as u64 } else { 1 };
 
         // Recorded ids live only in GPU memory, so such renders cannot resume.
         let mut checkpoint = settings
@@ -926,13 +1000,13 @@ impl GpuRenderer {
             uniform.chunk_spp = plan.chunk_spp.min(spp - uniform.sample_offset);
             self.ctx
                 .queue
-                .write_buffer(&frame_buffer, 0, bytemuck::bytes_of(&uniform));
+                .write_buffer(frame_buffer, 0, bytemuck::bytes_of(&uniform));
             // Large meshes take many dispatches a chunk: submit them in groups so progress
             // moves during a chunk, not only between chunks.
             for (i, group) in raster_dispatches.chunks(RASTER_SUBMIT).enumerate() {
                 let mut encoder = self.encoder("strata.raster");
                 if i == 0 {
-                    encoder.clear_buffer(&pixel_counts, 0, None);
+                    encoder.clear_buffer(pixel_counts, 0, None);
                 }
                 Self::record(&mut encoder, "strata.raster", group);
                 self.submit_and_wait([encoder.finish()])?;
@@ -947,8 +1021,8 @@ impl GpuRenderer {
             }
 
             let start = Instant::now();
-            let sums = self.read_back(&pixel_sums, pixels * 16)?;
-            let counts = self.read_back(&pixel_counts, pixels * 8)?;
+            let sums = self.read_back(pixel_sums, pixels * 16)?;
+            let counts = self.read_back(pixel_counts, pixels * 8)?;
             timings.readback_ms += seconds_ms(start);
             let start = Instant::now();
             let sums: &[[f32; 4]] = bytemuck::cast_slice(&sums);
@@ -977,7 +1051,7 @@ impl GpuRenderer {
 
         let sample_ids = if record_ids {
             let start = Instant::now();
-            let bytes = self.read_back(&sample_ids, id_words * 4)?;
+            let bytes = self.read_back(sample_ids, id_words * 4)?;
             timings.readback_ms += seconds_ms(start);
             Some(bytemuck::cast_slice(&bytes).to_vec())
         } else {

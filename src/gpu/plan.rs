@@ -177,7 +177,8 @@ impl FramePlan {
         let batch = (device.max_binding / per_triangle)
             .min(most_groups * TRIANGLE_WORKGROUP as u64)
             .max(1);
-        let batches = (0..triangles.div_ceil(batch))
+        // An empty scene still has one (empty) batch, which draws the background.
+        let batches = (0..triangles.div_ceil(batch).max(1))
             .map(|b| (b * batch) as u32..((b + 1) * batch).min(triangles) as u32)
             .collect();
 
