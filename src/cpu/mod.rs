@@ -18,7 +18,8 @@ use raster::{sample_ray, shade, visible};
 /// `RenderImage::sample_flags` bit: f32 arithmetic within the error bound may see another
 /// triangle (or none) at this sample — near an edge, a depth tie or the near plane.
 pub const AMBIGUOUS_VISIBILITY: u8 = 1;
-/// `RenderImage::sample_flags` bit: f32 barycentrics may land in another checker cell.
+/// `RenderImage::sample_flags` bit: f32 barycentrics may land in another checker cell or
+/// move a gradient colour by more than 10⁻⁶.
 pub const AMBIGUOUS_SHADING: u8 = 2;
 
 /// Renders `frame` with `spp` samples per pixel. With `record_ids`, also returns the nearest

@@ -292,7 +292,8 @@ pub fn visible(
     }
 }
 
-/// Colour at a hit, and whether f32 barycentrics could land in another checker cell.
+/// Colour at a hit, and whether f32 barycentrics could land in another checker cell or move
+/// a gradient's colour by more than 10⁻⁶.
 pub fn shade(tri: &Triangle, hit: &Candidate, materials: &[Material]) -> ([f64; 3], bool) {
     let m = &materials[tri.material as usize];
     let b = hit.bary;
@@ -309,9 +310,16 @@ pub fn shade(tri: &Triangle, hit: &Candidate, materials: &[Material]) -> ([f64; 
     let rgb = |c: [f32; 4]| [c[0] as f64, c[1] as f64, c[2] as f64];
     match m.kind {
         MATERIAL_GRADIENT => {
-            let w = (if m.axis == 0 { u } else { v }).clamp(0.0, 1.0);
+            let (w, dw) = if m.axis == 0 { (u, du) } else { (v, dv) };
+            let w = w.clamp(0.0, 1.0);
             let (a, z) = (rgb(m.a), rgb(m.b));
-            ([0, 1, 2].map(|i| a[i] + (z[i] - a[i]) * w), false)
+            // Flag the sample when f32 barycentrics may move its colour visibly (grazing
+            // views, huge lenses): more than 10⁻⁶ per channel.
+            let span = (0..3).map(|i| (z[i] - a[i]).abs()).fold(0.0, f64::max);
+            (
+                [0, 1, 2].map(|i| a[i] + (z[i] - a[i]) * w),
+                dw * span > 1e-6,
+            )
         }
         MATERIAL_CHECKER => {
             let cells = m.cells as f64;
