@@ -2,8 +2,9 @@
 // one invocation per pixel and batch of BATCH samples (workgroup z): test the samples against
 // one slice of the tile's triangle list (`work.list_begin`, `work.list_count`) and keep the
 // nearest hit per sample in `hits`, which persists across slices and triangle batches. Then
-// `shade` turns each sample's winner into a colour and sums the chunk per pixel.
-// Mirrored in src/cpu/raster.rs.
+// `shade_samples` (or, for a frame one dispatch settles, the raster itself) turns each
+// sample's winner into a colour and sums the chunk per pixel.
+// The CPU oracle (src/cpu/raster.rs) decides visibility its own way, in f64.
 //
 // llvmpipe (lavapipe) silently ends every loop of an invocation after 65 535 iterations in
 // total, so no loop here depends on the scene: the host sizes list slices and shaded sample

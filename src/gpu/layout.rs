@@ -1,5 +1,6 @@
-//! Rust mirrors of the GPU-only structs, and every buffer size and workgroup count in one
-//! place. Keep in sync with `shaders/common.wgsl` (checked by `gpu_structs_match_wgsl_layout`).
+//! Rust mirrors of the GPU-only structs and the frame uniform; buffer sizes and dispatch
+//! counts live in `plan.rs`. Keep in sync with `shaders/common.wgsl` (checked by
+//! `gpu_structs_match_wgsl_layout`).
 
 use bytemuck::{Pod, Zeroable};
 

@@ -47,7 +47,8 @@ pub struct Material {
     pub b: [f32; 4],
 }
 
-/// The thin-lens camera reduced to what a sample needs, in f32 so both backends agree bitwise.
+/// The thin-lens camera reduced to what a sample needs, in f32: the GPU computes with these
+/// values and the oracle takes the same values exactly, in f64.
 ///
 /// A raster position (x, y) in pixels maps to the focal-plane point
 /// `((x - half_width) * film_per_pixel * zf, (y - half_height) * film_per_pixel * zf, zf)`;
