@@ -70,7 +70,6 @@ struct Hit {
     bary: vec3<f32>,
 }
 
-
 // `table_base` is the first table entry of this pixel's tile position (table samplers).
 fn sample_at(px: u32, py: u32, table_base: u32, index: u32) -> Sample {
     if HASH_SAMPLER == 1u {
@@ -235,7 +234,10 @@ fn intersect(v: Corners, ray: SampleRay, moving: bool) -> Hit {
     return hit;
 }
 
-fn shade(id: u32, bary: vec3<f32>) -> vec3<f32> {
+// Colour of triangle `id` at barycentrics (1 − b.x − b.y, b.x, b.y), as the hit state keeps
+// them.
+fn shade(id: u32, b: vec2<f32>) -> vec3<f32> {
+    let bary = vec3<f32>(1.0 - b.x - b.y, b.x, b.y);
     // Field by field: on a CPU Vulkan every load is a per-lane gather.
     let uv0 = triangles[id].uv[0];
     let uv1 = triangles[id].uv[1];
@@ -346,8 +348,7 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
         for (var k = 0u; k < count; k++) {
             var rgb = frame.background.xyz;
             if best_id[k] != NO_HIT {
-                let b = best_bary[k];
-                rgb = shade(best_id[k], vec3<f32>(1.0 - b.x - b.y, b.x, b.y));
+                rgb = shade(best_id[k], best_bary[k]);
             }
             sum += rgb;
             if RECORD_IDS {
@@ -388,8 +389,7 @@ fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
                 sum += frame.background.xyz;
             }
         } else if id >= work.id_base && id - work.id_base < work.id_count {
-            let b = bitcast<vec2<f32>>(h.zw);
-            sum += shade(id - work.id_base, vec3<f32>(1.0 - b.x - b.y, b.x, b.y));
+            sum += shade(id - work.id_base, bitcast<vec2<f32>>(h.zw));
         }
         if RECORD_IDS && work.id_base == 0u {
             sample_ids[slot.pixel * frame.spp + frame.sample_offset + k] = id;

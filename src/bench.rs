@@ -222,6 +222,22 @@ fn peak_memory_mib() -> Option<f64> {
     Some(kib / 1024.0)
 }
 
+/// The backend a table was measured on: adapter and per-sample bounds, or the oracle.
+fn device_description(renderer: &Renderer) -> String {
+    match renderer {
+        Renderer::Gpu(gpu) => format!(
+            "gpu: {}, per-sample bounds {} (${}=0/1)",
+            gpu.adapter_name(),
+            if gpu.sample_bounds() { "on" } else { "off" },
+            crate::gpu::SAMPLE_BOUNDS_ENV
+        ),
+        Renderer::Cpu => format!(
+            "cpu oracle (f64, brute force): rayon, {} threads",
+            rayon::current_num_threads()
+        ),
+    }
+}
+
 /// Renders `repeat` times (at least once): the fastest run's stats and the largest peak
 /// memory seen, where the system reports it.
 fn fastest_run(
@@ -259,11 +275,7 @@ fn bench_triangles(args: &BenchArgs, sampler: SamplerKind, sizes: &[[u32; 2]]) -
     for backend in &args.backends {
         let backend: Backend = backend.parse()?;
         let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
-        let device = match &renderer {
-            Renderer::Gpu(gpu) => format!("gpu: {}", gpu.adapter_name()),
-            Renderer::Cpu => "cpu oracle (brute force, f64)".to_string(),
-        };
-        println!("\n{device}");
+        println!("\n{}", device_description(&renderer));
         println!(
             "{:>10} {:>10} {:>5} {:>10} {:>10} {:>9} {:>7} {:>8} {:>11} {:>9}",
             "triangles",
@@ -350,18 +362,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let mut reference_rates: Vec<(String, f64)> = Vec::new();
     for backend in backends {
         let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
-        let device = match &renderer {
-            Renderer::Gpu(gpu) => format!(
-                "gpu: {}, per-sample bounds {} (${}=0/1)",
-                gpu.adapter_name(),
-                if gpu.sample_bounds() { "on" } else { "off" },
-                crate::gpu::SAMPLE_BOUNDS_ENV
-            ),
-            Renderer::Cpu => format!(
-                "cpu oracle: rayon, {} threads",
-                rayon::current_num_threads()
-            ),
-        };
+        let device = device_description(&renderer);
         println!("\n{device}");
         println!(
             "{:<28} {:>10} {:>5} {:>10} {:>12} {:>12} {:>7} {:>8} {:>9}",

@@ -54,13 +54,18 @@ struct Batch {
     entries: u64,
 }
 
+/// The pass parameters naming triangle batch `range`.
+fn batch_params(range: &std::ops::Range<u32>) -> PassParams {
+    PassParams {
+        id_base: range.start,
+        id_count: range.end - range.start,
+        ..PassParams::default()
+    }
+}
+
 impl Batch {
     fn params(&self) -> PassParams {
-        PassParams {
-            id_base: self.range.start,
-            id_count: self.range.end - self.range.start,
-            ..PassParams::default()
-        }
+        batch_params(&self.range)
     }
 }
 
@@ -74,6 +79,8 @@ struct SharedBuffers {
     pixel_sums: wgpu::Buffer,
     pixel_counts: wgpu::Buffer,
     sample_ids: wgpu::Buffer,
+    /// Words of `sample_ids` in use: W·H·spp when ids are recorded.
+    id_words: u64,
 }
 
 /// The bind groups of one chunk's dispatches, built once per render: (batch, pass) for each
@@ -186,10 +193,7 @@ fn needs_axis_permutation(cam: &crate::scene::CameraParams, defocus: bool) -> bo
 /// Everything that determines a render's chunk sums, hashed for its checkpoint.
 fn render_key(frame: &FrameGeometry, source: &SampleSource, spp: u32, plan: &FramePlan) -> u64 {
     let uniform = layout::frame_uniform(frame, source, spp, plan);
-    let (kind, table): (u32, &[crate::sampling::Sample]) = match source {
-        SampleSource::Hashed { kind, .. } => (*kind as u32, &[]),
-        SampleSource::Table(t) => (0, &t.samples),
-    };
+    let (kind, table) = (source.shader_kind(), source.table_samples());
     fingerprint([
         bytemuck::bytes_of(&uniform),
         bytemuck::cast_slice(&frame.triangles),
@@ -533,13 +537,9 @@ impl GpuRenderer {
                 self.device_limits.max_workgroups
             )));
         }
-        let (kind, seed, table_tile, table): (u32, u32, u32, &[Sample]) = match source {
-            SampleSource::Hashed { kind, seed } => (*kind as u32, *seed, 1, &[]),
-            SampleSource::Table(t) => (0, 0, t.tile, &t.samples),
-        };
-        let spp = match source {
-            SampleSource::Table(t) => t.spp,
-            SampleSource::Hashed { .. } => first + count,
+        let (seed, table_tile, spp) = match source {
+            SampleSource::Hashed { seed, .. } => (*seed, 1, first + count),
+            SampleSource::Table(t) => (0, t.tile, t.spp),
         };
         let uniform = layout::FrameUniform {
             width,
@@ -559,7 +559,12 @@ impl GpuRenderer {
             contents: bytemuck::bytes_of(&uniform),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let samples = self.storage("sample table", "samples", table, Zeroable::zeroed())?;
+        let samples = self.storage(
+            "sample table",
+            "samples",
+            source.table_samples(),
+            Zeroable::zeroed(),
+        )?;
         let out_count = pixels * count as u64;
         let out = self.zeroed(
             "dumped samples",
@@ -568,7 +573,7 @@ impl GpuRenderer {
             size_of::<Sample>() as u64,
             wgpu::BufferUsages::COPY_SRC,
         )?;
-        let constants = [("HASH_SAMPLER", kind as f64)];
+        let constants = [("HASH_SAMPLER", source.shader_kind() as f64)];
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("strata.dump_samples"),
             layout: None,
@@ -608,10 +613,6 @@ impl GpuRenderer {
         record_ids: bool,
     ) -> Result<SharedBuffers> {
         let device = &self.ctx.device;
-        let table: &[Sample] = match source {
-            SampleSource::Table(t) => &t.samples,
-            SampleSource::Hashed { .. } => &[],
-        };
         let pixels = plan.pixels;
         let read = wgpu::BufferUsages::COPY_SRC;
         let id_words = if record_ids {
@@ -631,7 +632,12 @@ impl GpuRenderer {
                 &frame.materials,
                 Zeroable::zeroed(),
             )?,
-            samples: self.storage("sample table", "samples", table, Zeroable::zeroed())?,
+            samples: self.storage(
+                "sample table",
+                "samples",
+                source.table_samples(),
+                Zeroable::zeroed(),
+            )?,
             hits: self.zeroed(
                 "per-sample hit state",
                 pixels * plan.chunk_spp as u64,
@@ -648,6 +654,7 @@ impl GpuRenderer {
                 read | wgpu::BufferUsages::COPY_DST,
             )?,
             sample_ids: self.zeroed("recorded sample ids", id_words, "samples", 4, read)?,
+            id_words,
         })
     }
 
@@ -786,10 +793,8 @@ impl GpuRenderer {
         let tile_counts = self.zeroed("tile counts", tiles, "tiles", 4, copy)?;
         let tile_offsets = self.zeroed("tile offsets", tiles + 1, "tiles", 4, copy)?;
         let params = PassParams {
-            id_base: range.start,
-            id_count: range.end - range.start,
             rows: plan.bin_rows,
-            ..PassParams::default()
+            ..batch_params(&range)
         };
         let table = self.pass_table(&[params]);
         let p = &self.pipelines;
@@ -902,10 +907,7 @@ impl GpuRenderer {
         progress: &Progress,
     ) -> Result<RenderImage> {
         let (spp, record_ids) = (settings.spp, settings.record_ids);
-        let hash_sampler = match source {
-            SampleSource::Hashed { kind, .. } => *kind as u32,
-            SampleSource::Table(_) => 0,
-        };
+        let hash_sampler = source.shader_kind();
         let plan = FramePlan::new(
             frame.camera.width,
             frame.camera.height,
@@ -961,10 +963,10 @@ impl GpuRenderer {
             pixel_sums,
             pixel_counts,
             sample_ids,
+            id_words,
             ..
         } = &shared;
         let pixels = plan.pixels;
-        let id_words = if record_ids { pixels * spp as u64 } else { 1 };
 
         // Recorded ids live only in GPU memory, so such renders cannot resume.
         let mut checkpoint = settings

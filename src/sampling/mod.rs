@@ -164,6 +164,22 @@ pub enum SampleSource {
 }
 
 impl SampleSource {
+    /// The raster's `HASH_SAMPLER` constant: 0 for a table, else the hash kind.
+    pub fn shader_kind(&self) -> u32 {
+        match self {
+            SampleSource::Hashed { kind, .. } => *kind as u32,
+            SampleSource::Table(_) => 0,
+        }
+    }
+
+    /// The table to upload; empty for hashed samplers, which the GPU evaluates itself.
+    pub fn table_samples(&self) -> &[Sample] {
+        match self {
+            SampleSource::Table(t) => &t.samples,
+            SampleSource::Hashed { .. } => &[],
+        }
+    }
+
     /// Builds the source for `kind` at `spp` samples per pixel. Best-candidate tables are
     /// slow to make: they come from the on-disk cache when present (see [`table::cached`]).
     pub fn new(kind: SamplerKind, spp: u32, seed: u32, progress: &Progress) -> Result<Self> {
