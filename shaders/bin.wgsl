@@ -9,12 +9,16 @@
 @group(0) @binding(1) var<storage, read> setups: array<TriSetup>;
 // Counts in bin_count; in bin_scatter the same binding holds each tile's write cursor.
 @group(0) @binding(2) var<storage, read_write> tile_counts: array<atomic<u32>>;
-// tiles_x · tiles_y + 1 offsets; the last is the total.
+// tiles_x · tiles_y + 2 words: the offsets, the total, then the longest list (the host
+// reads back only these last two).
 @group(0) @binding(3) var<storage, read_write> tile_offsets: array<u32>;
 @group(0) @binding(4) var<storage, read_write> tile_lists: array<u32>;
 
 const SCAN_THREADS: u32 = 256u;
 var<workgroup> partial: array<u32, SCAN_THREADS>;
+var<workgroup> longest: atomic<u32>;
+// Set when a sum leaves u32: the total then reads 0xffffffff and the host refuses the batch.
+var<workgroup> overflow: atomic<u32>;
 
 // The tile rows [begin, end) of this triangle that row group `group` handles.
 fn row_range(tiles: vec4<u32>, group: u32) -> vec2<u32> {
@@ -49,10 +53,17 @@ fn bin_scan(@builtin(local_invocation_index) lid: u32) {
     let begin = min(lid * per, n);
     let end = min(begin + per, n);
     var sum = 0u;
+    var most = 0u;
     for (var k = begin; k < end; k++) {
-        sum += atomicLoad(&tile_counts[k]);
+        let count = atomicLoad(&tile_counts[k]);
+        if sum + count < sum {
+            atomicOr(&overflow, 1u);
+        }
+        sum += count;
+        most = max(most, count);
     }
     partial[lid] = sum;
+    atomicMax(&longest, most);
     workgroupBarrier();
     // Hillis–Steele inclusive scan over the per-thread sums.
     for (var offset = 1u; offset < SCAN_THREADS; offset <<= 1u) {
@@ -61,6 +72,9 @@ fn bin_scan(@builtin(local_invocation_index) lid: u32) {
             add = partial[lid - offset];
         }
         workgroupBarrier();
+        if partial[lid] + add < add {
+            atomicOr(&overflow, 1u);
+        }
         partial[lid] += add;
         workgroupBarrier();
     }
@@ -70,7 +84,8 @@ fn bin_scan(@builtin(local_invocation_index) lid: u32) {
         running += atomicLoad(&tile_counts[k]);
     }
     if lid == SCAN_THREADS - 1u {
-        tile_offsets[n] = partial[lid];
+        tile_offsets[n] = select(partial[lid], 0xffffffffu, atomicLoad(&overflow) != 0u);
+        tile_offsets[n + 1u] = atomicLoad(&longest);
     }
 }
 

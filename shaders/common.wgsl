@@ -1,7 +1,7 @@
 // common: declarations shared by every stage. Keep in sync with src/gpu/layout.rs,
 // src/scene/geometry.rs and src/sampling/mod.rs (checked by gpu_structs_match_wgsl_layout).
 
-const TILE_SIZE: u32 = 16u;
+const TILE_SIZE: u32 = 8u;
 const NO_HIT: u32 = 0xffffffffu;
 const FAR_DEPTH: f32 = 3.40282347e38;
 

@@ -286,7 +286,7 @@ fn pixel_slot(wg: vec3<u32>, lid: vec3<u32>) -> PixelSlot {
     return slot;
 }
 
-@compute @workgroup_size(16, 16)
+@compute @workgroup_size(8, 8)
 fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let slot = pixel_slot(wg, lid);
     let first = wg.z * BATCH;
@@ -371,7 +371,7 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
 // Shades the samples [work.sample_begin, + work.sample_count) of each pixel whose winner lies
 // in this dispatch's triangle batch (the background with the first batch) from the hit state,
 // and adds them to the pixel's chunk sum.
-@compute @workgroup_size(16, 16)
+@compute @workgroup_size(8, 8)
 fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
                  @builtin(local_invocation_id) lid: vec3<u32>) {
     let slot = pixel_slot(wg, lid);
@@ -405,7 +405,7 @@ fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
 // every backend generates identical samples.
 @group(0) @binding(11) var<storage, read_write> dumped: array<Sample>;
 
-@compute @workgroup_size(16, 16)
+@compute @workgroup_size(8, 8)
 fn dump_samples(@builtin(workgroup_id) wg: vec3<u32>,
                 @builtin(local_invocation_id) lid: vec3<u32>) {
     let slot = pixel_slot(wg, lid);

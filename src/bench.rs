@@ -3,10 +3,12 @@
 
 use std::path::PathBuf;
 
-use crate::error::Result;
-use crate::render::{Backend, Progress, RenderSettings, Renderer};
-use crate::sampling::SamplerKind;
-use crate::scene::Scene;
+use strata::Result;
+use strata::{Backend, NoProgress, RenderSettings, Renderer};
+
+use crate::progress_bar::TerminalProgress;
+use strata::sampling::SamplerKind;
+use strata::scene::Scene;
 
 /// Samples per second measured on this project's 2-core reference machine for the
 /// 1024×768 billboard at 16 spp (motion + defocus; Mitsuba 3 defocus only).
@@ -44,13 +46,17 @@ pub struct BenchArgs {
     /// (the peers' heavy scene) for each N, on every backend, with peak memory.
     #[arg(long, num_args = 1..)]
     pub triangles: Vec<u64>,
+    /// Also time each configuration with the unspecialised pipeline (every effect simulated)
+    /// and print what specialisation saves.
+    #[arg(long)]
+    pub force_effects: bool,
 }
 
 /// Sample-table generation per sampler at 1, 16, 256 spp, hashed-sample evaluation, and
 /// exact discrepancy time against point count.
 fn bench_samplers() -> Result<()> {
-    use crate::analysis::discrepancy::{star_discrepancy_bounds, star_discrepancy_exact};
-    use crate::sampling::SampleSource;
+    use strata::analysis::discrepancy::{star_discrepancy_bounds, star_discrepancy_exact};
+    use strata::sampling::SampleSource;
     println!("machine: {}", machine_description());
     println!(
         "sample generation (tables uncached; hashed samplers: 64x64 pixels evaluated on the CPU)"
@@ -62,10 +68,10 @@ fn bench_samplers() -> Result<()> {
     for kind in SamplerKind::ALL {
         for spp in [1u32, 16, 256] {
             let start = std::time::Instant::now();
-            let source = SampleSource::uncached(kind, spp, 1, &Progress::hidden())?;
+            let source = SampleSource::uncached(kind, spp, 1, &NoProgress)?;
             let (count, tile) = match &source {
-                crate::sampling::SampleSource::Table(t) => (t.samples.len() as u64, t.tile),
-                crate::sampling::SampleSource::Hashed { .. } => {
+                strata::sampling::SampleSource::Table(t) => (t.samples.len() as u64, t.tile),
+                strata::sampling::SampleSource::Hashed { .. } => {
                     let mut acc = 0.0f32;
                     for py in 0..64 {
                         for px in 0..64 {
@@ -98,7 +104,7 @@ fn bench_samplers() -> Result<()> {
         "{:>6} {:>12} {:>12} {:>12} {:>12}",
         "points", "exact ms", "D*", "bounds ms", "lower..upper"
     );
-    let mut rng = crate::sampling::Pcg32::new(7, 7);
+    let mut rng = strata::sampling::Pcg32::new(7, 7);
     for n in [8usize, 16, 32, 48, 64, 96] {
         let points: Vec<Vec<f64>> = (0..n)
             .map(|_| (0..5).map(|_| rng.next_f64()).collect())
@@ -128,10 +134,10 @@ fn bench_samplers() -> Result<()> {
 
 /// Times every metric on a 1024×768 RGB pair: a rendered billboard against a noisy copy.
 fn bench_metrics(repeat: u32) -> Result<()> {
-    use crate::image_io::Image;
-    use crate::metrics::{Metric, weights};
+    use strata::image_io::Image;
+    use strata::metrics::{Metric, weights};
     let (w, h) = (1024u32, 768u32);
-    let mut rng = crate::sampling::Pcg32::new(1, 1);
+    let mut rng = strata::sampling::Pcg32::new(1, 1);
     let reference: Vec<[f32; 3]> = (0..w * h)
         .map(|i| {
             let (x, y) = (i % w, i / w);
@@ -229,7 +235,7 @@ fn device_description(renderer: &Renderer) -> String {
             "gpu: {}, per-sample bounds {} (${}=0/1)",
             gpu.adapter_name(),
             if gpu.sample_bounds() { "on" } else { "off" },
-            crate::gpu::SAMPLE_BOUNDS_ENV
+            strata::gpu::SAMPLE_BOUNDS_ENV
         ),
         Renderer::Cpu => format!(
             "cpu oracle (f64, brute force): rayon, {} threads",
@@ -245,12 +251,12 @@ fn fastest_run(
     scene: &Scene,
     settings: &RenderSettings,
     repeat: u32,
-) -> Result<(crate::RenderStats, Option<f64>)> {
-    let mut best: Option<crate::RenderStats> = None;
+) -> Result<(strata::RenderStats, Option<f64>)> {
+    let mut best: Option<strata::RenderStats> = None;
     let mut peak: Option<f64> = None;
     for _ in 0..repeat.max(1) {
         let tracked = reset_peak_memory();
-        let image = renderer.render(scene, settings, &Progress::terminal())?;
+        let image = renderer.render(scene, settings, &TerminalProgress::new())?;
         if let Some(m) = peak_memory_mib().filter(|_| tracked) {
             peak = Some(peak.map_or(m, |p| p.max(m)));
         }
@@ -329,7 +335,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let sizes: Vec<[u32; 2]> = args
         .sizes
         .iter()
-        .map(|s| crate::render::parse_size("--sizes", s))
+        .map(|s| strata::parse_size("--sizes", s))
         .collect::<Result<_>>()?;
     if !args.triangles.is_empty() {
         return bench_triangles(args, sampler, &sizes);
@@ -364,10 +370,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
         let device = device_description(&renderer);
         println!("\n{device}");
-        println!(
+        print!(
             "{:<28} {:>10} {:>5} {:>10} {:>12} {:>12} {:>7} {:>8} {:>9}",
             "scene", "size", "spp", "time ms", "Msamples/s", "Mtests/s", "STE", "raster%", "chunks"
         );
+        let forced_column = args.force_effects && matches!(renderer, Renderer::Gpu(_));
+        if forced_column {
+            print!(" {:>10} {:>8}", "forced ms", "saving");
+        }
+        println!();
         for scene in &scenes {
             for &size in &sizes {
                 for &spp in &args.spp {
@@ -375,7 +386,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                     settings.size = Some(size);
                     let (s, _) = fastest_run(&mut renderer, scene, &settings, args.repeat)?;
                     let secs = s.timings.total_ms * 1e-3;
-                    println!(
+                    print!(
                         "{:<28} {:>10} {:>5} {:>10.1} {:>12.2} {:>12.2} {:>7.3} {:>7.0}% {:>9}",
                         s.scene,
                         format!("{}x{}", size[0], size[1]),
@@ -387,6 +398,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                         100.0 * s.timings.raster_ms / s.timings.total_ms,
                         s.chunks
                     );
+                    if forced_column {
+                        settings.force_effects = true;
+                        let (f, _) = fastest_run(&mut renderer, scene, &settings, args.repeat)?;
+                        let forced = f.timings.total_ms;
+                        print!(" {forced:>10.1} {:>7.2}×", forced / s.timings.total_ms);
+                    }
+                    println!();
                     let is_reference_case =
                         s.effects.motion && s.effects.defocus && size == [1024, 768] && spp == 16;
                     if is_reference_case {

@@ -1,38 +1,32 @@
-//! Resumable long renders: the resolve's f64 sums after each finished sample chunk are kept
-//! in a checkpoint file, so an interrupted 16384-spp reference continues where it stopped.
+//! Resumable long renders: the device's running totals after a finished sample chunk are
+//! kept in a checkpoint file, so an interrupted 16384-spp reference continues where it
+//! stopped, bit for bit.
 //!
 //! A checkpoint is keyed by a hash of everything that determines the image (geometry,
-//! camera, materials, samples, spp, chunk size), so a stale one is never resumed. It is
-//! written atomically at most every few seconds and removed when the render completes.
+//! camera, materials, samples, spp, chunk size), so a stale one is never resumed. It is data
+//! from disk, so it is verified before use: a checksum over header and body, a chunk count
+//! that matches the render with fewer chunks done than it has, and finite sums. A file that
+//! fails is reported and the render starts afresh. It is written atomically at most every few
+//! seconds and removed when the render completes.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use crate::error::{Error, Result};
+use crate::gpu::layout::PixelTotal;
 use crate::image_io::write_atomically;
 
-const MAGIC: &[u8; 16] = b"strata-resume-1\n";
-/// Checkpoints are written at most this often (a 1024×768 one is 19 MB).
+const MAGIC: &[u8; 16] = b"strata-resume-2\n";
+/// Magic, key, chunks, chunks done, pixels.
+const HEADER: usize = MAGIC.len() + 8 + 4 + 4 + 8;
+/// Checkpoints are written at most this often (a 1024×768 one is 38 MB).
 const INTERVAL: Duration = Duration::from_secs(10);
 
-/// The resolve's running state.
+/// The resolve's running state: the chunks done and each pixel's totals.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Accumulation {
     pub chunks_done: u32,
-    pub sums: Vec<[f64; 3]>,
-    pub tests: u64,
-    pub hits: u64,
-}
-
-impl Accumulation {
-    pub fn new(pixels: usize) -> Self {
-        Self {
-            chunks_done: 0,
-            sums: vec![[0.0; 3]; pixels],
-            tests: 0,
-            hits: 0,
-        }
-    }
+    pub totals: Vec<PixelTotal>,
 }
 
 /// FNV-1a over byte slices: a stable 64-bit fingerprint of a render's inputs.
@@ -47,9 +41,22 @@ pub fn fingerprint<'a>(parts: impl IntoIterator<Item = &'a [u8]>) -> u64 {
     h
 }
 
+/// What a checkpoint file held.
+#[derive(Debug, PartialEq)]
+pub enum Loaded {
+    /// No file, or another render's: render from the start.
+    Nothing,
+    /// This render's state.
+    Resume(Accumulation),
+    /// This render's file, or one claiming to be, that fails verification: why. The render
+    /// starts afresh and overwrites it.
+    Rejected(String),
+}
+
 pub struct Checkpoint {
     path: PathBuf,
     key: u64,
+    chunks: u32,
     last_write: Option<Instant>,
     /// Whether the file at `path` is this render's (loaded or written by it): another
     /// render's checkpoint is left alone.
@@ -57,57 +64,83 @@ pub struct Checkpoint {
 }
 
 impl Checkpoint {
-    /// A checkpoint at `path`; renders shorter than the write interval never write it.
-    pub fn new(path: &Path, key: u64) -> Self {
+    /// A checkpoint at `path` for a render of `chunks` chunks; renders shorter than the
+    /// write interval never write it.
+    pub fn new(path: &Path, key: u64, chunks: u32) -> Self {
         Self {
             path: path.to_path_buf(),
             key,
+            chunks,
             last_write: Some(Instant::now()),
             owned: false,
         }
     }
 
-    /// The saved state, if the file exists and belongs to this render.
-    pub fn load(&mut self, pixels: usize) -> Option<Accumulation> {
-        let bytes = std::fs::read(&self.path).ok()?;
-        let header = MAGIC.len() + 8 + 4 + 8 + 8;
-        if bytes.len() != header + pixels * 24 || !bytes.starts_with(MAGIC) {
-            return None;
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The saved state of this render, if the file exists, belongs to it and verifies.
+    pub fn load(&mut self, pixels: usize) -> Loaded {
+        let Ok(bytes) = std::fs::read(&self.path) else {
+            return Loaded::Nothing;
+        };
+        if !bytes.starts_with(MAGIC) || bytes.len() < HEADER + 8 {
+            return Loaded::Nothing;
         }
+        let u32_at = |o: usize| u32::from_le_bytes(bytes[o..o + 4].try_into().expect("4 bytes"));
         let u64_at = |o: usize| u64::from_le_bytes(bytes[o..o + 8].try_into().expect("8 bytes"));
         let m = MAGIC.len();
         if u64_at(m) != self.key {
-            return None;
+            return Loaded::Nothing;
         }
-        let chunks_done = u32::from_le_bytes(bytes[m + 8..m + 12].try_into().expect("4 bytes"));
+        // From here on the file claims to be this render's: it is this render's to replace.
         self.owned = true;
-        let sums = bytes[header..]
-            .chunks_exact(24)
-            .map(|c| {
-                [0, 8, 16].map(|o| f64::from_le_bytes(c[o..o + 8].try_into().expect("8 bytes")))
-            })
-            .collect();
-        Some(Accumulation {
+        let (chunks, chunks_done, stored_pixels) = (u32_at(m + 8), u32_at(m + 12), u64_at(m + 16));
+        let body = size_of::<PixelTotal>() * pixels;
+        let reject = |why: String| Loaded::Rejected(format!("{}: {why}", self.path.display()));
+        if stored_pixels != pixels as u64 || bytes.len() != HEADER + body + 8 {
+            return reject(format!(
+                "{} bytes for {stored_pixels} pixels, expected {} for {pixels}",
+                bytes.len(),
+                HEADER + body + 8
+            ));
+        }
+        let (data, sum) = bytes.split_at(HEADER + body);
+        if fingerprint([data]) != u64::from_le_bytes(sum.try_into().expect("8 bytes")) {
+            return reject("checksum mismatch (the file was changed or cut)".into());
+        }
+        if chunks != self.chunks || chunks_done == 0 || chunks_done >= chunks {
+            return reject(format!(
+                "{chunks_done} of {chunks} chunks done, this render has {}",
+                self.chunks
+            ));
+        }
+        let totals: Vec<PixelTotal> = bytemuck::pod_collect_to_vec(&data[HEADER..]);
+        if let Some(i) = totals
+            .iter()
+            .position(|t| !t.sum.iter().chain(&t.compensation).all(|v| v.is_finite()))
+        {
+            return reject(format!("pixel {i} has a non-finite sum"));
+        }
+        Loaded::Resume(Accumulation {
             chunks_done,
-            sums,
-            tests: u64_at(m + 12),
-            hits: u64_at(m + 20),
+            totals,
         })
     }
 
     /// Writes the state now.
     pub fn save(&mut self, acc: &Accumulation) -> Result<()> {
-        let mut bytes = Vec::with_capacity(MAGIC.len() + 28 + acc.sums.len() * 24);
+        let body: &[u8] = bytemuck::cast_slice(&acc.totals);
+        let mut bytes = Vec::with_capacity(HEADER + body.len() + 8);
         bytes.extend_from_slice(MAGIC);
         bytes.extend_from_slice(&self.key.to_le_bytes());
+        bytes.extend_from_slice(&self.chunks.to_le_bytes());
         bytes.extend_from_slice(&acc.chunks_done.to_le_bytes());
-        bytes.extend_from_slice(&acc.tests.to_le_bytes());
-        bytes.extend_from_slice(&acc.hits.to_le_bytes());
-        for s in &acc.sums {
-            for v in s {
-                bytes.extend_from_slice(&v.to_le_bytes());
-            }
-        }
+        bytes.extend_from_slice(&(acc.totals.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(body);
+        let sum = fingerprint([&bytes[..]]);
+        bytes.extend_from_slice(&sum.to_le_bytes());
         write_atomically(&self.path, |tmp| {
             std::fs::write(tmp, &bytes).map_err(|e| Error::io(tmp, e))
         })?;
@@ -116,12 +149,9 @@ impl Checkpoint {
         Ok(())
     }
 
-    /// Writes the state if the last write is long enough ago.
-    pub fn save_if_due(&mut self, acc: &Accumulation) -> Result<()> {
-        if self.last_write.is_none_or(|t| t.elapsed() >= INTERVAL) {
-            self.save(acc)?;
-        }
-        Ok(())
+    /// Whether the last write is long enough ago for another.
+    pub fn due(&self) -> bool {
+        self.last_write.is_none_or(|t| t.elapsed() >= INTERVAL)
     }
 
     /// The render completed: its checkpoint is no longer needed.
@@ -136,27 +166,82 @@ impl Checkpoint {
 mod tests {
     use super::*;
 
+    fn total(v: f32) -> PixelTotal {
+        PixelTotal {
+            sum: [v, 2.0 * v, -v, 0.0],
+            compensation: [1e-9, 0.0, -1e-9, 0.0],
+            tests: [7, 1],
+            hits: [3, 0],
+        }
+    }
+
     #[test]
     fn checkpoints_round_trip_and_reject_other_renders() {
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join("r.exr.partial");
         let acc = Accumulation {
             chunks_done: 3,
-            sums: vec![[1.5, 2.25, -0.125], [1e-300, 7.0, 8.0]],
-            tests: 1 << 40,
-            hits: 12345,
+            totals: vec![total(1.5), total(1e-30)],
         };
-        let mut cp = Checkpoint::new(&path, 42);
+        let mut cp = Checkpoint::new(&path, 42, 4);
         cp.save(&acc).expect("save");
-        assert_eq!(cp.load(2), Some(acc));
-        let other = Checkpoint::new(&path, 43);
-        let mut probe = Checkpoint::new(&path, 43);
-        assert_eq!(probe.load(2), None, "another render's checkpoint");
+        assert_eq!(cp.load(2), Loaded::Resume(acc));
+        let other = Checkpoint::new(&path, 43, 4);
+        let mut probe = Checkpoint::new(&path, 43, 4);
+        assert_eq!(
+            probe.load(2),
+            Loaded::Nothing,
+            "another render's checkpoint"
+        );
         other.remove();
         assert!(path.exists(), "another render's checkpoint is left alone");
-        assert_eq!(cp.load(3), None, "another image size");
+        assert!(matches!(cp.load(3), Loaded::Rejected(_)), "another size");
         cp.remove();
         assert!(!path.exists());
+    }
+
+    /// Issue 9's cases: an edited body, impossible chunk counts and NaN sums are reported,
+    /// never resumed.
+    #[test]
+    fn damaged_checkpoints_are_rejected() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("r.exr.partial");
+        let save = |acc: &Accumulation| {
+            let mut cp = Checkpoint::new(&path, 42, 4);
+            cp.save(acc).expect("save");
+            std::fs::read(&path).expect("read")
+        };
+        let good = Accumulation {
+            chunks_done: 2,
+            totals: vec![total(0.25); 3],
+        };
+        let load = || Checkpoint::new(&path, 42, 4).load(3);
+
+        let mut bytes = save(&good);
+        bytes[HEADER + 5] ^= 0x40;
+        std::fs::write(&path, &bytes).expect("write");
+        assert!(matches!(load(), Loaded::Rejected(m) if m.contains("checksum")));
+
+        for done in [0, 4, u32::MAX] {
+            save(&Accumulation {
+                chunks_done: done,
+                ..good.clone()
+            });
+            assert!(
+                matches!(load(), Loaded::Rejected(m) if m.contains("chunks")),
+                "{done} chunks done"
+            );
+        }
+        let mut nan = good.clone();
+        nan.totals[1].sum[2] = f32::NAN;
+        save(&nan);
+        assert!(matches!(load(), Loaded::Rejected(m) if m.contains("non-finite")));
+
+        let bytes = save(&good);
+        std::fs::write(&path, &bytes[..bytes.len() - 1]).expect("write");
+        assert!(matches!(load(), Loaded::Rejected(_)), "a cut file");
+        save(&good);
+        assert_eq!(load(), Loaded::Resume(good));
     }
 
     #[test]

@@ -5,18 +5,20 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 
+use strata::Error;
 use strata::analysis::discrepancy::{Discrepancy, star_discrepancy};
 use strata::analysis::patterns::{self, region_samples, unit_coordinates};
 use strata::analysis::spectrum;
 use strata::image_io::write_atomically;
 use strata::sampling::{SampleSource, SamplerKind};
-use strata::{Error, Progress};
+
+use crate::progress_bar::TerminalProgress;
 
 fn source(sampler: &str, spp: u32, seed: u32) -> Result<(SamplerKind, SampleSource)> {
     let kind: SamplerKind = sampler.parse()?;
     Ok((
         kind,
-        SampleSource::new(kind, spp, seed, &Progress::terminal())?,
+        SampleSource::new(kind, spp, seed, &TerminalProgress::new())?,
     ))
 }
 

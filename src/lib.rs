@@ -4,34 +4,36 @@
 //! A frame goes through four stages, named the same in shaders, oracle, stats and benches:
 //! **setup** (conservative bounds over shutter and lens), **bin** (exact tile lists),
 //! **raster** (per-sample watertight visibility at time t from lens point (u, v)) and
-//! **resolve** (box mean per pixel, accumulated in f64).
+//! **resolve** (box mean per pixel, compensated sums kept on the device across chunks).
 //!
 //! ```no_run
-//! use strata::{Backend, Progress, RenderSettings, Renderer, SamplerKind, Scene};
+//! use strata::{Backend, NoProgress, RenderSettings, Renderer, SamplerKind, Scene};
 //!
 //! let scene = Scene::load("scenes/01-billboard-motion.toml")?;
 //! let mut renderer = Renderer::new(Backend::Cpu, None)?;
 //! let settings = RenderSettings::new(SamplerKind::Stratified, 16);
-//! let image = renderer.render(&scene, &settings, &Progress::hidden())?;
+//! let image = renderer.render(&scene, &settings, &NoProgress)?;
 //! println!("{} samples in {:.1} ms", image.stats.samples, image.stats.timings.total_ms);
 //! # Ok::<(), strata::Error>(())
 //! ```
 
 pub mod analysis;
-pub mod bench;
 pub mod checkpoint;
 pub mod cpu;
 mod error;
 pub mod gpu;
 pub mod image_io;
 pub mod metrics;
+mod progress;
 mod render;
 pub mod sampling;
 pub mod scene;
 
 pub use error::{Error, Result};
+pub use progress::{NoProgress, Progress};
 pub use render::{
-    Backend, Progress, RenderImage, RenderSettings, RenderStats, Renderer, Timings, parse_size,
+    Backend, Budget, FrameStatus, RenderFrame, RenderImage, RenderSettings, RenderStats, Renderer,
+    Timings, parse_size,
 };
 pub use sampling::SamplerKind;
 pub use scene::Scene;

@@ -3,13 +3,16 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod bench;
 mod compare;
 mod lab;
+mod progress_bar;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
-use strata::{Backend, Progress, RenderSettings, Renderer, SamplerKind, Scene, bench, image_io};
+use progress_bar::TerminalProgress;
+use strata::{Backend, RenderSettings, Renderer, SamplerKind, Scene, image_io};
 
 #[derive(Parser)]
 #[command(
@@ -83,6 +86,10 @@ struct FrameArgs {
     /// Every GPU render keeps that checkpoint while it runs and resumes from a matching one.
     #[arg(long)]
     stop_after_chunks: Option<u32>,
+    /// Simulate motion and defocus whatever the scene uses: the unspecialised GPU pipeline,
+    /// to measure what specialisation saves (same image).
+    #[arg(long)]
+    force_effects: bool,
 }
 
 #[derive(clap::Args)]
@@ -197,14 +204,18 @@ fn render(
     partial.push(".partial");
     settings.checkpoint = Some(partial.into());
     settings.stop_after_chunks = args.stop_after_chunks;
+    settings.force_effects = args.force_effects;
     settings.size = args.width.zip(args.height).map(|(w, h)| [w, h]);
     let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
-    let image = renderer.render(&scene, &settings, &Progress::terminal())?;
+    let image = renderer.render(&scene, &settings, &TerminalProgress::new())?;
     image_io::write_exr(&args.output, image.width, image.height, &image.pixels)?;
     if let Some(png) = &args.png {
         image_io::write_png(png, image.width, image.height, &image.pixels)?;
     }
     let s = &image.stats;
+    if let Some(why) = &s.rejected_checkpoint {
+        eprintln!("warning: checkpoint not resumed, rendered afresh: {why}");
+    }
     if s.resumed_chunks > 0 {
         eprintln!(
             "resumed from a checkpoint: {} of {} sample chunks were already done",

@@ -1,13 +1,14 @@
 //! The front door: render a scene with a sampler on a backend, with timings and statistics.
 
 use std::path::PathBuf;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::error::Result;
-use crate::gpu::GpuRenderer;
+use crate::cpu::CpuFrame;
+use crate::error::{Error, Result};
+use crate::gpu::{GpuFrame, GpuRenderer};
+use crate::progress::Progress;
 use crate::sampling::{SampleSource, SamplerKind};
 use crate::scene::{Effects, FrameGeometry, Scene};
 
@@ -62,6 +63,10 @@ pub struct RenderSettings {
     /// Stop with [`crate::Error::Interrupted`] after this many sample chunks, leaving the
     /// checkpoint (splits a long reference into several runs).
     pub stop_after_chunks: Option<u32>,
+    /// Simulate motion and defocus (and the general ray test) even where the scene has
+    /// neither: the unspecialised pipeline, to measure what specialisation saves. GPU only;
+    /// the image is the same.
+    pub force_effects: bool,
 }
 
 impl RenderSettings {
@@ -74,6 +79,7 @@ impl RenderSettings {
             record_ids: false,
             checkpoint: None,
             stop_after_chunks: None,
+            force_effects: false,
         }
     }
 }
@@ -121,6 +127,11 @@ pub struct RenderStats {
     pub raster_dispatches_per_chunk: u32,
     /// Chunks taken from a checkpoint instead of rendered in this run.
     pub resumed_chunks: u32,
+    /// Why a checkpoint at the render's path was not resumed (damaged, or from a render of
+    /// another chunk count): the render started afresh.
+    pub rejected_checkpoint: Option<String>,
+    /// Bytes copied from the device to the host (list lengths, totals, recorded ids).
+    pub readback_bytes: u64,
     pub samples_per_second: f64,
     pub timings: Timings,
 }
@@ -147,6 +158,8 @@ impl RenderStats {
             triangle_batches: 0,
             raster_dispatches_per_chunk: 0,
             resumed_chunks: 0,
+            rejected_checkpoint: None,
+            readback_bytes: 0,
             samples_per_second: 0.0,
             timings: Timings::default(),
         }
@@ -167,112 +180,154 @@ pub struct RenderImage {
     pub stats: RenderStats,
 }
 
-/// Progress for long work: an indicatif bar on a terminal; elsewhere (a log, CI, a pipe) a
-/// plain line on stderr every [`PLAIN_INTERVAL`] once the work has run that long, so short
-/// commands stay quiet and long ones still show they are alive.
-pub struct Progress {
-    bar: ProgressBar,
-    plain: Option<std::sync::Mutex<PlainProgress>>,
+/// How much more of a frame one [`RenderFrame::advance`] call renders.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Budget {
+    /// At most this many sample chunks.
+    Chunks(u32),
+    /// Chunks until this much time has passed (at least one chunk).
+    Time(Duration),
+    /// Every chunk left.
+    Rest,
 }
 
-/// How often plain progress lines are written.
-pub const PLAIN_INTERVAL: std::time::Duration = std::time::Duration::from_secs(10);
+/// Where a frame stands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameStatus {
+    pub chunks_done: u32,
+    pub chunks: u32,
+    /// Samples per pixel in the chunks done, and of the whole render.
+    pub spp_done: u32,
+    pub spp: u32,
+    /// Wall time since `begin`, set-up included.
+    pub elapsed: Duration,
+}
 
-struct PlainProgress {
-    message: &'static str,
-    len: u64,
-    pos: u64,
+enum FrameBackend<'r> {
+    Gpu(Box<GpuFrame<'r>>),
+    Cpu(Box<CpuFrame>),
+}
+
+/// One render in progress on either backend, refined chunk by chunk of samples: the one
+/// API that `render`, `reference`, `bench`, the viewer and the study use.
+///
+/// ```no_run
+/// use std::time::Duration;
+/// use strata::{Backend, Budget, NoProgress, RenderSettings, Renderer, SamplerKind, Scene};
+///
+/// let scene = Scene::load("scenes/02-billboard-motion-defocus.toml")?;
+/// let mut renderer = Renderer::new(Backend::Gpu, None)?;
+/// let settings = RenderSettings::new(SamplerKind::SobolOwen, 1024);
+/// let mut frame = renderer.begin(&scene, &settings, &NoProgress)?;
+/// while frame.advance(Budget::Time(Duration::from_millis(100)), &NoProgress)? {
+///     let preview = frame.snapshot()?; // the mean of the samples so far
+///     println!("{} spp so far", frame.status().spp_done);
+/// #   let _ = preview;
+/// }
+/// let image = frame.finish(&NoProgress)?;
+/// # Ok::<(), strata::Error>(())
+/// ```
+pub struct RenderFrame<'r> {
+    backend: FrameBackend<'r>,
+    scene: String,
+    settings: RenderSettings,
     started: Instant,
-    last_line: Option<Instant>,
+    sample_table_ms: f64,
+    progress_started: bool,
 }
 
-impl PlainProgress {
-    fn line(&mut self, now: Instant) {
-        self.last_line = Some(now);
-        eprintln!(
-            "strata: {} {}/{} ({:.0} s)",
-            self.message,
-            self.pos,
-            self.len,
-            (now - self.started).as_secs_f64()
-        );
-    }
-}
-
-impl Progress {
-    pub fn hidden() -> Self {
-        Self {
-            bar: ProgressBar::hidden(),
-            plain: None,
+impl RenderFrame<'_> {
+    pub fn status(&self) -> FrameStatus {
+        let (chunks_done, chunks, spp_done) = match &self.backend {
+            FrameBackend::Gpu(f) => (f.chunks_done(), f.chunks(), f.spp_done()),
+            FrameBackend::Cpu(f) => (f.chunks_done(), f.chunks(), f.spp_done()),
+        };
+        FrameStatus {
+            chunks_done,
+            chunks,
+            spp_done,
+            spp: self.settings.spp,
+            elapsed: self.started.elapsed(),
         }
     }
 
-    /// A bar on stderr when it is a terminal, plain lines otherwise.
-    pub fn terminal() -> Self {
-        use std::io::IsTerminal;
-        if !std::io::stderr().is_terminal() {
-            return Self {
-                bar: ProgressBar::hidden(),
-                plain: Some(std::sync::Mutex::new(PlainProgress {
-                    message: "",
-                    len: 0,
-                    pos: 0,
-                    started: Instant::now(),
-                    last_line: None,
-                })),
+    /// Whether every chunk is done.
+    pub fn is_complete(&self) -> bool {
+        let s = self.status();
+        s.chunks_done == s.chunks
+    }
+
+    /// Renders more chunks within `budget`; `Ok(true)` while chunks remain. `progress`
+    /// counts raster dispatches (GPU) or image rows (CPU) over the whole render.
+    pub fn advance(&mut self, budget: Budget, progress: &dyn Progress) -> Result<bool> {
+        if !self.progress_started {
+            self.progress_started = true;
+            match &self.backend {
+                FrameBackend::Gpu(f) => {
+                    progress.start(f.dispatches_left(), "gpu raster dispatches")
+                }
+                FrameBackend::Cpu(f) => progress.start(f.rows_left(), "cpu raster rows"),
+            }
+        }
+        let start = Instant::now();
+        let mut done = 0;
+        while !self.is_complete() {
+            let enough = match budget {
+                Budget::Chunks(n) => done >= n,
+                Budget::Time(limit) => done > 0 && start.elapsed() >= limit,
+                Budget::Rest => false,
             };
+            if enough {
+                break;
+            }
+            match &mut self.backend {
+                FrameBackend::Gpu(f) => f.render_chunk(progress)?,
+                FrameBackend::Cpu(f) => f.render_chunk(progress),
+            }
+            done += 1;
         }
-        let bar = ProgressBar::new(0);
-        bar.set_style(
-            ProgressStyle::with_template("{msg:>18} [{bar:40}] {pos}/{len} ({eta})")
-                .expect("static template")
-                .progress_chars("=> "),
-        );
-        Self { bar, plain: None }
+        if self.is_complete() {
+            progress.finish();
+        }
+        Ok(!self.is_complete())
     }
 
-    fn with_plain(&self, f: impl FnOnce(&mut PlainProgress)) {
-        if let Some(plain) = &self.plain {
-            f(&mut plain.lock().unwrap_or_else(|e| e.into_inner()));
+    /// The image of the samples done so far, with statistics; after the last chunk, the
+    /// render's result (its checkpoint is then removed).
+    pub fn snapshot(&mut self) -> Result<RenderImage> {
+        let mut image = match &mut self.backend {
+            FrameBackend::Gpu(f) => f.snapshot()?,
+            FrameBackend::Cpu(f) => f.snapshot(),
+        };
+        let stats = &mut image.stats;
+        stats.scene = self.scene.clone();
+        stats.sampler = self.settings.sampler.name().into();
+        stats.spp = self.status().spp_done;
+        stats.seed = self.settings.seed;
+        stats.ste = if stats.sample_tests > 0 {
+            stats.hits as f64 / stats.sample_tests as f64
+        } else {
+            0.0
+        };
+        stats.timings.sample_table_ms = self.sample_table_ms;
+        stats.timings.total_ms = self.started.elapsed().as_secs_f64() * 1e3;
+        stats.samples_per_second = stats.samples as f64 / (stats.timings.total_ms * 1e-3);
+        Ok(image)
+    }
+
+    /// Writes the checkpoint now, if the render keeps one and has a chunk done (GPU);
+    /// whether it wrote.
+    pub fn save_checkpoint(&mut self) -> Result<bool> {
+        match &mut self.backend {
+            FrameBackend::Gpu(f) => f.save_checkpoint(),
+            FrameBackend::Cpu(_) => Ok(false),
         }
     }
 
-    pub fn start(&self, len: u64, message: &'static str) {
-        self.bar.reset();
-        self.bar.set_length(len);
-        self.bar.set_position(0);
-        self.bar.set_message(message);
-        self.with_plain(|p| {
-            *p = PlainProgress {
-                message,
-                len,
-                pos: 0,
-                started: Instant::now(),
-                last_line: None,
-            }
-        });
-    }
-
-    pub fn inc(&self, n: u64) {
-        self.bar.inc(n);
-        self.with_plain(|p| {
-            p.pos += n;
-            let now = Instant::now();
-            if now - p.last_line.unwrap_or(p.started) >= PLAIN_INTERVAL {
-                p.line(now);
-            }
-        });
-    }
-
-    pub fn finish(&self) {
-        self.bar.finish_and_clear();
-        // Close a reported run with its final count.
-        self.with_plain(|p| {
-            if p.last_line.is_some() && p.pos > 0 {
-                p.line(Instant::now());
-                p.last_line = None;
-            }
-        });
+    /// Renders the chunks left and returns the image.
+    pub fn finish(mut self, progress: &dyn Progress) -> Result<RenderImage> {
+        self.advance(Budget::Rest, progress)?;
+        self.snapshot()
     }
 }
 
@@ -290,36 +345,66 @@ impl Renderer {
         })
     }
 
-    pub fn render(
+    /// Starts rendering `scene`: builds its geometry and samples, uploads, sets up and bins
+    /// (GPU), and resumes from `settings.checkpoint` when it holds this render's state.
+    /// `progress` reports the sample table's generation where that is long (best candidate).
+    pub fn begin(
         &mut self,
         scene: &Scene,
         settings: &RenderSettings,
-        progress: &Progress,
-    ) -> Result<RenderImage> {
-        let start = Instant::now();
+        progress: &dyn Progress,
+    ) -> Result<RenderFrame<'_>> {
+        let started = Instant::now();
         let frame = scene.geometry(settings.size)?;
         let table_start = Instant::now();
         let source = SampleSource::new(settings.sampler, settings.spp, settings.seed, progress)?;
         let sample_table_ms = table_start.elapsed().as_secs_f64() * 1e3;
-        let mut image = match self {
-            Renderer::Gpu(gpu) => gpu.render(&frame, &source, settings, progress)?,
-            Renderer::Cpu => {
-                crate::cpu::render(&frame, &source, settings.spp, settings.record_ids, progress)
+        let backend = match self {
+            Renderer::Gpu(gpu) => {
+                FrameBackend::Gpu(Box::new(gpu.begin(&frame, &source, settings)?))
             }
+            Renderer::Cpu => FrameBackend::Cpu(Box::new(CpuFrame::new(
+                frame,
+                source,
+                settings.spp,
+                settings.record_ids,
+            )?)),
         };
-        let stats = &mut image.stats;
-        stats.scene = scene.name.clone();
-        stats.sampler = settings.sampler.name().into();
-        stats.spp = settings.spp;
-        stats.seed = settings.seed;
-        stats.ste = if stats.sample_tests > 0 {
-            stats.hits as f64 / stats.sample_tests as f64
-        } else {
-            0.0
-        };
-        stats.timings.sample_table_ms = sample_table_ms;
-        stats.timings.total_ms = start.elapsed().as_secs_f64() * 1e3;
-        stats.samples_per_second = stats.samples as f64 / (stats.timings.total_ms * 1e-3);
-        Ok(image)
+        Ok(RenderFrame {
+            backend,
+            scene: scene.name.clone(),
+            settings: settings.clone(),
+            started,
+            sample_table_ms,
+            progress_started: false,
+        })
+    }
+
+    /// Renders `scene` whole: `begin`, then every chunk. With `settings.stop_after_chunks`,
+    /// stops after that many chunks with [`Error::Interrupted`], leaving the checkpoint.
+    pub fn render(
+        &mut self,
+        scene: &Scene,
+        settings: &RenderSettings,
+        progress: &dyn Progress,
+    ) -> Result<RenderImage> {
+        let mut frame = self.begin(scene, settings, progress)?;
+        if let Some(limit) = settings.stop_after_chunks {
+            let more = frame.advance(Budget::Chunks(limit), progress)?;
+            if more {
+                progress.finish();
+                let checkpoint = settings.checkpoint.clone().ok_or_else(|| {
+                    Error::bad_input("stopping early needs a checkpoint file to resume from")
+                })?;
+                frame.save_checkpoint()?;
+                let s = frame.status();
+                return Err(Error::Interrupted {
+                    done: s.chunks_done,
+                    total: s.chunks,
+                    checkpoint,
+                });
+            }
+        }
+        frame.finish(progress)
     }
 }

@@ -324,7 +324,7 @@ material = { type = "solid", color = [1.0, 1.0, 1.0] }
         strata::Renderer::Cpu => unreachable!("GPU renderer"),
     };
     let ids = 2048u64 * 2048 * 9 * 4;
-    let result = gpu.render(&scene, &s, &strata::Progress::hidden());
+    let result = gpu.render(&scene, &s, &strata::NoProgress);
     if ids <= limit {
         eprintln!("this device binds {limit} bytes: {ids} bytes of ids fit, nothing to refuse");
         assert!(result.is_ok());

@@ -19,7 +19,7 @@ fn interrupted_render_resumes_to_the_identical_image() {
     s.checkpoint = Some(checkpoint.clone());
     s.stop_after_chunks = Some(1);
     let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
-    let progress = strata::Progress::hidden();
+    let progress = strata::NoProgress;
     match gpu.render(&scene, &s, &progress) {
         Err(Error::Interrupted {
             done: 1, total: 4, ..
@@ -63,4 +63,39 @@ fn interrupted_render_resumes_to_the_identical_image() {
         !checkpoint.exists(),
         "a finished render removes its checkpoint"
     );
+}
+
+/// A checkpoint is data from disk: one flipped byte and it is reported and rendered afresh,
+/// never resumed (issue 9).
+#[test]
+fn damaged_checkpoint_is_reported_and_rendered_afresh() {
+    let scene = scene("01-billboard-motion");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let checkpoint = dir.path().join("ref.exr.partial");
+    let base = settings(SamplerKind::Stratified, 1024, [16, 12]);
+    let whole = render_gpu(&scene, &base);
+    let mut s = base.clone();
+    s.checkpoint = Some(checkpoint.clone());
+    s.stop_after_chunks = Some(2);
+    let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
+    let progress = strata::NoProgress;
+    assert!(matches!(
+        gpu.render(&scene, &s, &progress),
+        Err(Error::Interrupted { done: 2, .. })
+    ));
+    let mut bytes = std::fs::read(&checkpoint).expect("checkpoint");
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0x01;
+    std::fs::write(&checkpoint, &bytes).expect("write");
+    s.stop_after_chunks = None;
+    let image = gpu.render(&scene, &s, &progress).expect("render");
+    assert_eq!(image.stats.resumed_chunks, 0);
+    let why = image
+        .stats
+        .rejected_checkpoint
+        .as_deref()
+        .expect("reported");
+    assert!(why.contains("checksum"), "{why}");
+    assert_eq!(image.stats.hits, whole.stats.hits);
+    assert!(!checkpoint.exists(), "the finished render removes it");
 }

@@ -6,10 +6,10 @@ mod common;
 
 use strata::analysis::discrepancy::star_discrepancy_exact;
 use strata::sampling::{Sample, SampleSource, SamplerKind, concentric_disk, standard_positions};
-use strata::{Progress, Renderer};
+use strata::{NoProgress, Renderer};
 
 fn source(kind: SamplerKind, spp: u32, seed: u32) -> SampleSource {
-    SampleSource::new(kind, spp, seed, &Progress::hidden()).expect("sampler")
+    SampleSource::new(kind, spp, seed, &NoProgress).expect("sampler")
 }
 
 fn pixel(source: &SampleSource, px: u32, py: u32, spp: u32) -> Vec<Sample> {

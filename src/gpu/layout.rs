@@ -10,7 +10,7 @@ use crate::scene::FrameGeometry;
 use super::plan::FramePlan;
 
 /// Tile width and height in pixels; `TILE_SIZE` in `shaders/common.wgsl`.
-pub const TILE_SIZE: u32 = 16;
+pub const TILE_SIZE: u32 = 8;
 /// Workgroup width of the per-triangle passes (setup, bin_count, bin_scatter).
 pub const TRIANGLE_WORKGROUP: u32 = 64;
 #[repr(C)]
@@ -44,6 +44,32 @@ pub struct TriSetup {
     pub coc: [f32; 2],
     pub flags: u32,
     pub _pad: u32,
+}
+
+/// One pixel's running totals, as resolve.wgsl keeps them in three buffers (and the
+/// checkpoint stores them). The colour is `sum + compensation` (compensated f32 summation).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct PixelTotal {
+    pub sum: [f32; 4],
+    pub compensation: [f32; 4],
+    pub tests: [u32; 2],
+    pub hits: [u32; 2],
+}
+
+impl PixelTotal {
+    /// The colour sum in f64 (exact: both parts are f32).
+    pub fn colour(&self) -> [f64; 3] {
+        [0, 1, 2].map(|c| self.sum[c] as f64 + self.compensation[c] as f64)
+    }
+
+    pub fn tests(&self) -> u64 {
+        self.tests[0] as u64 | (self.tests[1] as u64) << 32
+    }
+
+    pub fn hits(&self) -> u64 {
+        self.hits[0] as u64 | (self.hits[1] as u64) << 32
+    }
 }
 
 /// One dispatch's share of the work; `Pass` in `shaders/common.wgsl`.
@@ -206,7 +232,9 @@ mod tests {
     #[test]
     fn tile_size_matches_wgsl() {
         assert!(shaders::COMMON.contains(&format!("const TILE_SIZE: u32 = {TILE_SIZE}u;")));
-        assert!(shaders::RASTER.contains(&format!("@workgroup_size({TILE_SIZE}, {TILE_SIZE})")));
+        for stage in [shaders::RASTER, shaders::RESOLVE] {
+            assert!(stage.contains(&format!("@workgroup_size({TILE_SIZE}, {TILE_SIZE})")));
+        }
         let batch = crate::gpu::plan::RASTER_BATCH;
         assert!(shaders::RASTER.contains(&format!("const BATCH: u32 = {batch}u;")));
     }

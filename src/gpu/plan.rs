@@ -26,7 +26,7 @@ pub const RASTER_BATCH: u32 = 8;
 /// granularity; the per-sample state may lower it further.
 pub const SAMPLES_PER_CHUNK: u64 = 1 << 24;
 /// At most this many samples per pixel per chunk, so each f32 chunk sum stays exact to
-/// ~1e-5 before it is added in f64 on the host.
+/// ~1e-5 before the resolve adds it to the compensated totals.
 pub const MAX_CHUNK_SPP: u32 = 256;
 /// Bytes of hit state per chunk sample: depth, triangle id and two barycentrics.
 pub const HIT_STATE_BYTES: u64 = 16;
@@ -64,6 +64,8 @@ pub struct DeviceLimits {
     /// Caps the tile-list entries per raster slice below what the budget allows (tests use
     /// it to exercise many slices on small scenes); `u32::MAX` normally.
     pub slice_cap: u32,
+    /// Caps the samples per pixel of a chunk (tests: many chunks on small images).
+    pub chunk_spp_cap: u32,
 }
 
 impl DeviceLimits {
@@ -75,6 +77,7 @@ impl DeviceLimits {
             max_workgroups: limits.max_compute_workgroups_per_dimension,
             loop_budget: loop_budget(device_type),
             slice_cap: u32::MAX,
+            chunk_spp_cap: u32::MAX,
         }
     }
 
@@ -148,7 +151,8 @@ impl FramePlan {
         let mut chunk_spp = (SAMPLES_PER_CHUNK / pixels)
             .min(state_spp)
             .clamp(1, MAX_CHUNK_SPP as u64)
-            .min(spp as u64) as u32;
+            .min(spp as u64)
+            .min(device.chunk_spp_cap.max(1) as u64) as u32;
         // Whole raster batches, so no invocation runs a partial one it could have filled.
         if chunk_spp > RASTER_BATCH && chunk_spp < spp {
             chunk_spp -= chunk_spp % RASTER_BATCH;
@@ -263,6 +267,7 @@ mod tests {
             max_workgroups: 65_535,
             loop_budget: LLVMPIPE_LOOP_LIMIT / 2,
             slice_cap: u32::MAX,
+            chunk_spp_cap: u32::MAX,
         }
     }
 

@@ -4,9 +4,15 @@ pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
 pub const SETUP: &str = include_str!("../../shaders/setup.wgsl");
 pub const BIN: &str = include_str!("../../shaders/bin.wgsl");
 pub const RASTER: &str = include_str!("../../shaders/raster.wgsl");
+pub const RESOLVE: &str = include_str!("../../shaders/resolve.wgsl");
 
 /// The stages by name, as the shader files and the stats call them.
-pub const STAGES: [(&str, &str); 3] = [("setup", SETUP), ("bin", BIN), ("raster", RASTER)];
+pub const STAGES: [(&str, &str); 4] = [
+    ("setup", SETUP),
+    ("bin", BIN),
+    ("raster", RASTER),
+    ("resolve", RESOLVE),
+];
 
 /// Full source of a stage.
 pub fn stage_source(stage: &str) -> String {

@@ -8,7 +8,7 @@
 //! samples, searched in growing shells until no farther shell can hold a nearer sample.
 
 use super::{Pcg32, Sample, sample_from_unit};
-use crate::render::Progress;
+use crate::progress::Progress;
 
 pub const CANDIDATES: usize = 64;
 
@@ -141,7 +141,7 @@ pub fn tile_samples(
     spp: u32,
     seed: u32,
     metric: Distance,
-    progress: &Progress,
+    progress: &dyn Progress,
 ) -> Vec<Sample> {
     let mut rng = Pcg32::new(seed as u64, 0xbe57);
     let pixels = (tile * tile) as usize;

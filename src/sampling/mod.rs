@@ -33,7 +33,7 @@ pub use table::{SampleTable, table_tile_size};
 use bytemuck::{Pod, Zeroable};
 
 use crate::error::{Error, Result};
-use crate::render::Progress;
+use crate::progress::Progress;
 
 /// One sample as the rasterizer consumes it. Keep in sync with `Sample` in
 /// `shaders/common.wgsl`.
@@ -182,12 +182,17 @@ impl SampleSource {
 
     /// Builds the source for `kind` at `spp` samples per pixel. Best-candidate tables are
     /// slow to make: they come from the on-disk cache when present (see [`table::cached`]).
-    pub fn new(kind: SamplerKind, spp: u32, seed: u32, progress: &Progress) -> Result<Self> {
+    pub fn new(kind: SamplerKind, spp: u32, seed: u32, progress: &dyn Progress) -> Result<Self> {
         Self::build(kind, spp, seed, progress, true)
     }
 
     /// Like [`SampleSource::new`] but always generates (benchmarks time the generator).
-    pub fn uncached(kind: SamplerKind, spp: u32, seed: u32, progress: &Progress) -> Result<Self> {
+    pub fn uncached(
+        kind: SamplerKind,
+        spp: u32,
+        seed: u32,
+        progress: &dyn Progress,
+    ) -> Result<Self> {
         Self::build(kind, spp, seed, progress, false)
     }
 
@@ -195,7 +200,7 @@ impl SampleSource {
         kind: SamplerKind,
         spp: u32,
         seed: u32,
-        progress: &Progress,
+        progress: &dyn Progress,
         use_cache: bool,
     ) -> Result<Self> {
         if spp == 0 {

@@ -4,7 +4,7 @@
 
 use std::sync::{Mutex, OnceLock};
 
-use strata::{Backend, Progress, RenderImage, RenderSettings, Renderer, SamplerKind, Scene};
+use strata::{Backend, NoProgress, RenderImage, RenderSettings, Renderer, SamplerKind, Scene};
 
 /// The GPU renderer shared by a test binary's tests; prints the adapter once.
 pub fn gpu() -> &'static Mutex<Renderer> {
@@ -64,7 +64,7 @@ pub fn render_gpu_with(
         g.set_sample_bounds(bounds);
         g.set_raster_slice_cap(slice_cap);
     }
-    let image = gpu.render(scene, settings, &Progress::hidden());
+    let image = gpu.render(scene, settings, &NoProgress);
     if let Renderer::Gpu(g) = &mut *gpu {
         g.set_raster_slice_cap(None);
     }
@@ -73,7 +73,7 @@ pub fn render_gpu_with(
 
 pub fn render_cpu(scene: &Scene, settings: &RenderSettings) -> RenderImage {
     Renderer::Cpu
-        .render(scene, settings, &Progress::hidden())
+        .render(scene, settings, &NoProgress)
         .unwrap_or_else(|e| panic!("CPU render of {}: {e}", scene.name))
 }
 

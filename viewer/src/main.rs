@@ -5,7 +5,7 @@
 use anyhow::{Context, Result};
 use eframe::egui;
 
-use strata::{Backend, Progress, RenderImage, RenderSettings, Renderer, SamplerKind, Scene};
+use strata::{Backend, RenderImage, RenderSettings, Renderer, SamplerKind, Scene};
 
 struct ViewerApp {
     image: RenderImage,
@@ -48,7 +48,7 @@ fn main() -> Result<()> {
     let image = renderer.render(
         &scene,
         &RenderSettings::new(SamplerKind::Stratified, spp),
-        &Progress::terminal(),
+        &strata::NoProgress,
     )?;
     let app = ViewerApp {
         image,

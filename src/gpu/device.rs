@@ -1,0 +1,268 @@
+//! Device helpers every pass shares: buffers checked against the binding limit, pass tables,
+//! bind groups, recording, submission and readback.
+
+use wgpu::util::DeviceExt;
+
+use crate::error::{Error, Result};
+
+use super::context::GpuContext;
+use super::layout::PassParams;
+use super::plan::DeviceLimits;
+
+/// The opened device and the limits a frame plan is checked against.
+pub struct Device {
+    pub ctx: GpuContext,
+    pub limits: DeviceLimits,
+}
+
+/// One dispatch: pipeline, its bind groups (group 1 when it reads a `Pass`), workgroups.
+pub struct Dispatch<'a> {
+    pub pipeline: &'a wgpu::ComputePipeline,
+    pub resources: &'a wgpu::BindGroup,
+    pub work: Option<&'a wgpu::BindGroup>,
+    pub workgroups: (u32, u32, u32),
+}
+
+impl Device {
+    pub fn wgpu(&self) -> &wgpu::Device {
+        &self.ctx.device
+    }
+
+    /// Runs `f` in a validation error scope: a wgpu validation error becomes an `Err`.
+    pub fn validated<T>(&self, f: impl FnOnce() -> Result<T>) -> Result<T> {
+        let scope = self
+            .ctx
+            .device
+            .push_error_scope(wgpu::ErrorFilter::Validation);
+        let result = f();
+        match (result, pollster::block_on(scope.pop())) {
+            (_, Some(e)) => Err(Error::Device(format!("GPU validation error: {e}"))),
+            (result, None) => result,
+        }
+    }
+
+    pub fn shader_module(&self, name: &str, stage: &str) -> wgpu::ShaderModule {
+        self.ctx
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(&format!("strata.{name}")),
+                source: wgpu::ShaderSource::Wgsl(super::shaders::stage_source(stage).into()),
+            })
+    }
+
+    /// The compute pipeline of `entry`, with WGSL `override` constants.
+    pub fn pipeline(
+        &self,
+        module: &wgpu::ShaderModule,
+        entry: &str,
+        constants: &[(&str, f64)],
+    ) -> wgpu::ComputePipeline {
+        self.ctx
+            .device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(&format!("strata.{entry}")),
+                layout: None,
+                module,
+                entry_point: Some(entry),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants,
+                    ..Default::default()
+                },
+                cache: None,
+            })
+    }
+
+    /// A storage buffer holding `items`, checked against the binding limit.
+    pub fn storage<T: bytemuck::Pod>(
+        &self,
+        label: &str,
+        unit: &str,
+        items: &[T],
+        placeholder: T,
+    ) -> Result<wgpu::Buffer> {
+        let bytes = size_of_val(items) as u64;
+        self.limits
+            .check_binding(label, items.len() as u64, unit, bytes)?;
+        // Bindings must not be empty: an empty list gets one placeholder element.
+        let one = [placeholder];
+        let data: &[T] = if items.is_empty() { &one } else { items };
+        Ok(self
+            .ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytemuck::cast_slice(data),
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            }))
+    }
+
+    /// A zeroed storage buffer of `count` items of `item_bytes`, checked against the limit.
+    pub fn zeroed(
+        &self,
+        label: &str,
+        count: u64,
+        unit: &str,
+        item_bytes: u64,
+        extra: wgpu::BufferUsages,
+    ) -> Result<wgpu::Buffer> {
+        let size = count
+            .checked_mul(item_bytes)
+            .ok_or_else(|| Error::Limits(format!("{label}: {count} {unit} overflow a size")))?;
+        self.limits.check_binding(label, count, unit, size)?;
+        Ok(self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: size.max(16),
+            usage: wgpu::BufferUsages::STORAGE | extra,
+            mapped_at_creation: false,
+        }))
+    }
+
+    /// A uniform buffer with one `PassParams` slot per dispatch, at the device's alignment.
+    pub fn pass_table(&self, params: &[PassParams]) -> (wgpu::Buffer, u64) {
+        let align = self.ctx.limits.min_uniform_buffer_offset_alignment.max(16) as u64;
+        let stride = (size_of::<PassParams>() as u64).next_multiple_of(align);
+        let mut bytes = vec![0u8; (stride * params.len().max(1) as u64) as usize];
+        for (i, p) in params.iter().enumerate() {
+            let at = i * stride as usize;
+            bytes[at..at + size_of::<PassParams>()].copy_from_slice(bytemuck::bytes_of(p));
+        }
+        let buffer = self
+            .ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("strata.passes"),
+                contents: &bytes,
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        (buffer, stride)
+    }
+
+    /// The group-1 bind group of `pipeline` reading slot `slot` of a pass table.
+    pub fn pass_group(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        table: &(wgpu::Buffer, u64),
+        slot: usize,
+    ) -> wgpu::BindGroup {
+        let (buffer, stride) = table;
+        self.ctx
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("strata.pass"),
+                layout: &pipeline.get_bind_group_layout(1),
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer,
+                        offset: slot as u64 * stride,
+                        size: wgpu::BufferSize::new(size_of::<PassParams>() as u64),
+                    }),
+                }],
+            })
+    }
+
+    /// The group-0 bind group of `pipeline` over whole buffers at the given bindings.
+    pub fn bind_group(
+        &self,
+        label: &str,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[(u32, &wgpu::Buffer)],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<_> = buffers
+            .iter()
+            .map(|&(binding, b)| wgpu::BindGroupEntry {
+                binding,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        self.ctx
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            })
+    }
+
+    /// Records `dispatches` in order in one compute pass: each dispatch sees the writes of
+    /// the ones before it.
+    pub fn record(encoder: &mut wgpu::CommandEncoder, label: &str, dispatches: &[Dispatch]) {
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(label),
+            timestamp_writes: None,
+        });
+        for d in dispatches {
+            pass.set_pipeline(d.pipeline);
+            pass.set_bind_group(0, d.resources, &[]);
+            if let Some(work) = d.work {
+                pass.set_bind_group(1, work, &[]);
+            }
+            let (x, y, z) = d.workgroups;
+            pass.dispatch_workgroups(x, y, z);
+        }
+    }
+
+    pub fn encoder(&self, label: &str) -> wgpu::CommandEncoder {
+        self.ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) })
+    }
+
+    /// Queues `commands` without waiting for them.
+    pub fn submit(&self, commands: wgpu::CommandEncoder) -> wgpu::SubmissionIndex {
+        self.ctx.queue.submit([commands.finish()])
+    }
+
+    /// Waits until `submission` (every queued submission when `None`) has finished.
+    pub fn wait(&self, submission: Option<wgpu::SubmissionIndex>) -> Result<()> {
+        let poll = match submission {
+            Some(index) => wgpu::PollType::Wait {
+                submission_index: Some(index),
+                timeout: None,
+            },
+            None => wgpu::PollType::wait_indefinitely(),
+        };
+        self.ctx
+            .device
+            .poll(poll)
+            .map_err(|e| Error::Device(format!("GPU wait failed: {e}")))?;
+        Ok(())
+    }
+
+    /// Runs `dispatches` in order and waits for them.
+    pub fn run(&self, label: &str, dispatches: &[Dispatch]) -> Result<()> {
+        let mut encoder = self.encoder(label);
+        Self::record(&mut encoder, label, dispatches);
+        let index = self.submit(encoder);
+        self.wait(Some(index))
+    }
+
+    /// Copies the first `size` bytes of `buffer` into host memory (a separate MAP_READ
+    /// buffer, since storage buffers cannot be mapped), after all queued work.
+    pub fn read_back(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+        let staging = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("strata.readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = self.encoder("strata.readback");
+        encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+        let index = self.submit(encoder);
+        let slice = staging.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait(Some(index))?;
+        rx.recv()
+            .map_err(|e| Error::Device(format!("readback lost: {e}")))?
+            .map_err(|e| Error::Device(format!("readback failed: {e}")))?;
+        let bytes = slice
+            .get_mapped_range()
+            .map_err(|e| Error::Device(format!("readback mapping failed: {e}")))?
+            .to_vec();
+        staging.unmap();
+        Ok(bytes)
+    }
+}

@@ -1,0 +1,345 @@
+//! One GPU render in progress: everything a frame needs lives on the device, set up and
+//! binned once; each `advance` runs more sample chunks (raster slices, shade, resolve into
+//! the running totals) without host round trips except the waits that report progress.
+
+use std::time::Instant;
+
+use crate::checkpoint::{Accumulation, Checkpoint, Loaded, fingerprint};
+use crate::error::{Error, Result};
+use crate::progress::Progress;
+use crate::render::{RenderImage, RenderSettings, RenderStats};
+use crate::sampling::SampleSource;
+use crate::scene::FrameGeometry;
+
+use super::binning::{Batch, prepare_batch};
+use super::device::Device;
+use super::layout::{self, FrameUniform, PixelTotal};
+use super::pipelines::{RasterPipelines, RasterVariant, needs_axis_permutation};
+use super::plan::FramePlan;
+use super::raster::{ChunkWork, SharedBuffers};
+use super::resolve::Totals;
+use super::{GpuRenderer, Spent, seconds_ms};
+
+/// Raster dispatches submitted together (progress moves between submissions).
+const RASTER_SUBMIT: usize = 8;
+
+/// Everything that determines a render's totals, hashed for its checkpoint.
+fn render_key(frame: &FrameGeometry, source: &SampleSource, spp: u32, plan: &FramePlan) -> u64 {
+    let uniform = layout::frame_uniform(frame, source, spp, plan);
+    let (kind, table) = (source.shader_kind(), source.table_samples());
+    fingerprint([
+        bytemuck::bytes_of(&uniform),
+        bytemuck::cast_slice(&frame.triangles),
+        bytemuck::cast_slice(&frame.materials),
+        bytemuck::cast_slice(table),
+        &kind.to_le_bytes(),
+    ])
+}
+
+pub struct GpuFrame<'r> {
+    gpu: &'r GpuRenderer,
+    plan: FramePlan,
+    uniform: FrameUniform,
+    shared: SharedBuffers,
+    /// The triangle batches the chunk work's bind groups read (owned here).
+    _batches: Vec<Batch>,
+    pipelines: RasterPipelines,
+    work: ChunkWork,
+    totals: Totals,
+    checkpoint: Option<Checkpoint>,
+    chunks_done: u32,
+    record_ids: bool,
+    base_stats: RenderStats,
+    spent: Spent,
+}
+
+impl GpuRenderer {
+    /// Uploads, sets up and bins `frame` and prepares its chunks (resuming from a matching
+    /// checkpoint); `GpuFrame::advance` renders them.
+    pub fn begin(
+        &mut self,
+        frame: &FrameGeometry,
+        source: &SampleSource,
+        settings: &RenderSettings,
+    ) -> Result<GpuFrame<'_>> {
+        let variant = self.device.validated(|| {
+            let (spp, record_ids) = (settings.spp, settings.record_ids);
+            let hash_sampler = source.shader_kind();
+            let plan = FramePlan::new(
+                frame.camera.width,
+                frame.camera.height,
+                frame.triangles.len() as u64,
+                spp,
+                record_ids,
+                hash_sampler,
+                &self.device.limits,
+            )?;
+            Ok((plan, hash_sampler))
+        })?;
+        let (plan, hash_sampler) = variant;
+        let mut spent = Spent::default();
+        let device = &self.device;
+        let start = Instant::now();
+        let uniform = layout::frame_uniform(frame, source, settings.spp, &plan);
+        let shared = device.validated(|| {
+            SharedBuffers::new(device, frame, source, &plan, &uniform, settings.record_ids)
+        })?;
+        spent.timings.upload_ms = seconds_ms(start);
+        let mut batches = Vec::with_capacity(plan.batches.len());
+        for range in &plan.batches {
+            batches.push(device.validated(|| {
+                prepare_batch(
+                    device,
+                    &self.pipelines,
+                    &shared.frame,
+                    &plan,
+                    &frame.triangles,
+                    range.clone(),
+                    &mut spent,
+                )
+            })?);
+        }
+        let entries: u64 = batches.iter().map(|b| b.entries).sum();
+        let longest: u64 = batches.iter().map(|b| b.longest_list as u64).sum();
+        // Per-pixel test counters are u32 per chunk.
+        if longest * plan.chunk_spp as u64 >= u32::MAX as u64 {
+            return Err(Error::Limits(format!(
+                "a tile holds {longest} triangles: {} samples per pixel per chunk would \
+                 overflow the per-pixel test counters",
+                plan.chunk_spp
+            )));
+        }
+        let fused_shade = plan.fused_shade(longest as u32);
+        let mut variant = RasterVariant {
+            effects: frame.effects,
+            hash_sampler,
+            record_ids: settings.record_ids,
+            sample_bounds: self.sample_bounds,
+            permute_axes: needs_axis_permutation(&frame.camera, frame.effects.defocus),
+            fused_shade,
+        };
+        if settings.force_effects {
+            variant = variant.unspecialised();
+        }
+        let pipelines = self.raster.get(&self.device, variant);
+        let device = &self.device;
+        let work = device.validated(|| {
+            Ok(ChunkWork::new(
+                device,
+                &plan,
+                &batches,
+                &pipelines,
+                &shared,
+                variant.fused_shade,
+            ))
+        })?;
+
+        // Recorded ids live only in GPU memory, so such renders cannot resume.
+        let mut checkpoint = settings
+            .checkpoint
+            .as_deref()
+            .filter(|_| !settings.record_ids)
+            .map(|path| {
+                let key = render_key(frame, source, settings.spp, &plan);
+                Checkpoint::new(path, key, plan.chunks)
+            });
+        let mut base_stats = RenderStats::new(frame);
+        let resumed = match checkpoint.as_mut().map(|c| c.load(plan.pixels as usize)) {
+            Some(Loaded::Resume(acc)) => Some(acc),
+            Some(Loaded::Rejected(why)) => {
+                base_stats.rejected_checkpoint = Some(why);
+                None
+            }
+            Some(Loaded::Nothing) | None => None,
+        };
+        let size = [frame.camera.width, frame.camera.height];
+        let totals = device.validated(|| {
+            Totals::new(
+                device,
+                &self.pipelines,
+                &shared,
+                size,
+                resumed.as_ref().map(|a| &a.totals[..]),
+            )
+        })?;
+        let resumed_chunks = resumed.map_or(0, |a| a.chunks_done);
+        base_stats.tile_list_entries = entries;
+        base_stats.triangle_batches = batches.len() as u32;
+        base_stats.raster_dispatches_per_chunk = work.raster_dispatch_count() as u32;
+        base_stats.chunks = plan.chunks;
+        base_stats.resumed_chunks = resumed_chunks;
+        Ok(GpuFrame {
+            gpu: self,
+            plan,
+            uniform,
+            shared,
+            _batches: batches,
+            pipelines,
+            work,
+            totals,
+            checkpoint,
+            chunks_done: resumed_chunks,
+            record_ids: settings.record_ids,
+            base_stats,
+            spent,
+        })
+    }
+}
+
+impl GpuFrame<'_> {
+    fn device(&self) -> &Device {
+        &self.gpu.device
+    }
+
+    pub fn chunks(&self) -> u32 {
+        self.plan.chunks
+    }
+
+    pub fn chunks_done(&self) -> u32 {
+        self.chunks_done
+    }
+
+    /// Samples per pixel in the chunks done.
+    pub fn spp_done(&self) -> u32 {
+        (self.chunks_done * self.plan.chunk_spp).min(self.uniform.spp)
+    }
+
+    /// Raster dispatches of the chunks left (the progress length).
+    pub fn dispatches_left(&self) -> u64 {
+        (self.plan.chunks - self.chunks_done) as u64 * self.work.raster_dispatch_count() as u64
+    }
+
+    /// Renders the next chunk: raster slices in groups (each group's completion moves
+    /// `progress`), then shade and resolve, all queued before the first wait.
+    pub fn render_chunk(&mut self, progress: &dyn Progress) -> Result<()> {
+        let gpu = self.gpu;
+        let device = &gpu.device;
+        let chunk = self.chunks_done;
+        assert!(chunk < self.plan.chunks, "no chunk left");
+        self.uniform.sample_offset = chunk * self.plan.chunk_spp;
+        self.uniform.chunk_spp = self
+            .plan
+            .chunk_spp
+            .min(self.uniform.spp - self.uniform.sample_offset);
+        device.validated(|| {
+            let start = Instant::now();
+            device
+                .ctx
+                .queue
+                .write_buffer(&self.shared.frame, 0, bytemuck::bytes_of(&self.uniform));
+            let (raster, shade) = self.work.dispatches(&self.pipelines, &self.plan);
+            let mut pending = Vec::new();
+            for (i, group) in raster.chunks(RASTER_SUBMIT).enumerate() {
+                let mut encoder = device.encoder("strata.raster");
+                if i == 0 {
+                    encoder.clear_buffer(&self.shared.pixel_counts, 0, None);
+                }
+                Device::record(&mut encoder, "strata.raster", group);
+                pending.push((device.submit(encoder), group.len() as u64));
+            }
+            let mut encoder = device.encoder("strata.shade");
+            Device::record(&mut encoder, "strata.shade", &shade);
+            let shaded = device.submit(encoder);
+            let mut encoder = device.encoder("strata.resolve");
+            let resolve = [self.totals.add_chunk(&gpu.pipelines)];
+            Device::record(&mut encoder, "strata.resolve", &resolve);
+            let resolved = device.submit(encoder);
+            for (index, steps) in pending {
+                device.wait(Some(index))?;
+                progress.inc(steps);
+            }
+            self.spent.timings.raster_ms += seconds_ms(start);
+            let start = Instant::now();
+            device.wait(Some(shaded))?;
+            self.spent.timings.shade_ms += seconds_ms(start);
+            let start = Instant::now();
+            device.wait(Some(resolved))?;
+            self.spent.timings.resolve_ms += seconds_ms(start);
+            Ok(())
+        })?;
+        self.chunks_done += 1;
+        if self.chunks_done < self.plan.chunks
+            && self.checkpoint.as_ref().is_some_and(Checkpoint::due)
+        {
+            self.save_checkpoint()?;
+        }
+        Ok(())
+    }
+
+    fn download(&mut self) -> Result<Vec<PixelTotal>> {
+        let start = Instant::now();
+        let (totals, bytes) = self.totals.download(self.device())?;
+        self.spent.readback_bytes += bytes;
+        self.spent.timings.readback_ms += seconds_ms(start);
+        Ok(totals)
+    }
+
+    /// Writes the checkpoint now (no-op without one, or before the first chunk).
+    pub fn save_checkpoint(&mut self) -> Result<bool> {
+        if self.checkpoint.is_none() || self.chunks_done == 0 {
+            return Ok(false);
+        }
+        let acc = Accumulation {
+            chunks_done: self.chunks_done,
+            totals: self.download()?,
+        };
+        self.checkpoint.as_mut().expect("checked").save(&acc)?;
+        Ok(true)
+    }
+
+    /// The checkpoint file, if this render keeps one.
+    pub fn checkpoint_path(&self) -> Option<&std::path::Path> {
+        self.checkpoint.as_ref().map(Checkpoint::path)
+    }
+
+    /// The image of the chunks done so far (each pixel the mean of its samples so far); when
+    /// every chunk is done, the render's result, and its checkpoint is removed.
+    pub fn snapshot(&mut self) -> Result<RenderImage> {
+        let totals = self.download()?;
+        let spp_done = self.spp_done();
+        let start = Instant::now();
+        let scale = 1.0 / spp_done.max(1) as f64;
+        let pixels = totals
+            .iter()
+            .map(|t| t.colour().map(|v| (v * scale) as f32))
+            .collect();
+        let (tests, hits) = totals
+            .iter()
+            .fold((0u64, 0u64), |(a, b), t| (a + t.tests(), b + t.hits()));
+        self.spent.timings.resolve_ms += seconds_ms(start);
+        let complete = self.chunks_done == self.plan.chunks;
+        let sample_ids = if self.record_ids {
+            let start = Instant::now();
+            let words = self.shared.id_words;
+            let bytes = self
+                .device()
+                .read_back(&self.shared.sample_ids, words * 4)?;
+            self.spent.readback_bytes += bytes.len() as u64;
+            self.spent.timings.readback_ms += seconds_ms(start);
+            Some(bytemuck::pod_collect_to_vec(&bytes))
+        } else {
+            None
+        };
+        if complete && let Some(cp) = &self.checkpoint {
+            cp.remove();
+        }
+        let stats = RenderStats {
+            backend: "gpu".into(),
+            adapter: self.gpu.adapter_name().into(),
+            samples: self.plan.pixels * spp_done as u64,
+            sample_tests: tests,
+            hits,
+            readback_bytes: self.spent.readback_bytes,
+            timings: self.spent.timings.clone(),
+            ..self.base_stats.clone()
+        };
+        Ok(RenderImage {
+            width: self.uniform.width,
+            height: self.uniform.height,
+            pixels,
+            sample_ids,
+            sample_flags: None,
+            stats,
+        })
+    }
+}

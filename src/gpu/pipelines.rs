@@ -1,0 +1,127 @@
+//! Compute pipelines: the fixed ones (setup, bin, resolve), compiled with the renderer, and
+//! the raster variants, specialised per frame by WGSL `override` constants and cached.
+
+use std::collections::HashMap;
+
+use crate::scene::{CameraParams, Effects};
+
+use super::device::Device;
+use super::shaders;
+
+/// The passes every frame runs the same way.
+pub struct Pipelines {
+    pub setup: wgpu::ComputePipeline,
+    pub bin_count: wgpu::ComputePipeline,
+    pub bin_scan: wgpu::ComputePipeline,
+    pub bin_scatter: wgpu::ComputePipeline,
+    pub resolve: wgpu::ComputePipeline,
+}
+
+impl Pipelines {
+    pub fn new(device: &Device) -> Self {
+        let setup = device.shader_module("setup", shaders::SETUP);
+        let bin = device.shader_module("bin", shaders::BIN);
+        let resolve = device.shader_module("resolve", shaders::RESOLVE);
+        Self {
+            setup: device.pipeline(&setup, "setup", &[]),
+            bin_count: device.pipeline(&bin, "bin_count", &[]),
+            bin_scan: device.pipeline(&bin, "bin_scan", &[]),
+            bin_scatter: device.pipeline(&bin, "bin_scatter", &[]),
+            resolve: device.pipeline(&resolve, "resolve", &[]),
+        }
+    }
+}
+
+/// The raster and shade entry points of one specialisation.
+#[derive(Clone)]
+pub struct RasterPipelines {
+    pub raster: wgpu::ComputePipeline,
+    pub shade: wgpu::ComputePipeline,
+}
+
+/// What a raster pipeline is specialised on (WGSL `override` constants in raster.wgsl).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct RasterVariant {
+    pub effects: Effects,
+    /// 0 for table samplers, else the `HashedKind` discriminant.
+    pub hash_sampler: u32,
+    pub record_ids: bool,
+    pub sample_bounds: bool,
+    pub permute_axes: bool,
+    pub fused_shade: bool,
+}
+
+impl RasterVariant {
+    /// The variant that simulates every effect whatever the frame uses (`--force-effects`):
+    /// what specialisation is measured against. Same samples, same results.
+    pub fn unspecialised(self) -> Self {
+        Self {
+            effects: Effects {
+                motion: true,
+                defocus: true,
+            },
+            permute_axes: true,
+            fused_shade: false,
+            ..self
+        }
+    }
+
+    fn constants(&self) -> [(&'static str, f64); 7] {
+        let flag = |b: bool| b as u32 as f64;
+        [
+            ("MOTION", flag(self.effects.motion)),
+            ("DEFOCUS", flag(self.effects.defocus)),
+            ("HASH_SAMPLER", self.hash_sampler as f64),
+            ("RECORD_IDS", flag(self.record_ids)),
+            ("SAMPLE_BOUNDS", flag(self.sample_bounds)),
+            ("PERMUTE_AXES", flag(self.permute_axes)),
+            ("FUSED_SHADE", flag(self.fused_shade)),
+        ]
+    }
+}
+
+/// Whether some ray of the frame may leave the view axis by more than 45° (a film corner
+/// beyond unit slope, or a lens offset large against the focal distance), so the ray test
+/// needs its axis permutation (raster.wgsl `PERMUTE_AXES`). Slightly conservative.
+pub fn needs_axis_permutation(cam: &CameraParams, defocus: bool) -> bool {
+    let film = cam.half_width.max(cam.half_height) as f64 * cam.film_per_pixel as f64;
+    let lens = if defocus {
+        cam.aperture as f64 / cam.focal_distance as f64
+    } else {
+        0.0
+    };
+    film + lens >= 0.999
+}
+
+/// Raster variants compiled on first use.
+pub struct RasterCache {
+    module: wgpu::ShaderModule,
+    variants: HashMap<RasterVariant, RasterPipelines>,
+}
+
+impl RasterCache {
+    pub fn new(device: &Device) -> Self {
+        Self {
+            module: device.shader_module("raster", shaders::RASTER),
+            variants: HashMap::new(),
+        }
+    }
+
+    pub fn module(&self) -> &wgpu::ShaderModule {
+        &self.module
+    }
+
+    pub fn get(&mut self, device: &Device, variant: RasterVariant) -> RasterPipelines {
+        let module = &self.module;
+        self.variants
+            .entry(variant)
+            .or_insert_with(|| {
+                let constants = variant.constants();
+                RasterPipelines {
+                    raster: device.pipeline(module, "raster", &constants),
+                    shade: device.pipeline(module, "shade_samples", &constants),
+                }
+            })
+            .clone()
+    }
+}

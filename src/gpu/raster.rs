@@ -1,0 +1,236 @@
+//! The raster and shade dispatches of a chunk (raster.wgsl): list slices of every triangle
+//! batch into the per-sample hit state, then shading per batch and sample range.
+
+use bytemuck::Zeroable;
+
+use crate::error::Result;
+use crate::sampling::SampleSource;
+use crate::scene::FrameGeometry;
+
+use super::binning::Batch;
+use super::device::{Device, Dispatch};
+use super::layout::{FrameUniform, PassParams};
+use super::pipelines::RasterPipelines;
+use super::plan::{FramePlan, HIT_STATE_BYTES};
+
+/// The buffers every triangle batch and chunk of a render shares.
+pub struct SharedBuffers {
+    pub frame: wgpu::Buffer,
+    pub materials: wgpu::Buffer,
+    pub samples: wgpu::Buffer,
+    /// Nearest hit per chunk sample.
+    pub hits: wgpu::Buffer,
+    /// Per pixel: the chunk's colour sum, and its exact tests and hits.
+    pub pixel_sums: wgpu::Buffer,
+    pub pixel_counts: wgpu::Buffer,
+    pub sample_ids: wgpu::Buffer,
+    /// Words of `sample_ids` in use: W·H·spp when ids are recorded.
+    pub id_words: u64,
+}
+
+impl SharedBuffers {
+    pub fn new(
+        device: &Device,
+        frame: &FrameGeometry,
+        source: &SampleSource,
+        plan: &FramePlan,
+        uniform: &FrameUniform,
+        record_ids: bool,
+    ) -> Result<Self> {
+        use wgpu::util::DeviceExt;
+        let pixels = plan.pixels;
+        let read = wgpu::BufferUsages::COPY_SRC;
+        let id_words = if record_ids {
+            pixels * uniform.spp as u64
+        } else {
+            1
+        };
+        Ok(Self {
+            frame: device
+                .wgpu()
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("strata.frame"),
+                    contents: bytemuck::bytes_of(uniform),
+                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                }),
+            materials: device.storage(
+                "materials",
+                "materials",
+                &frame.materials,
+                Zeroable::zeroed(),
+            )?,
+            samples: device.storage(
+                "sample table",
+                "samples",
+                source.table_samples(),
+                Zeroable::zeroed(),
+            )?,
+            hits: device.zeroed(
+                "per-sample hit state",
+                pixels * plan.chunk_spp as u64,
+                "samples",
+                HIT_STATE_BYTES,
+                wgpu::BufferUsages::empty(),
+            )?,
+            pixel_sums: device.zeroed("pixel sums", pixels, "pixels", 16, read)?,
+            pixel_counts: device.zeroed(
+                "pixel counts",
+                pixels * 2,
+                "counters",
+                4,
+                read | wgpu::BufferUsages::COPY_DST,
+            )?,
+            sample_ids: device.zeroed("recorded sample ids", id_words, "samples", 4, read)?,
+            id_words,
+        })
+    }
+}
+
+/// The bind groups of one chunk's dispatches, built once per render: (batch, pass) for each
+/// raster slice and shade range, and each batch's resources.
+pub struct ChunkWork {
+    raster: Vec<(usize, wgpu::BindGroup)>,
+    shade: Vec<(usize, wgpu::BindGroup)>,
+    raster_resources: Vec<wgpu::BindGroup>,
+    shade_resources: Vec<wgpu::BindGroup>,
+}
+
+impl ChunkWork {
+    /// The bind groups of one chunk's dispatches: raster slices of every batch, then shading
+    /// per batch and sample range (none when the raster shades itself). The first of each
+    /// kind starts the chunk's state afresh.
+    pub fn new(
+        device: &Device,
+        plan: &FramePlan,
+        batches: &[Batch],
+        pipelines: &RasterPipelines,
+        shared: &SharedBuffers,
+        fused_shade: bool,
+    ) -> Self {
+        let mut raster = Vec::new();
+        let mut shade = Vec::new();
+        for (b, batch) in batches.iter().enumerate() {
+            for slice in 0..plan.raster_slices(batch.longest_list) {
+                let fresh = raster.is_empty() as u32;
+                raster.push((
+                    b,
+                    PassParams {
+                        list_begin: slice * plan.raster_slice,
+                        list_count: plan.raster_slice,
+                        fresh,
+                        ..batch.params()
+                    },
+                ));
+            }
+            let dispatches = if fused_shade {
+                0
+            } else {
+                plan.shade_dispatches()
+            };
+            for d in 0..dispatches {
+                let fresh = shade.is_empty() as u32;
+                shade.push((
+                    b,
+                    PassParams {
+                        sample_begin: d * plan.shade_samples,
+                        sample_count: plan.shade_samples,
+                        fresh,
+                        ..batch.params()
+                    },
+                ));
+            }
+        }
+        if raster.is_empty() {
+            // No triangle lands on screen: one empty slice still writes the background state.
+            let fresh = PassParams {
+                fresh: 1,
+                ..batches[0].params()
+            };
+            raster.push((0, fresh));
+        }
+        let groups = |pipeline: &wgpu::ComputePipeline, params: &[(usize, PassParams)]| {
+            let table = device.pass_table(&params.iter().map(|p| p.1).collect::<Vec<_>>());
+            (0..params.len())
+                .map(|i| (params[i].0, device.pass_group(pipeline, &table, i)))
+                .collect()
+        };
+        let s = shared;
+        Self {
+            raster: groups(&pipelines.raster, &raster),
+            shade: groups(&pipelines.shade, &shade),
+            raster_resources: batches
+                .iter()
+                .map(|batch| {
+                    device.bind_group(
+                        "strata.raster",
+                        &pipelines.raster,
+                        &[
+                            (0, &s.frame),
+                            (1, &batch.triangles),
+                            (2, &batch.setups),
+                            (3, &batch.tile_offsets),
+                            (4, &batch.tile_lists),
+                            (5, &s.materials),
+                            (6, &s.samples),
+                            (7, &s.hits),
+                            (8, &s.pixel_sums),
+                            (9, &s.pixel_counts),
+                            (10, &s.sample_ids),
+                        ],
+                    )
+                })
+                .collect(),
+            shade_resources: batches
+                .iter()
+                .map(|batch| {
+                    device.bind_group(
+                        "strata.shade",
+                        &pipelines.shade,
+                        &[
+                            (0, &s.frame),
+                            (1, &batch.triangles),
+                            (5, &s.materials),
+                            (7, &s.hits),
+                            (8, &s.pixel_sums),
+                            (10, &s.sample_ids),
+                        ],
+                    )
+                })
+                .collect(),
+        }
+    }
+
+    pub fn raster_dispatch_count(&self) -> usize {
+        self.raster.len()
+    }
+
+    /// The raster and the shade dispatches of a chunk, in order.
+    pub fn dispatches<'a>(
+        &'a self,
+        pipelines: &'a RasterPipelines,
+        plan: &FramePlan,
+    ) -> (Vec<Dispatch<'a>>, Vec<Dispatch<'a>>) {
+        let (x, y) = (plan.tiles_x, plan.tiles_y);
+        let raster = self
+            .raster
+            .iter()
+            .map(|(b, work)| Dispatch {
+                pipeline: &pipelines.raster,
+                resources: &self.raster_resources[*b],
+                work: Some(work),
+                workgroups: (x, y, plan.raster_sample_groups()),
+            })
+            .collect();
+        let shade = self
+            .shade
+            .iter()
+            .map(|(b, work)| Dispatch {
+                pipeline: &pipelines.shade,
+                resources: &self.shade_resources[*b],
+                work: Some(work),
+                workgroups: (x, y, 1),
+            })
+            .collect();
+        (raster, shade)
+    }
+}
