@@ -1,7 +1,7 @@
 // raster: stochastic visibility in bounded dispatches. One workgroup per 16×16-pixel tile,
 // one invocation per pixel and batch of BATCH samples (workgroup z): test the samples against
 // one slice of the tile's triangle list (`work.list_begin`, `work.list_count`) and keep the
-// nearest hit per sample in `hits`, which persists across slices and triangle batches. Then
+// nearest hit per sample in the hit state, which persists across slices and triangle batches. Then
 // `shade_samples` (or, for a frame one dispatch settles, the raster itself) turns each
 // sample's winner into a colour and sums the chunk per pixel.
 // The CPU oracle (src/cpu/raster.rs) decides visibility its own way, in f64.
@@ -32,7 +32,7 @@ override FUSED_SHADE: bool = false;
 
 // Samples per raster invocation: each triangle's data is loaded once per batch, not once per
 // sample (on a CPU-based Vulkan those per-lane gathers dominate). `RASTER_BATCH` in plan.rs.
-const BATCH: u32 = 8u;
+const BATCH: u32 = 16u;
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(0) @binding(1) var<storage, read> triangles: array<Triangle>;
@@ -41,9 +41,10 @@ const BATCH: u32 = 8u;
 @group(0) @binding(4) var<storage, read> tile_lists: array<u32>;
 @group(0) @binding(5) var<storage, read> materials: array<Material>;
 @group(0) @binding(6) var<storage, read> samples: array<Sample>;
-// Nearest hit per chunk sample: (depth bits, global triangle id, barycentrics 1 and 2 bits),
-// pixel-major.
-@group(0) @binding(7) var<storage, read_write> hits: array<vec4<u32>>;
+// Nearest hit per chunk sample, pixel-major, in two buffers so that each binding holds
+// twice the samples: (depth bits, global triangle id) and (barycentrics 1 and 2 bits).
+@group(0) @binding(7) var<storage, read_write> hit_depth_ids: array<vec2<u32>>;
+@group(0) @binding(12) var<storage, read_write> hit_barycentrics: array<vec2<u32>>;
 // Per pixel: the chunk's colour sum.
 @group(0) @binding(8) var<storage, read_write> pixel_sums: array<vec4<f32>>;
 // Per pixel: exact tests and hits of the chunk.
@@ -311,10 +312,10 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
         best_id[k] = NO_HIT;
         best_bary[k] = vec2<f32>(0.0);
         if work.fresh == 0u {
-            let h = hits[state + k];
+            let h = hit_depth_ids[state + k];
             best_depth[k] = bitcast<f32>(h.x);
             best_id[k] = h.y;
-            best_bary[k] = bitcast<vec2<f32>>(h.zw);
+            best_bary[k] = bitcast<vec2<f32>>(hit_barycentrics[state + k]);
         }
     }
     var tests = 0u;
@@ -358,8 +359,8 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
         pixel_sums[slot.pixel] = vec4<f32>(sum, 0.0);
     } else {
         for (var k = 0u; k < count; k++) {
-            hits[state + k] = vec4<u32>(bitcast<u32>(best_depth[k]), best_id[k],
-                                        bitcast<vec2<u32>>(best_bary[k]));
+            hit_depth_ids[state + k] = vec2<u32>(bitcast<u32>(best_depth[k]), best_id[k]);
+            hit_barycentrics[state + k] = bitcast<vec2<u32>>(best_bary[k]);
         }
     }
     if tests > 0u {
@@ -382,14 +383,14 @@ fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
     let end = min(work.sample_begin + work.sample_count, frame.chunk_spp);
     var sum = vec3<f32>(0.0);
     for (var k = begin; k < end; k++) {
-        let h = hits[slot.pixel * frame.chunk_spp + k];
-        let id = h.y;
+        let at = slot.pixel * frame.chunk_spp + k;
+        let id = hit_depth_ids[at].y;
         if id == NO_HIT {
             if work.id_base == 0u {
                 sum += frame.background.xyz;
             }
         } else if id >= work.id_base && id - work.id_base < work.id_count {
-            sum += shade(id - work.id_base, bitcast<vec2<f32>>(h.zw));
+            sum += shade(id - work.id_base, bitcast<vec2<f32>>(hit_barycentrics[at]));
         }
         if RECORD_IDS && work.id_base == 0u {
             sample_ids[slot.pixel * frame.spp + frame.sample_offset + k] = id;

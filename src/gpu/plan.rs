@@ -21,15 +21,16 @@ use crate::scene::Triangle;
 /// llvmpipe's limit on the loop iterations of one invocation (all loops together).
 pub const LLVMPIPE_LOOP_LIMIT: u64 = 65_535;
 /// Samples per raster invocation (`BATCH` in raster.wgsl).
-pub const RASTER_BATCH: u32 = 8;
+pub const RASTER_BATCH: u32 = 16;
 /// Samples one chunk may hold (pixels × chunk spp): bounds a chunk's time and the progress
 /// granularity; the per-sample state may lower it further.
 pub const SAMPLES_PER_CHUNK: u64 = 1 << 24;
 /// At most this many samples per pixel per chunk, so each f32 chunk sum stays exact to
 /// ~1e-5 before the resolve adds it to the compensated totals.
 pub const MAX_CHUNK_SPP: u32 = 256;
-/// Bytes of hit state per chunk sample: depth, triangle id and two barycentrics.
-pub const HIT_STATE_BYTES: u64 = 16;
+/// Bytes of hit state per chunk sample in each of its two buffers: (depth, triangle id) and
+/// two barycentrics.
+pub const HIT_STATE_BYTES: u64 = 8;
 /// Largest triangle count a frame may have (32-bit ids with NO_HIT reserved; host memory).
 pub const MAX_TRIANGLES: u64 = crate::scene::MAX_SCENE_TRIANGLES;
 /// Threads of the one-workgroup tile scan (`SCAN_THREADS` in bin.wgsl).

@@ -18,8 +18,9 @@ pub struct SharedBuffers {
     pub frame: wgpu::Buffer,
     pub materials: wgpu::Buffer,
     pub samples: wgpu::Buffer,
-    /// Nearest hit per chunk sample.
-    pub hits: wgpu::Buffer,
+    /// Nearest hit per chunk sample: (depth, id), and barycentrics.
+    pub hit_depth_ids: wgpu::Buffer,
+    pub hit_barycentrics: wgpu::Buffer,
     /// Per pixel: the chunk's colour sum, and its exact tests and hits.
     pub pixel_sums: wgpu::Buffer,
     pub pixel_counts: wgpu::Buffer,
@@ -65,8 +66,15 @@ impl SharedBuffers {
                 source.table_samples(),
                 Zeroable::zeroed(),
             )?,
-            hits: device.zeroed(
+            hit_depth_ids: device.zeroed(
                 "per-sample hit state",
+                pixels * plan.chunk_spp as u64,
+                "samples",
+                HIT_STATE_BYTES,
+                wgpu::BufferUsages::empty(),
+            )?,
+            hit_barycentrics: device.zeroed(
+                "per-sample hit barycentrics",
                 pixels * plan.chunk_spp as u64,
                 "samples",
                 HIT_STATE_BYTES,
@@ -172,10 +180,11 @@ impl ChunkWork {
                             (4, &batch.tile_lists),
                             (5, &s.materials),
                             (6, &s.samples),
-                            (7, &s.hits),
+                            (7, &s.hit_depth_ids),
                             (8, &s.pixel_sums),
                             (9, &s.pixel_counts),
                             (10, &s.sample_ids),
+                            (12, &s.hit_barycentrics),
                         ],
                     )
                 })
@@ -190,9 +199,10 @@ impl ChunkWork {
                             (0, &s.frame),
                             (1, &batch.triangles),
                             (5, &s.materials),
-                            (7, &s.hits),
+                            (7, &s.hit_depth_ids),
                             (8, &s.pixel_sums),
                             (10, &s.sample_ids),
+                            (12, &s.hit_barycentrics),
                         ],
                     )
                 })
