@@ -10,6 +10,13 @@
 //!   samples per shade dispatch, tile rows per binning invocation — so an invocation's
 //!   iterations stay under [`loop_budget`] whatever the scene.
 //! - **Dispatch size** (`max_compute_workgroups_per_dimension`).
+//!
+//! What costs time on llvmpipe shapes the plan too: a loop there is a do-while under a lane
+//! mask that exits when every lane is done, so a per-lane loop bound that shrinks for some
+//! lanes, or a `continue`, saves nothing while one lane of the vector still works (measured:
+//! per-sample rejects cut the exact tests 30× and made the frame 1.5× slower). Only the
+//! number of list entries an invocation visits counts, so tiles are small (8×8) and each
+//! invocation carries a batch of samples ([`RASTER_BATCH`]) through one list slice.
 
 use std::ops::Range;
 
