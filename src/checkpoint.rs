@@ -17,16 +17,19 @@ use crate::gpu::layout::PixelTotal;
 use crate::image_io::write_atomically;
 
 const MAGIC: &[u8; 16] = b"strata-resume-2\n";
-/// Magic, key, chunks, chunks done, pixels.
-const HEADER: usize = MAGIC.len() + 8 + 4 + 4 + 8;
-/// Checkpoints are written at most this often (a 1024×768 one is 38 MB).
+/// Magic, key, chunks, chunks done, pixels, tests, hits.
+const HEADER: usize = MAGIC.len() + 8 + 4 + 4 + 8 + 8 + 8;
+/// Checkpoints are written at most this often (a 1024×768 one is 25 MB).
 const INTERVAL: Duration = Duration::from_secs(10);
 
-/// The resolve's running state: the chunks done and each pixel's totals.
+/// The resolve's running state: the chunks done, each pixel's colour totals, and the
+/// frame's exact tests and hits.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Accumulation {
     pub chunks_done: u32,
     pub totals: Vec<PixelTotal>,
+    pub tests: u64,
+    pub hits: u64,
 }
 
 /// FNV-1a over byte slices: a stable 64-bit fingerprint of a render's inputs.
@@ -126,6 +129,8 @@ impl Checkpoint {
         Loaded::Resume(Accumulation {
             chunks_done,
             totals,
+            tests: u64_at(m + 24),
+            hits: u64_at(m + 32),
         })
     }
 
@@ -138,6 +143,8 @@ impl Checkpoint {
         bytes.extend_from_slice(&self.chunks.to_le_bytes());
         bytes.extend_from_slice(&acc.chunks_done.to_le_bytes());
         bytes.extend_from_slice(&(acc.totals.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&acc.tests.to_le_bytes());
+        bytes.extend_from_slice(&acc.hits.to_le_bytes());
         bytes.extend_from_slice(body);
         let sum = fingerprint([&bytes[..]]);
         bytes.extend_from_slice(&sum.to_le_bytes());
@@ -170,8 +177,6 @@ mod tests {
         PixelTotal {
             sum: [v, 2.0 * v, -v, 0.0],
             compensation: [1e-9, 0.0, -1e-9, 0.0],
-            tests: [7, 1],
-            hits: [3, 0],
         }
     }
 
@@ -182,6 +187,8 @@ mod tests {
         let acc = Accumulation {
             chunks_done: 3,
             totals: vec![total(1.5), total(1e-30)],
+            tests: 1 << 40,
+            hits: 12345,
         };
         let mut cp = Checkpoint::new(&path, 42, 4);
         cp.save(&acc).expect("save");
@@ -214,6 +221,8 @@ mod tests {
         let good = Accumulation {
             chunks_done: 2,
             totals: vec![total(0.25); 3],
+            tests: 99,
+            hits: 9,
         };
         let load = || Checkpoint::new(&path, 42, 4).load(3);
 

@@ -137,8 +137,8 @@ resolution = [4, 4]
     }
 }
 
-/// No chunk is read back: the host sees the two list lengths of each batch and the totals
-/// once at the end, however many chunks there are.
+/// No chunk is read back: the host sees the two list lengths of each batch, then the finished
+/// image (RGB f32) and the frame's counts once at the end, however many chunks there are.
 #[test]
 fn readback_is_independent_of_the_chunk_count() {
     let scene = scene("01-billboard-motion");
@@ -155,7 +155,7 @@ fn readback_is_independent_of_the_chunk_count() {
         assert_eq!(image.stats.chunks, chunks);
         assert_eq!(
             image.stats.readback_bytes,
-            8 + 3 * 16 * w * h,
+            8 + 12 * w * h + 16,
             "{chunks} chunks"
         );
     }

@@ -4,7 +4,7 @@
 
 use std::time::Instant;
 
-use crate::checkpoint::{Accumulation, Checkpoint, Loaded, fingerprint};
+use crate::checkpoint::{Checkpoint, Loaded, fingerprint};
 use crate::error::{Error, Result};
 use crate::progress::Progress;
 use crate::render::{RenderImage, RenderSettings, RenderStats};
@@ -13,7 +13,7 @@ use crate::scene::FrameGeometry;
 
 use super::binning::{Batch, prepare_batch};
 use super::device::Device;
-use super::layout::{self, FrameUniform, PixelTotal};
+use super::layout::{self, FrameUniform};
 use super::pipelines::{RasterPipelines, RasterVariant, needs_axis_permutation};
 use super::plan::FramePlan;
 use super::raster::{ChunkWork, SharedBuffers};
@@ -101,11 +101,12 @@ impl GpuRenderer {
         }
         let entries: u64 = batches.iter().map(|b| b.entries).sum();
         let longest: u64 = batches.iter().map(|b| b.longest_list as u64).sum();
-        // Per-pixel test counters are u32 per chunk.
-        if longest * plan.chunk_spp as u64 >= u32::MAX as u64 {
+        // Test counters are u32 per pixel and per tile within a chunk (resolve.wgsl).
+        let tile_pixels = (layout::TILE_SIZE * layout::TILE_SIZE) as u64;
+        if longest * plan.chunk_spp as u64 * tile_pixels >= u32::MAX as u64 {
             return Err(Error::Limits(format!(
                 "a tile holds {longest} triangles: {} samples per pixel per chunk would \
-                 overflow the per-pixel test counters",
+                 overflow the per-tile test counters",
                 plan.chunk_spp
             )));
         }
@@ -153,15 +154,8 @@ impl GpuRenderer {
             Some(Loaded::Nothing) | None => None,
         };
         let size = [frame.camera.width, frame.camera.height];
-        let totals = device.validated(|| {
-            Totals::new(
-                device,
-                &self.pipelines,
-                &shared,
-                size,
-                resumed.as_ref().map(|a| &a.totals[..]),
-            )
-        })?;
+        let totals = device
+            .validated(|| Totals::new(device, &self.pipelines, &shared, size, resumed.as_ref()))?;
         let resumed_chunks = resumed.map_or(0, |a| a.chunks_done);
         base_stats.tile_list_entries = entries;
         base_stats.triangle_batches = batches.len() as u32;
@@ -266,23 +260,15 @@ impl GpuFrame<'_> {
         Ok(())
     }
 
-    fn download(&mut self) -> Result<Vec<PixelTotal>> {
-        let start = Instant::now();
-        let (totals, bytes) = self.totals.download(self.device())?;
-        self.spent.readback_bytes += bytes;
-        self.spent.timings.readback_ms += seconds_ms(start);
-        Ok(totals)
-    }
-
     /// Writes the checkpoint now (no-op without one, or before the first chunk).
     pub fn save_checkpoint(&mut self) -> Result<bool> {
         if self.checkpoint.is_none() || self.chunks_done == 0 {
             return Ok(false);
         }
-        let acc = Accumulation {
-            chunks_done: self.chunks_done,
-            totals: self.download()?,
-        };
+        let start = Instant::now();
+        let (acc, bytes) = self.totals.download(self.device(), self.chunks_done)?;
+        self.spent.readback_bytes += bytes;
+        self.spent.timings.readback_ms += seconds_ms(start);
         self.checkpoint.as_mut().expect("checked").save(&acc)?;
         Ok(true)
     }
@@ -295,17 +281,13 @@ impl GpuFrame<'_> {
     /// The image of the chunks done so far (each pixel the mean of its samples so far); when
     /// every chunk is done, the render's result, and its checkpoint is removed.
     pub fn snapshot(&mut self) -> Result<RenderImage> {
-        let totals = self.download()?;
         let spp_done = self.spp_done();
         let start = Instant::now();
-        let scale = 1.0 / spp_done.max(1) as f64;
-        let pixels = totals
-            .iter()
-            .map(|t| t.colour().map(|v| (v * scale) as f32))
-            .collect();
-        let (tests, hits) = totals
-            .iter()
-            .fold((0u64, 0u64), |(a, b), t| (a + t.tests(), b + t.hits()));
+        let gpu = self.gpu;
+        let (pixels, (tests, hits), bytes) = gpu
+            .device
+            .validated(|| self.totals.image(&gpu.device, &gpu.pipelines, spp_done))?;
+        self.spent.readback_bytes += bytes;
         self.spent.timings.resolve_ms += seconds_ms(start);
         let complete = self.chunks_done == self.plan.chunks;
         let sample_ids = if self.record_ids {

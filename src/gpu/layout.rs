@@ -46,30 +46,13 @@ pub struct TriSetup {
     pub _pad: u32,
 }
 
-/// One pixel's running totals, as resolve.wgsl keeps them in three buffers (and the
-/// checkpoint stores them). The colour is `sum + compensation` (compensated f32 summation).
+/// One pixel's running colour totals, as resolve.wgsl keeps them in two buffers (and the
+/// checkpoint stores them): the colour sum is `sum + compensation`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct PixelTotal {
     pub sum: [f32; 4],
     pub compensation: [f32; 4],
-    pub tests: [u32; 2],
-    pub hits: [u32; 2],
-}
-
-impl PixelTotal {
-    /// The colour sum in f64 (exact: both parts are f32).
-    pub fn colour(&self) -> [f64; 3] {
-        [0, 1, 2].map(|c| self.sum[c] as f64 + self.compensation[c] as f64)
-    }
-
-    pub fn tests(&self) -> u64 {
-        self.tests[0] as u64 | (self.tests[1] as u64) << 32
-    }
-
-    pub fn hits(&self) -> u64 {
-        self.hits[0] as u64 | (self.hits[1] as u64) << 32
-    }
 }
 
 /// One dispatch's share of the work; `Pass` in `shaders/common.wgsl`.

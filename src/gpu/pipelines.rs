@@ -15,6 +15,7 @@ pub struct Pipelines {
     pub bin_scan: wgpu::ComputePipeline,
     pub bin_scatter: wgpu::ComputePipeline,
     pub resolve: wgpu::ComputePipeline,
+    pub finish_image: wgpu::ComputePipeline,
 }
 
 impl Pipelines {
@@ -28,6 +29,7 @@ impl Pipelines {
             bin_scan: device.pipeline(&bin, "bin_scan", &[]),
             bin_scatter: device.pipeline(&bin, "bin_scatter", &[]),
             resolve: device.pipeline(&resolve, "resolve", &[]),
+            finish_image: device.pipeline(&resolve, "finish_image", &[]),
         }
     }
 }

@@ -1,22 +1,37 @@
-//! The frame's running totals on the device (resolve.wgsl): each chunk's pixel sums and
-//! counts are added there, so the host reads them only at checkpoints, previews and the end.
+//! The frame's running totals on the device (resolve.wgsl): each chunk's pixel sums are added
+//! there and its test counts into frame-wide counters, so the host reads the totals only for
+//! checkpoints and, for snapshots and at the end, just the finished image (12 bytes a pixel).
 
+use wgpu::util::DeviceExt;
+
+use crate::checkpoint::Accumulation;
 use crate::error::Result;
 
 use super::device::{Device, Dispatch};
-use super::layout::PixelTotal;
+use super::layout::{PassParams, PixelTotal};
 use super::pipelines::Pipelines;
 use super::raster::SharedBuffers;
 
-/// Colour sums, their compensations, and (tests, hits) as 64-bit pairs: 16 bytes per pixel
-/// each, in three buffers.
+/// Colour sums and their compensations (16 bytes a pixel each), the frame's (tests, hits)
+/// as 64-bit pairs, and the image buffer `finish_image` writes.
 pub struct Totals {
     sums: wgpu::Buffer,
     compensations: wgpu::Buffer,
     counts: wgpu::Buffer,
+    image: wgpu::Buffer,
     resources: wgpu::BindGroup,
+    finish_resources: wgpu::BindGroup,
     pixels: u64,
     workgroups: (u32, u32),
+}
+
+fn count_words(tests: u64, hits: u64) -> [u32; 4] {
+    [
+        tests as u32,
+        (tests >> 32) as u32,
+        hits as u32,
+        (hits >> 32) as u32,
+    ]
 }
 
 impl Totals {
@@ -26,29 +41,28 @@ impl Totals {
         pipelines: &Pipelines,
         shared: &SharedBuffers,
         size: [u32; 2],
-        resumed: Option<&[PixelTotal]>,
+        resumed: Option<&Accumulation>,
     ) -> Result<Self> {
         let pixels = size[0] as u64 * size[1] as u64;
-        let zero = PixelTotal {
-            sum: [0.0; 4],
-            compensation: [0.0; 4],
-            tests: [0; 2],
-            hits: [0; 2],
-        };
-        let buffer = |label: &str, part: fn(&PixelTotal) -> [u32; 4]| match resumed {
-            Some(totals) => {
-                let words: Vec<[u32; 4]> = totals.iter().map(part).collect();
-                device.storage(label, "pixels", &words, part(&zero))
+        let read = wgpu::BufferUsages::COPY_SRC;
+        let buffer = |label: &str, part: fn(&PixelTotal) -> [f32; 4]| match resumed {
+            Some(state) => {
+                let words: Vec<[f32; 4]> = state.totals.iter().map(part).collect();
+                device.storage(label, "pixels", &words, [0.0; 4])
             }
-            None => device.zeroed(label, pixels, "pixels", 16, wgpu::BufferUsages::COPY_SRC),
+            None => device.zeroed(label, pixels, "pixels", 16, read),
         };
-        let sums = buffer("pixel totals", |t| bytemuck::cast(t.sum))?;
-        let compensations = buffer("pixel total compensations", |t| {
-            bytemuck::cast(t.compensation)
-        })?;
-        let counts = buffer("pixel total counts", |t| {
-            [t.tests[0], t.tests[1], t.hits[0], t.hits[1]]
-        })?;
+        let sums = buffer("pixel totals", |t| t.sum)?;
+        let compensations = buffer("pixel total compensations", |t| t.compensation)?;
+        let words = resumed.map_or([0; 4], |s| count_words(s.tests, s.hits));
+        let counts = device
+            .wgpu()
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("frame counts"),
+                contents: bytemuck::cast_slice(&words),
+                usage: wgpu::BufferUsages::STORAGE | read,
+            });
+        let image = device.zeroed("image", pixels * 3, "channels", 4, read)?;
         let resources = device.bind_group(
             "strata.resolve",
             &pipelines.resolve,
@@ -61,12 +75,24 @@ impl Totals {
                 (14, &counts),
             ],
         );
+        let finish_resources = device.bind_group(
+            "strata.finish_image",
+            &pipelines.finish_image,
+            &[
+                (0, &shared.frame),
+                (12, &sums),
+                (13, &compensations),
+                (15, &image),
+            ],
+        );
         let tile = super::layout::TILE_SIZE;
         Ok(Self {
             sums,
             compensations,
             counts,
+            image,
             resources,
+            finish_resources,
             pixels,
             workgroups: (size[0].div_ceil(tile), size[1].div_ceil(tile)),
         })
@@ -82,28 +108,59 @@ impl Totals {
         }
     }
 
-    /// The totals after all queued work, and the bytes read back.
-    pub fn download(&self, device: &Device) -> Result<(Vec<PixelTotal>, u64)> {
+    fn counts(&self, device: &Device) -> Result<(u64, u64)> {
+        let words: [u32; 4] = bytemuck::pod_read_unaligned(&device.read_back(&self.counts, 16)?);
+        let u64_of = |lo: u32, hi: u32| lo as u64 | (hi as u64) << 32;
+        Ok((u64_of(words[0], words[1]), u64_of(words[2], words[3])))
+    }
+
+    /// The totals after all queued work, for a checkpoint after `chunks_done` chunks, and
+    /// the bytes read back.
+    pub fn download(&self, device: &Device, chunks_done: u32) -> Result<(Accumulation, u64)> {
         let size = self.pixels * 16;
-        let read = |b: &wgpu::Buffer| -> Result<Vec<[u32; 4]>> {
+        let read = |b: &wgpu::Buffer| -> Result<Vec<[f32; 4]>> {
             Ok(bytemuck::pod_collect_to_vec(&device.read_back(b, size)?))
         };
-        let (sums, compensations, counts) = (
-            read(&self.sums)?,
-            read(&self.compensations)?,
-            read(&self.counts)?,
-        );
+        let (sums, compensations) = (read(&self.sums)?, read(&self.compensations)?);
+        let (tests, hits) = self.counts(device)?;
         let totals = sums
             .iter()
             .zip(&compensations)
-            .zip(&counts)
-            .map(|((s, c), n)| PixelTotal {
-                sum: bytemuck::cast(*s),
-                compensation: bytemuck::cast(*c),
-                tests: [n[0], n[1]],
-                hits: [n[2], n[3]],
-            })
+            .map(|(&sum, &compensation)| PixelTotal { sum, compensation })
             .collect();
-        Ok((totals, 3 * size))
+        let state = Accumulation {
+            chunks_done,
+            totals,
+            tests,
+            hits,
+        };
+        Ok((state, 2 * size + 16))
+    }
+
+    /// The mean of each pixel's `spp_done` samples, the frame's (tests, hits), and the bytes
+    /// read back.
+    pub fn image(
+        &self,
+        device: &Device,
+        pipelines: &Pipelines,
+        spp_done: u32,
+    ) -> Result<(Vec<[f32; 3]>, (u64, u64), u64)> {
+        let table = device.pass_table(&[PassParams {
+            sample_count: spp_done,
+            ..PassParams::default()
+        }]);
+        let work = device.pass_group(&pipelines.finish_image, &table, 0);
+        device.run(
+            "strata.finish_image",
+            &[Dispatch {
+                pipeline: &pipelines.finish_image,
+                resources: &self.finish_resources,
+                work: Some(&work),
+                workgroups: (self.workgroups.0, self.workgroups.1, 1),
+            }],
+        )?;
+        let bytes = device.read_back(&self.image, self.pixels * 12)?;
+        let image = bytemuck::pod_collect_to_vec(&bytes);
+        Ok((image, self.counts(device)?, bytes.len() as u64 + 16))
     }
 }
