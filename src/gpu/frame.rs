@@ -284,10 +284,10 @@ impl GpuFrame<'_> {
         let spp_done = self.spp_done();
         let start = Instant::now();
         let gpu = self.gpu;
-        let (pixels, (tests, hits), bytes) = gpu
+        let finished = gpu
             .device
             .validated(|| self.totals.image(&gpu.device, &gpu.pipelines, spp_done))?;
-        self.spent.readback_bytes += bytes;
+        self.spent.readback_bytes += finished.bytes;
         self.spent.timings.resolve_ms += seconds_ms(start);
         let complete = self.chunks_done == self.plan.chunks;
         let sample_ids = if self.record_ids {
@@ -309,8 +309,8 @@ impl GpuFrame<'_> {
             backend: "gpu".into(),
             adapter: self.gpu.adapter_name().into(),
             samples: self.plan.pixels * spp_done as u64,
-            sample_tests: tests,
-            hits,
+            sample_tests: finished.tests,
+            hits: finished.hits,
             readback_bytes: self.spent.readback_bytes,
             timings: self.spent.timings.clone(),
             ..self.base_stats.clone()
@@ -318,7 +318,7 @@ impl GpuFrame<'_> {
         Ok(RenderImage {
             width: self.uniform.width,
             height: self.uniform.height,
-            pixels,
+            pixels: finished.image,
             sample_ids,
             sample_flags: None,
             stats,

@@ -12,6 +12,14 @@ use super::layout::{PassParams, PixelTotal};
 use super::pipelines::Pipelines;
 use super::raster::SharedBuffers;
 
+/// What a snapshot reads back: the mean image, the frame's tests and hits, and the bytes.
+pub struct Finished {
+    pub image: Vec<[f32; 3]>,
+    pub tests: u64,
+    pub hits: u64,
+    pub bytes: u64,
+}
+
 /// Colour sums and their compensations (16 bytes a pixel each), the frame's (tests, hits)
 /// as 64-bit pairs, and the image buffer `finish_image` writes.
 pub struct Totals {
@@ -137,14 +145,8 @@ impl Totals {
         Ok((state, 2 * size + 16))
     }
 
-    /// The mean of each pixel's `spp_done` samples, the frame's (tests, hits), and the bytes
-    /// read back.
-    pub fn image(
-        &self,
-        device: &Device,
-        pipelines: &Pipelines,
-        spp_done: u32,
-    ) -> Result<(Vec<[f32; 3]>, (u64, u64), u64)> {
+    /// The mean of each pixel's `spp_done` samples and the frame's counts.
+    pub fn image(&self, device: &Device, pipelines: &Pipelines, spp_done: u32) -> Result<Finished> {
         let table = device.pass_table(&[PassParams {
             sample_count: spp_done,
             ..PassParams::default()
@@ -160,7 +162,12 @@ impl Totals {
             }],
         )?;
         let bytes = device.read_back(&self.image, self.pixels * 12)?;
-        let image = bytemuck::pod_collect_to_vec(&bytes);
-        Ok((image, self.counts(device)?, bytes.len() as u64 + 16))
+        let (tests, hits) = self.counts(device)?;
+        Ok(Finished {
+            image: bytemuck::pod_collect_to_vec(&bytes),
+            tests,
+            hits,
+            bytes: bytes.len() as u64 + 16,
+        })
     }
 }
