@@ -1,7 +1,7 @@
-// raster: stochastic visibility in bounded dispatches. One workgroup per 16×16-pixel tile,
-// one invocation per pixel and batch of BATCH samples (workgroup z): test the samples against
+// raster: stochastic visibility in bounded dispatches. One workgroup per 8×8-pixel tile, one
+// invocation per pixel and batch of BATCH samples (workgroup z): test the samples against
 // one slice of the tile's triangle list (`work.list_begin`, `work.list_count`) and keep the
-// nearest hit per sample in the hit state, which persists across slices and triangle batches. Then
+// nearest hit per sample in the hit state, which persists across slices and batches. Then
 // `shade_samples` (or, for a frame one dispatch settles, the raster itself) turns each
 // sample's winner into a colour and sums the chunk per pixel.
 // The CPU oracle (src/cpu/raster.rs) decides visibility its own way, in f64.
@@ -9,6 +9,7 @@
 // llvmpipe (lavapipe) silently ends every loop of an invocation after 65 535 iterations in
 // total, so no loop here depends on the scene: the host sizes list slices and shaded sample
 // ranges so that each invocation stays under the device's loop budget (src/gpu/plan.rs).
+// The raster loops once per list entry and nowhere else (sample generation aside).
 
 // Specialisation: a scene without motion or defocus compiles to a plain multisample
 // rasterizer (no per-vertex lerp, pinhole rays). Software rasterizers such as lavapipe run
@@ -30,8 +31,9 @@ override PERMUTE_AXES: bool = false;
 // so a simple frame costs what one multisampling pass costs.
 override FUSED_SHADE: bool = false;
 
-// Samples per raster invocation: each triangle's data is loaded once per batch, not once per
-// sample (on a CPU-based Vulkan those per-lane gathers dominate). `RASTER_BATCH` in plan.rs.
+// Samples per raster invocation, as four groups of four (`Rays4`): each triangle's data is
+// loaded once per batch, not once per sample (on a CPU-based Vulkan those per-lane gathers
+// dominate). `RASTER_BATCH` in plan.rs.
 const BATCH: u32 = 16u;
 
 @group(0) @binding(0) var<uniform> frame: Frame;
@@ -63,12 +65,6 @@ struct SampleRay {
     raster: vec2<f32>,
     // Lens point on the unit disk (zero without defocus), for the per-sample bounds.
     lens: vec2<f32>,
-}
-
-struct Hit {
-    valid: bool,
-    depth: f32,
-    bary: vec3<f32>,
 }
 
 // `table_base` is the first table entry of this pixel's tile position (table samplers).
@@ -122,57 +118,6 @@ fn sample_ray(px: u32, py: u32, s: Sample) -> SampleRay {
     return ray;
 }
 
-// Cheap reject: the pinhole bounds of the sample's time slab, moved by its lens offset
-// (−l·c for c in the triangle's circle-of-confusion range, interval arithmetic).
-fn outside_bounds(ray: SampleRay, slabs: array<vec4<f32>, 4>, coc: vec2<f32>) -> bool {
-    var slab = slabs[0];
-    if MOTION {
-        let k = min(u32(ray.t * f32(TIME_SLABS)), TIME_SLABS - 1u);
-        slab = select(select(select(slabs[0], slabs[1], k == 1u), slabs[2], k == 2u), slabs[3],
-                      k == 3u);
-    }
-    let a = ray.lens * coc.x;
-    let b = ray.lens * coc.y;
-    // Lens shifts can be millions of pixels (a huge aperture against a tiny focal distance),
-    // where f32 rounding alone passes the half-pixel slack of the slabs: widen relatively.
-    let slack = (abs(a) + abs(b)) * 1e-5;
-    let lo = slab.xy - max(a, b) - slack;
-    let hi = slab.zw - min(a, b) + slack;
-    return any(ray.raster < lo) || any(ray.raster > hi);
-}
-
-fn vertex_at(a: vec4<f32>, b: vec4<f32>, t: f32, moving: bool) -> vec3<f32> {
-    if !MOTION || !moving {
-        return a.xyz;
-    }
-    return vec3<f32>(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.z + t * (b.z - a.z));
-}
-
-// Sheared projection (Woop, Benthin & Wald 2013): the ray becomes the origin of a 2-D plane,
-// and z the ray parameter's share of the vertex.
-fn project(p: vec3<f32>, ray: SampleRay) -> vec3<f32> {
-    if !PERMUTE_AXES {
-        return vec3<f32>((p.x - ray.origin.x) - ray.shear.x * p.z,
-                         (p.y - ray.origin.y) - ray.shear.y * p.z, p.z);
-    }
-    let d = vec3<f32>(p.x - ray.origin.x, p.y - ray.origin.y, p.z);
-    let z = d[ray.axes.z];
-    return vec3<f32>(d[ray.axes.x] - ray.shear.x * z, d[ray.axes.y] - ray.shear.y * z,
-                     ray.shear.z * z);
-}
-
-// Top-left fill rule: of two triangles sharing an edge exactly one owns it.
-fn owns_edge(dx: f32, dy: f32) -> bool {
-    return dy > 0.0 || (dy == 0.0 && dx < 0.0);
-}
-
-fn edge_inside(e: f32, dx: f32, dy: f32, positive: bool) -> bool {
-    if positive {
-        return e > 0.0 || (e == 0.0 && owns_edge(dx, dy));
-    }
-    return e < 0.0 || (e == 0.0 && owns_edge(-dx, -dy));
-}
-
 // A triangle's vertices at shutter open and close, loaded once per batch of samples.
 struct Corners {
     open0: vec4<f32>,
@@ -194,45 +139,6 @@ fn load_corners(id: u32) -> Corners {
         v.close2 = triangles[id].close[2];
     }
     return v;
-}
-
-fn intersect(v: Corners, ray: SampleRay, moving: bool) -> Hit {
-    var hit: Hit;
-    hit.valid = false;
-    let pa = vertex_at(v.open0, v.close0, ray.t, moving);
-    let pb = vertex_at(v.open1, v.close1, ray.t, moving);
-    let pc = vertex_at(v.open2, v.close2, ray.t, moving);
-    let a = project(pa, ray);
-    let b = project(pb, ray);
-    let c = project(pc, ray);
-    // Edge functions: e0 for edge b→c (weight of a), e1 for c→a, e2 for a→b.
-    let e0 = b.x * c.y - b.y * c.x;
-    let e1 = c.x * a.y - c.y * a.x;
-    let e2 = a.x * b.y - a.y * b.x;
-    let det = e0 + e1 + e2;
-    if det == 0.0 {
-        return hit;
-    }
-    let positive = det > 0.0;
-    if !(edge_inside(e0, c.x - b.x, c.y - b.y, positive)
-        && edge_inside(e1, a.x - c.x, a.y - c.y, positive)
-        && edge_inside(e2, b.x - a.x, b.y - a.y, positive)) {
-        return hit;
-    }
-    // The ray parameter is the hit's depth (origin z = 0, direction z = 1). The near-plane
-    // rule, shared with setup and the oracle: a hit counts when its depth, clamped to the
-    // vertices' depth range it lies in, exceeds near; so a triangle whose vertices are all
-    // at or behind near (which setup drops) is never hit, whatever the rounding.
-    let z_lo = min(pa.z, min(pb.z, pc.z));
-    let z_hi = max(pa.z, max(pb.z, pc.z));
-    let depth = clamp((e0 * a.z + e1 * b.z + e2 * c.z) / det, z_lo, z_hi);
-    if !(depth > frame.near) {
-        return hit;
-    }
-    hit.valid = true;
-    hit.depth = depth;
-    hit.bary = vec3<f32>(e0 / det, e1 / det, e2 / det);
-    return hit;
 }
 
 // Colour of triangle `id` at barycentrics (1 − b.x − b.y, b.x, b.y), as the hit state keeps
@@ -287,6 +193,273 @@ fn pixel_slot(wg: vec3<u32>, lid: vec3<u32>) -> PixelSlot {
     return slot;
 }
 
+// Four samples of one pixel side by side in vec4 components. llvmpipe keeps a dynamically
+// indexed private array in memory with a gather per access, so the batch is four Rays4 in
+// named variables and every per-sample operation is a vec4 operation.
+struct Rays4 {
+    ox: vec4<f32>,
+    oy: vec4<f32>,
+    sx: vec4<f32>,
+    sy: vec4<f32>,
+    sz: vec4<f32>,
+    kx: vec4<u32>,
+    ky: vec4<u32>,
+    kz: vec4<u32>,
+    t: vec4<f32>,
+    rx: vec4<f32>,
+    ry: vec4<f32>,
+    lx: vec4<f32>,
+    ly: vec4<f32>,
+    // Components that hold one of the chunk's samples (the last group may be partial).
+    live: vec4<bool>,
+}
+
+// The nearest hit so far of four samples.
+struct Best4 {
+    depth: vec4<f32>,
+    id: vec4<u32>,
+    b1: vec4<f32>,
+    b2: vec4<f32>,
+}
+
+struct P4 {
+    x: vec4<f32>,
+    y: vec4<f32>,
+    z: vec4<f32>,
+}
+
+// Chunk samples [first, first + 4) of the pixel (components from `count` on are not live).
+fn rays4(slot: PixelSlot, first: u32, count: u32) -> Rays4 {
+    let base = frame.sample_offset + first;
+    let last = frame.sample_offset + max(count, 1u) - 1u;
+    let a = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base,
+                                                   min(base, last)));
+    let b = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base,
+                                                   min(base + 1u, last)));
+    let c = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base,
+                                                   min(base + 2u, last)));
+    let d = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base,
+                                                   min(base + 3u, last)));
+    var r: Rays4;
+    r.ox = vec4<f32>(a.origin.x, b.origin.x, c.origin.x, d.origin.x);
+    r.oy = vec4<f32>(a.origin.y, b.origin.y, c.origin.y, d.origin.y);
+    r.sx = vec4<f32>(a.shear.x, b.shear.x, c.shear.x, d.shear.x);
+    r.sy = vec4<f32>(a.shear.y, b.shear.y, c.shear.y, d.shear.y);
+    r.sz = vec4<f32>(a.shear.z, b.shear.z, c.shear.z, d.shear.z);
+    r.kx = vec4<u32>(a.axes.x, b.axes.x, c.axes.x, d.axes.x);
+    r.ky = vec4<u32>(a.axes.y, b.axes.y, c.axes.y, d.axes.y);
+    r.kz = vec4<u32>(a.axes.z, b.axes.z, c.axes.z, d.axes.z);
+    r.t = vec4<f32>(a.t, b.t, c.t, d.t);
+    r.rx = vec4<f32>(a.raster.x, b.raster.x, c.raster.x, d.raster.x);
+    r.ry = vec4<f32>(a.raster.y, b.raster.y, c.raster.y, d.raster.y);
+    r.lx = vec4<f32>(a.lens.x, b.lens.x, c.lens.x, d.lens.x);
+    r.ly = vec4<f32>(a.lens.y, b.lens.y, c.lens.y, d.lens.y);
+    r.live = first + vec4<u32>(0u, 1u, 2u, 3u) < vec4<u32>(count);
+    return r;
+}
+
+fn live_count(r: Rays4) -> u32 {
+    return dot(select(vec4<u32>(0u), vec4<u32>(1u), r.live), vec4<u32>(1u));
+}
+
+// Cheap reject for four samples: the pinhole bounds of each sample's time slab, moved by its
+// lens offset (−l·c for c in the triangle's circle-of-confusion range, interval
+// arithmetic). Lens shifts can be millions of pixels (a huge aperture against a tiny focal
+// distance), where f32 rounding alone passes the half-pixel slack of the slabs: widen
+// relatively.
+fn outside4(r: Rays4, slabs: array<vec4<f32>, 4>, coc: vec2<f32>) -> vec4<bool> {
+    var x0 = vec4<f32>(slabs[0].x);
+    var y0 = vec4<f32>(slabs[0].y);
+    var x1 = vec4<f32>(slabs[0].z);
+    var y1 = vec4<f32>(slabs[0].w);
+    if MOTION {
+        // Written out rather than looped: no loop iterations per list entry.
+        let k = min(vec4<u32>(r.t * f32(TIME_SLABS)), vec4<u32>(TIME_SLABS - 1u));
+        let in1 = k == vec4<u32>(1u);
+        let in2 = k == vec4<u32>(2u);
+        let in3 = k == vec4<u32>(3u);
+        x0 = select(select(select(x0, vec4<f32>(slabs[1].x), in1), vec4<f32>(slabs[2].x), in2),
+                    vec4<f32>(slabs[3].x), in3);
+        y0 = select(select(select(y0, vec4<f32>(slabs[1].y), in1), vec4<f32>(slabs[2].y), in2),
+                    vec4<f32>(slabs[3].y), in3);
+        x1 = select(select(select(x1, vec4<f32>(slabs[1].z), in1), vec4<f32>(slabs[2].z), in2),
+                    vec4<f32>(slabs[3].z), in3);
+        y1 = select(select(select(y1, vec4<f32>(slabs[1].w), in1), vec4<f32>(slabs[2].w), in2),
+                    vec4<f32>(slabs[3].w), in3);
+    }
+    let ax = r.lx * coc.x;
+    let bx = r.lx * coc.y;
+    let ay = r.ly * coc.x;
+    let by = r.ly * coc.y;
+    let sx = (abs(ax) + abs(bx)) * 1e-5;
+    let sy = (abs(ay) + abs(by)) * 1e-5;
+    return (r.rx < x0 - max(ax, bx) - sx) | (r.rx > x1 - min(ax, bx) + sx)
+        | (r.ry < y0 - max(ay, by) - sy) | (r.ry > y1 - min(ay, by) + sy);
+}
+
+fn vertex4(a: vec4<f32>, b: vec4<f32>, t: vec4<f32>, moving: bool) -> P4 {
+    if !MOTION || !moving {
+        return P4(vec4<f32>(a.x), vec4<f32>(a.y), vec4<f32>(a.z));
+    }
+    return P4(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.z + t * (b.z - a.z));
+}
+
+fn pick(a: vec4<f32>, b: vec4<f32>, c: vec4<f32>, k: vec4<u32>) -> vec4<f32> {
+    return select(select(c, b, k == vec4<u32>(1u)), a, k == vec4<u32>(0u));
+}
+
+// Sheared projection (Woop, Benthin & Wald 2013): the ray becomes the origin of a 2-D plane,
+// and z the ray parameter's share of the vertex; with `PERMUTE_AXES` each sample's dominant
+// axis becomes z.
+fn project4(p: P4, r: Rays4) -> P4 {
+    if !PERMUTE_AXES {
+        return P4((p.x - r.ox) - r.sx * p.z, (p.y - r.oy) - r.sy * p.z, p.z);
+    }
+    let dx = p.x - r.ox;
+    let dy = p.y - r.oy;
+    let z = pick(dx, dy, p.z, r.kz);
+    return P4(pick(dx, dy, p.z, r.kx) - r.sx * z, pick(dx, dy, p.z, r.ky) - r.sy * z, r.sz * z);
+}
+
+// Top-left fill rule: of two triangles sharing an edge exactly one owns it.
+fn owns4(dx: vec4<f32>, dy: vec4<f32>) -> vec4<bool> {
+    return (dy > vec4<f32>(0.0)) | ((dy == vec4<f32>(0.0)) & (dx < vec4<f32>(0.0)));
+}
+
+fn inside4(e: vec4<f32>, dx: vec4<f32>, dy: vec4<f32>, positive: vec4<bool>) -> vec4<bool> {
+    let zero = vec4<f32>(0.0);
+    let pos = (e > zero) | ((e == zero) & owns4(dx, dy));
+    let neg = (e < zero) | ((e == zero) & owns4(-dx, -dy));
+    return select(neg, pos, positive);
+}
+
+// The watertight ray–triangle test for four samples: tests triangle `id` and keeps the
+// nearer hits in `best` (equal depth goes to the lower id); returns how many of the live
+// samples hit it. The CPU oracle decides the same question its own way, in f64.
+fn test4(v: Corners, r: Rays4, moving: bool, id: u32, best: ptr<function, Best4>) -> u32 {
+    let pa = vertex4(v.open0, v.close0, r.t, moving);
+    let pb = vertex4(v.open1, v.close1, r.t, moving);
+    let pc = vertex4(v.open2, v.close2, r.t, moving);
+    let a = project4(pa, r);
+    let b = project4(pb, r);
+    let c = project4(pc, r);
+    // Edge functions: e0 for edge b→c (weight of a), e1 for c→a, e2 for a→b.
+    let e0 = b.x * c.y - b.y * c.x;
+    let e1 = c.x * a.y - c.y * a.x;
+    let e2 = a.x * b.y - a.y * b.x;
+    let det = e0 + e1 + e2;
+    let positive = det > vec4<f32>(0.0);
+    let inside = (det != vec4<f32>(0.0)) & inside4(e0, c.x - b.x, c.y - b.y, positive)
+        & inside4(e1, a.x - c.x, a.y - c.y, positive)
+        & inside4(e2, b.x - a.x, b.y - a.y, positive);
+    // The ray parameter is the hit's depth (origin z = 0, direction z = 1). The near-plane
+    // rule, shared with setup and the oracle: a hit counts when its depth, clamped to the
+    // vertices' depth range it lies in, exceeds near; so a triangle whose vertices are all
+    // at or behind near (which setup drops) is never hit, whatever the rounding.
+    let z_lo = min(pa.z, min(pb.z, pc.z));
+    let z_hi = max(pa.z, max(pb.z, pc.z));
+    let depth = clamp((e0 * a.z + e1 * b.z + e2 * c.z) / det, z_lo, z_hi);
+    let valid = r.live & inside & (depth > vec4<f32>(frame.near));
+    let ids = vec4<u32>(id);
+    let closer = valid & ((depth < (*best).depth) | ((depth == (*best).depth) & (ids < (*best).id)));
+    (*best).depth = select((*best).depth, depth, closer);
+    (*best).id = select((*best).id, ids, closer);
+    (*best).b1 = select((*best).b1, e1 / det, closer);
+    (*best).b2 = select((*best).b2, e2 / det, closer);
+    return dot(select(vec4<u32>(0u), vec4<u32>(1u), valid), vec4<u32>(1u));
+}
+
+// The hit state of chunk samples [first, first + 4) at `state` (fresh: no hit).
+fn load_best(state: u32, r: Rays4) -> Best4 {
+    var best = Best4(vec4<f32>(FAR_DEPTH), vec4<u32>(NO_HIT), vec4<f32>(0.0), vec4<f32>(0.0));
+    if work.fresh != 0u {
+        return best;
+    }
+    if r.live.x {
+        let h = hit_depth_ids[state];
+        let b = bitcast<vec2<f32>>(hit_barycentrics[state]);
+        best.depth.x = bitcast<f32>(h.x);
+        best.id.x = h.y;
+        best.b1.x = b.x;
+        best.b2.x = b.y;
+    }
+    if r.live.y {
+        let h = hit_depth_ids[state + 1u];
+        let b = bitcast<vec2<f32>>(hit_barycentrics[state + 1u]);
+        best.depth.y = bitcast<f32>(h.x);
+        best.id.y = h.y;
+        best.b1.y = b.x;
+        best.b2.y = b.y;
+    }
+    if r.live.z {
+        let h = hit_depth_ids[state + 2u];
+        let b = bitcast<vec2<f32>>(hit_barycentrics[state + 2u]);
+        best.depth.z = bitcast<f32>(h.x);
+        best.id.z = h.y;
+        best.b1.z = b.x;
+        best.b2.z = b.y;
+    }
+    if r.live.w {
+        let h = hit_depth_ids[state + 3u];
+        let b = bitcast<vec2<f32>>(hit_barycentrics[state + 3u]);
+        best.depth.w = bitcast<f32>(h.x);
+        best.id.w = h.y;
+        best.b1.w = b.x;
+        best.b2.w = b.y;
+    }
+    return best;
+}
+
+fn store_one(at: u32, depth: f32, id: u32, b1: f32, b2: f32) {
+    hit_depth_ids[at] = vec2<u32>(bitcast<u32>(depth), id);
+    hit_barycentrics[at] = bitcast<vec2<u32>>(vec2<f32>(b1, b2));
+}
+
+fn store_best(state: u32, r: Rays4, best: Best4) {
+    if r.live.x {
+        store_one(state, best.depth.x, best.id.x, best.b1.x, best.b2.x);
+    }
+    if r.live.y {
+        store_one(state + 1u, best.depth.y, best.id.y, best.b1.y, best.b2.y);
+    }
+    if r.live.z {
+        store_one(state + 2u, best.depth.z, best.id.z, best.b1.z, best.b2.z);
+    }
+    if r.live.w {
+        store_one(state + 3u, best.depth.w, best.id.w, best.b1.w, best.b2.w);
+    }
+}
+
+// The colour of one sample's winner (the background without one); records its id.
+fn shade_one(slot: PixelSlot, index: u32, id: u32, b1: f32, b2: f32) -> vec3<f32> {
+    if RECORD_IDS {
+        sample_ids[slot.pixel * frame.spp + frame.sample_offset + index] = id;
+    }
+    if id == NO_HIT {
+        return frame.background.xyz;
+    }
+    return shade(id, vec2<f32>(b1, b2));
+}
+
+// Adds the colours of four samples' winners to `sum`, one by one in sample order (the order
+// `shade_samples` adds them in, so fusing changes no bit).
+fn shade_best(sum: vec3<f32>, slot: PixelSlot, first: u32, r: Rays4, best: Best4) -> vec3<f32> {
+    var total = sum;
+    if r.live.x {
+        total += shade_one(slot, first, best.id.x, best.b1.x, best.b2.x);
+    }
+    if r.live.y {
+        total += shade_one(slot, first + 1u, best.id.y, best.b1.y, best.b2.y);
+    }
+    if r.live.z {
+        total += shade_one(slot, first + 2u, best.id.z, best.b1.z, best.b2.z);
+    }
+    if r.live.w {
+        total += shade_one(slot, first + 3u, best.id.w, best.b1.w, best.b2.w);
+    }
+    return total;
+}
+
 @compute @workgroup_size(8, 8)
 fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let slot = pixel_slot(wg, lid);
@@ -294,74 +467,81 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     if !slot.valid || first >= frame.chunk_spp {
         return;
     }
-    let count = min(BATCH, frame.chunk_spp - first);
+    let count = frame.chunk_spp;
     // This dispatch's slice of the tile's list.
     let list_begin = tile_offsets[slot.tile];
     let list_len = tile_offsets[slot.tile + 1u] - list_begin;
     let begin = list_begin + min(work.list_begin, list_len);
     let end = list_begin + min(work.list_begin + work.list_count, list_len);
     let state = slot.pixel * frame.chunk_spp + first;
-    var rays: array<SampleRay, BATCH>;
-    var best_depth: array<f32, BATCH>;
-    var best_id: array<u32, BATCH>;
-    var best_bary: array<vec2<f32>, BATCH>;
-    for (var k = 0u; k < count; k++) {
-        let s = sample_at(slot.px, slot.py, slot.table_base, frame.sample_offset + first + k);
-        rays[k] = sample_ray(slot.px, slot.py, s);
-        best_depth[k] = FAR_DEPTH;
-        best_id[k] = NO_HIT;
-        best_bary[k] = vec2<f32>(0.0);
-        if work.fresh == 0u {
-            let h = hit_depth_ids[state + k];
-            best_depth[k] = bitcast<f32>(h.x);
-            best_id[k] = h.y;
-            best_bary[k] = bitcast<vec2<f32>>(hit_barycentrics[state + k]);
-        }
-    }
+    let r0 = rays4(slot, first, count);
+    let r1 = rays4(slot, first + 4u, count);
+    let r2 = rays4(slot, first + 8u, count);
+    let r3 = rays4(slot, first + 12u, count);
+    var b0 = load_best(state, r0);
+    var b1 = load_best(state + 4u, r1);
+    var b2 = load_best(state + 8u, r2);
+    var b3 = load_best(state + 12u, r3);
+    let live = live_count(r0) + live_count(r1) + live_count(r2) + live_count(r3);
     var tests = 0u;
     var found = 0u;
     for (var j = begin; j < end; j++) {
         let local = tile_lists[j];
         let id = work.id_base + local;
-        let slabs = setups[local].slabs;
-        let coc = setups[local].coc;
         let moving = (setups[local].flags & FLAG_MOVING) != 0u;
         let corners = load_corners(local);
-        for (var k = 0u; k < count; k++) {
-            let ray = rays[k];
-            if SAMPLE_BOUNDS && outside_bounds(ray, slabs, coc) {
-                continue;
+        if SAMPLE_BOUNDS {
+            let slabs = setups[local].slabs;
+            let coc = setups[local].coc;
+            // Whole groups of four skip the test when no live sample is inside the bounds
+            // (GPUs skip the branch; CPU Vulkan runs it anyway, which is why it is off there).
+            let pass0 = r0.live & !outside4(r0, slabs, coc);
+            let pass1 = r1.live & !outside4(r1, slabs, coc);
+            let pass2 = r2.live & !outside4(r2, slabs, coc);
+            let pass3 = r3.live & !outside4(r3, slabs, coc);
+            if any(pass0) {
+                var r = r0;
+                r.live = pass0;
+                tests += live_count(r);
+                found += test4(corners, r, moving, id, &b0);
             }
-            tests += 1u;
-            let hit = intersect(corners, ray, moving);
-            if hit.valid {
-                found += 1u;
-                if hit.depth < best_depth[k] || (hit.depth == best_depth[k] && id < best_id[k]) {
-                    best_depth[k] = hit.depth;
-                    best_id[k] = id;
-                    best_bary[k] = hit.bary.yz;
-                }
+            if any(pass1) {
+                var r = r1;
+                r.live = pass1;
+                tests += live_count(r);
+                found += test4(corners, r, moving, id, &b1);
             }
+            if any(pass2) {
+                var r = r2;
+                r.live = pass2;
+                tests += live_count(r);
+                found += test4(corners, r, moving, id, &b2);
+            }
+            if any(pass3) {
+                var r = r3;
+                r.live = pass3;
+                tests += live_count(r);
+                found += test4(corners, r, moving, id, &b3);
+            }
+        } else {
+            tests += live;
+            found += test4(corners, r0, moving, id, &b0);
+            found += test4(corners, r1, moving, id, &b1);
+            found += test4(corners, r2, moving, id, &b2);
+            found += test4(corners, r3, moving, id, &b3);
         }
     }
     if FUSED_SHADE {
-        var sum = vec3<f32>(0.0);
-        for (var k = 0u; k < count; k++) {
-            var rgb = frame.background.xyz;
-            if best_id[k] != NO_HIT {
-                rgb = shade(best_id[k], best_bary[k]);
-            }
-            sum += rgb;
-            if RECORD_IDS {
-                sample_ids[slot.pixel * frame.spp + frame.sample_offset + k] = best_id[k];
-            }
-        }
+        var sum = shade_best(vec3<f32>(0.0), slot, first, r0, b0);
+        sum = shade_best(sum, slot, first + 4u, r1, b1);
+        sum = shade_best(sum, slot, first + 8u, r2, b2);
+        sum = shade_best(sum, slot, first + 12u, r3, b3);
         pixel_sums[slot.pixel] = vec4<f32>(sum, 0.0);
     } else {
-        for (var k = 0u; k < count; k++) {
-            hit_depth_ids[state + k] = vec2<u32>(bitcast<u32>(best_depth[k]), best_id[k]);
-            hit_barycentrics[state + k] = bitcast<vec2<u32>>(best_bary[k]);
-        }
+        store_best(state, r0, b0);
+        store_best(state + 4u, r1, b1);
+        store_best(state + 8u, r2, b2);
+        store_best(state + 12u, r3, b3);
     }
     if tests > 0u {
         atomicAdd(&pixel_counts[slot.pixel * 2u], tests);

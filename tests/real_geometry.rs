@@ -45,7 +45,7 @@ fn many_triangles_in_one_tile_at_256_spp_equal_the_oracle() {
 }
 
 /// More than a million triangles: two triangle batches (lavapipe's 128 MiB binding holds
-/// 1 048 576), and a tile list of every triangle, tested in hundreds of bounded slices.
+/// 1 048 576), and a tile list of every triangle, tested in dozens of bounded slices.
 #[test]
 fn a_million_triangle_grid_renders_and_equals_the_oracle() {
     let text = r#"
@@ -74,7 +74,7 @@ close = { translate = [0.3, 0.0, 0.0], rotate = [0.0, 0.0, 12.0] }
     assert_eq!(gpu.stats.triangles, 1_100_000);
     assert!(gpu.stats.triangle_batches >= 2, "{:?}", gpu.stats);
     assert!(
-        gpu.stats.raster_dispatches_per_chunk > 100,
+        gpu.stats.raster_dispatches_per_chunk > 40,
         "{} raster dispatches",
         gpu.stats.raster_dispatches_per_chunk
     );

@@ -194,11 +194,12 @@ impl FramePlan {
             .map(|b| (b * batch) as u32..((b + 1) * batch).min(triangles) as u32)
             .collect();
 
-        // Raster: sample generation and state for a batch of samples, then the slice of
-        // triangles times (1 + the batch's inner loop).
+        // Raster: sample generation for a batch of samples, then one iteration per list
+        // entry (the batch's four groups of four are written out, not looped); half the
+        // rest of the budget, for loops a compiler may add.
         let g = sample_loop_iterations(hash_sampler);
         let batch_overhead = RASTER_BATCH as u64 * (g + 2) + 16;
-        let raster_slice = budget.saturating_sub(batch_overhead) / (RASTER_BATCH as u64 + 1);
+        let raster_slice = budget.saturating_sub(batch_overhead) / 2;
         // Shade: a state read and a material per sample.
         let shade_samples = budget.saturating_sub(16) / 2;
         if raster_slice == 0 || shade_samples == 0 {
@@ -256,7 +257,7 @@ impl FramePlan {
     /// Loop iterations of the busiest raster invocation (for tests and documentation).
     pub fn raster_iterations(&self, hash_sampler: u32) -> u64 {
         let b = RASTER_BATCH as u64;
-        b * (sample_loop_iterations(hash_sampler) + 2) + self.raster_slice as u64 * (b + 1)
+        b * (sample_loop_iterations(hash_sampler) + 2) + self.raster_slice as u64 * 2
     }
 
     /// Loop iterations of the busiest shade invocation.
