@@ -88,6 +88,8 @@ impl RenderSettings {
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Timings {
     pub sample_table_ms: f64,
+    /// Compiling the frame's specialised raster pipeline (0 when cached in this process).
+    pub compile_ms: f64,
     pub upload_ms: f64,
     pub setup_ms: f64,
     pub bin_ms: f64,

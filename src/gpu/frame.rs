@@ -122,7 +122,9 @@ impl GpuRenderer {
         if settings.force_effects {
             variant = variant.unspecialised();
         }
+        let start = Instant::now();
         let pipelines = self.raster.get(&self.device, variant);
+        spent.timings.compile_ms = seconds_ms(start);
         let device = &self.device;
         let work = device.validated(|| {
             Ok(ChunkWork::new(

@@ -34,11 +34,12 @@ impl Pipelines {
     }
 }
 
-/// The raster and shade entry points of one specialisation.
+/// The raster and shade entry points of one specialisation; a variant whose raster shades
+/// itself (`fused_shade`) has no shade pipeline, which halves its compile time.
 #[derive(Clone)]
 pub struct RasterPipelines {
     pub raster: wgpu::ComputePipeline,
-    pub shade: wgpu::ComputePipeline,
+    pub shade: Option<wgpu::ComputePipeline>,
 }
 
 /// What a raster pipeline is specialised on (WGSL `override` constants in raster.wgsl).
@@ -121,7 +122,8 @@ impl RasterCache {
                 let constants = variant.constants();
                 RasterPipelines {
                     raster: device.pipeline(module, "raster", &constants),
-                    shade: device.pipeline(module, "shade_samples", &constants),
+                    shade: (!variant.fused_shade)
+                        .then(|| device.pipeline(module, "shade_samples", &constants)),
                 }
             })
             .clone()

@@ -163,38 +163,25 @@ impl ChunkWork {
                 .collect()
         };
         let s = shared;
+        let Some(shade_pipeline) = &pipelines.shade else {
+            assert!(shade.is_empty(), "a fused variant has no shade pass");
+            return Self {
+                raster: groups(&pipelines.raster, &raster),
+                shade: Vec::new(),
+                raster_resources: Self::raster_resources(device, batches, pipelines, s),
+                shade_resources: Vec::new(),
+            };
+        };
         Self {
             raster: groups(&pipelines.raster, &raster),
-            shade: groups(&pipelines.shade, &shade),
-            raster_resources: batches
-                .iter()
-                .map(|batch| {
-                    device.bind_group(
-                        "strata.raster",
-                        &pipelines.raster,
-                        &[
-                            (0, &s.frame),
-                            (1, &batch.triangles),
-                            (2, &batch.setups),
-                            (3, &batch.tile_offsets),
-                            (4, &batch.tile_lists),
-                            (5, &s.materials),
-                            (6, &s.samples),
-                            (7, &s.hit_depth_ids),
-                            (8, &s.pixel_sums),
-                            (9, &s.pixel_counts),
-                            (10, &s.sample_ids),
-                            (12, &s.hit_barycentrics),
-                        ],
-                    )
-                })
-                .collect(),
+            shade: groups(shade_pipeline, &shade),
+            raster_resources: Self::raster_resources(device, batches, pipelines, s),
             shade_resources: batches
                 .iter()
                 .map(|batch| {
                     device.bind_group(
                         "strata.shade",
-                        &pipelines.shade,
+                        shade_pipeline,
                         &[
                             (0, &s.frame),
                             (1, &batch.triangles),
@@ -208,6 +195,38 @@ impl ChunkWork {
                 })
                 .collect(),
         }
+    }
+
+    /// Each batch's raster bind group.
+    fn raster_resources(
+        device: &Device,
+        batches: &[Batch],
+        pipelines: &RasterPipelines,
+        s: &SharedBuffers,
+    ) -> Vec<wgpu::BindGroup> {
+        batches
+            .iter()
+            .map(|batch| {
+                device.bind_group(
+                    "strata.raster",
+                    &pipelines.raster,
+                    &[
+                        (0, &s.frame),
+                        (1, &batch.triangles),
+                        (2, &batch.setups),
+                        (3, &batch.tile_offsets),
+                        (4, &batch.tile_lists),
+                        (5, &s.materials),
+                        (6, &s.samples),
+                        (7, &s.hit_depth_ids),
+                        (8, &s.pixel_sums),
+                        (9, &s.pixel_counts),
+                        (10, &s.sample_ids),
+                        (12, &s.hit_barycentrics),
+                    ],
+                )
+            })
+            .collect()
     }
 
     pub fn raster_dispatch_count(&self) -> usize {
@@ -235,7 +254,10 @@ impl ChunkWork {
             .shade
             .iter()
             .map(|(b, work)| Dispatch {
-                pipeline: &pipelines.shade,
+                pipeline: pipelines
+                    .shade
+                    .as_ref()
+                    .expect("shade dispatches need the pipeline"),
                 resources: &self.shade_resources[*b],
                 work: Some(work),
                 workgroups: (x, y, 1),
