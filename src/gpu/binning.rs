@@ -12,7 +12,7 @@ use crate::error::{Error, Result};
 use crate::scene::Triangle;
 
 use super::device::{Device, Dispatch};
-use super::layout::{self, PassParams, TriSetup};
+use super::layout::{self, PassParams, TriSetup, bindings};
 use super::pipelines::Pipelines;
 use super::plan::FramePlan;
 use super::{Spent, seconds_ms};
@@ -87,19 +87,19 @@ pub fn prepare_batch(
     let triangle_groups = (count as u32).div_ceil(layout::TRIANGLE_WORKGROUP).max(1);
     let row_groups = plan.bin_row_groups();
     let setup_bg = device.bind_group(
-        "strata.setup",
+        &bindings::SETUP,
         &p.setup,
-        &[(0, frame_buffer), (1, &triangles), (2, &setups)],
+        &[frame_buffer, &triangles, &setups],
     );
     let count_bg = device.bind_group(
-        "strata.bin_count",
+        &bindings::BIN_COUNT,
         &p.bin_count,
-        &[(0, frame_buffer), (1, &setups), (2, &tile_counts)],
+        &[frame_buffer, &setups, &tile_counts],
     );
     let scan_bg = device.bind_group(
-        "strata.bin_scan",
+        &bindings::BIN_SCAN,
         &p.bin_scan,
-        &[(0, frame_buffer), (2, &tile_counts), (3, &tile_offsets)],
+        &[frame_buffer, &tile_counts, &tile_offsets],
     );
     timings.upload_ms += seconds_ms(start);
 
@@ -156,14 +156,9 @@ pub fn prepare_batch(
     }
     let tile_lists = device.zeroed("tile lists", entries.max(1), "entries", 4, none)?;
     let scatter_bg = device.bind_group(
-        "strata.bin_scatter",
+        &bindings::BIN_SCATTER,
         &p.bin_scatter,
-        &[
-            (0, frame_buffer),
-            (1, &setups),
-            (2, &tile_counts),
-            (4, &tile_lists),
-        ],
+        &[frame_buffer, &setups, &tile_counts, &tile_lists],
     );
     let mut encoder = device.encoder("strata.bin_scatter");
     // The scatter pass uses the counts buffer as per-tile write cursors, starting at each

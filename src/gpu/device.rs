@@ -6,7 +6,7 @@ use wgpu::util::DeviceExt;
 use crate::error::{Error, Result};
 
 use super::context::GpuContext;
-use super::layout::PassParams;
+use super::layout::{Bindings, PassParams};
 use super::plan::DeviceLimits;
 
 /// The opened device and the limits a frame plan is checked against.
@@ -161,16 +161,25 @@ impl Device {
             })
     }
 
-    /// The group-0 bind group of `pipeline` over whole buffers at the given bindings.
+    /// The group-0 bind group of `pipeline` for the entry point `table` describes: one whole
+    /// buffer per slot, in the table's order.
     pub fn bind_group(
         &self,
-        label: &str,
+        table: &Bindings,
         pipeline: &wgpu::ComputePipeline,
-        buffers: &[(u32, &wgpu::Buffer)],
+        buffers: &[&wgpu::Buffer],
     ) -> wgpu::BindGroup {
-        let entries: Vec<_> = buffers
+        assert_eq!(
+            table.slots.len(),
+            buffers.len(),
+            "buffers for {}",
+            table.entry
+        );
+        let entries: Vec<_> = table
+            .slots
             .iter()
-            .map(|&(binding, b)| wgpu::BindGroupEntry {
+            .zip(buffers)
+            .map(|(&(binding, _), b)| wgpu::BindGroupEntry {
                 binding,
                 resource: b.as_entire_binding(),
             })
@@ -178,7 +187,7 @@ impl Device {
         self.ctx
             .device
             .create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(label),
+                label: Some(&format!("strata.{}", table.entry)),
                 layout: &pipeline.get_bind_group_layout(0),
                 entries: &entries,
             })

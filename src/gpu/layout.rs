@@ -69,6 +69,93 @@ pub struct PassParams {
     pub fresh: u32,
 }
 
+/// The group-0 bindings of one entry point: WGSL binding number and variable name, in the
+/// order the host passes the buffers. `bindings_match_wgsl_reflection` checks every table
+/// against what naga finds the entry point uses.
+pub struct Bindings {
+    pub entry: &'static str,
+    pub slots: &'static [(u32, &'static str)],
+}
+
+pub mod bindings {
+    use super::Bindings;
+
+    pub const SETUP: Bindings = Bindings {
+        entry: "setup",
+        slots: &[(0, "frame"), (1, "triangles"), (2, "setups")],
+    };
+    pub const BIN_COUNT: Bindings = Bindings {
+        entry: "bin_count",
+        slots: &[(0, "frame"), (1, "setups"), (2, "tile_counts")],
+    };
+    pub const BIN_SCAN: Bindings = Bindings {
+        entry: "bin_scan",
+        slots: &[(0, "frame"), (2, "tile_counts"), (3, "tile_offsets")],
+    };
+    pub const BIN_SCATTER: Bindings = Bindings {
+        entry: "bin_scatter",
+        slots: &[
+            (0, "frame"),
+            (1, "setups"),
+            (2, "tile_counts"),
+            (4, "tile_lists"),
+        ],
+    };
+    pub const RASTER: Bindings = Bindings {
+        entry: "raster",
+        slots: &[
+            (0, "frame"),
+            (1, "triangles"),
+            (2, "setups"),
+            (3, "tile_offsets"),
+            (4, "tile_lists"),
+            (5, "materials"),
+            (6, "samples"),
+            (7, "hit_depth_ids"),
+            (8, "pixel_sums"),
+            (9, "pixel_counts"),
+            (10, "sample_ids"),
+            (12, "hit_barycentrics"),
+        ],
+    };
+    pub const SHADE: Bindings = Bindings {
+        entry: "shade_samples",
+        slots: &[
+            (0, "frame"),
+            (1, "triangles"),
+            (5, "materials"),
+            (7, "hit_depth_ids"),
+            (8, "pixel_sums"),
+            (10, "sample_ids"),
+            (12, "hit_barycentrics"),
+        ],
+    };
+    pub const DUMP_SAMPLES: Bindings = Bindings {
+        entry: "dump_samples",
+        slots: &[(0, "frame"), (6, "samples"), (11, "dumped")],
+    };
+    pub const RESOLVE: Bindings = Bindings {
+        entry: "resolve",
+        slots: &[
+            (0, "frame"),
+            (8, "pixel_sums"),
+            (9, "pixel_counts"),
+            (12, "total_sums"),
+            (13, "total_compensations"),
+            (14, "frame_counts"),
+        ],
+    };
+    pub const FINISH_IMAGE: Bindings = Bindings {
+        entry: "finish_image",
+        slots: &[
+            (0, "frame"),
+            (12, "total_sums"),
+            (13, "total_compensations"),
+            (15, "image"),
+        ],
+    };
+}
+
 /// The frame uniform of a render (the chunk fields are set per chunk).
 pub fn frame_uniform(
     frame: &FrameGeometry,
@@ -182,6 +269,57 @@ mod tests {
             offsets!(PassParams: id_base, id_count, list_begin, list_count, sample_begin,
                 sample_count, rows, fresh),
         );
+    }
+
+    /// Every binding table names exactly the group-0 variables its entry point uses, at their
+    /// binding numbers, as naga reflects them from the WGSL.
+    #[test]
+    fn bindings_match_wgsl_reflection() {
+        use super::bindings::*;
+        let tables = [
+            (shaders::SETUP, SETUP),
+            (shaders::BIN, BIN_COUNT),
+            (shaders::BIN, BIN_SCAN),
+            (shaders::BIN, BIN_SCATTER),
+            (shaders::RASTER, RASTER),
+            (shaders::RASTER, SHADE),
+            (shaders::RASTER, DUMP_SAMPLES),
+            (shaders::RESOLVE, RESOLVE),
+            (shaders::RESOLVE, FINISH_IMAGE),
+        ];
+        for (stage, table) in tables {
+            let source = shaders::stage_source(stage);
+            let module = naga::front::wgsl::parse_str(&source).expect("parses");
+            let info = naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::default(),
+            )
+            .validate(&module)
+            .expect("validates");
+            let index = module
+                .entry_points
+                .iter()
+                .position(|e| e.name == table.entry)
+                .unwrap_or_else(|| panic!("no entry point {}", table.entry));
+            let uses = info.get_entry_point(index);
+            let mut used: Vec<(u32, String)> = module
+                .global_variables
+                .iter()
+                .filter(|(handle, _)| !uses[*handle].is_empty())
+                .filter_map(|(_, var)| {
+                    let b = var.binding.as_ref()?;
+                    (b.group == 0).then(|| (b.binding, var.name.clone().unwrap_or_default()))
+                })
+                .collect();
+            used.sort();
+            let mut expected: Vec<(u32, String)> = table
+                .slots
+                .iter()
+                .map(|&(b, n)| (b, n.to_string()))
+                .collect();
+            expected.sort();
+            assert_eq!(used, expected, "bindings of {}", table.entry);
+        }
     }
 
     #[test]

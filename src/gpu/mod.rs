@@ -170,9 +170,9 @@ impl GpuRenderer {
             .device
             .pipeline(self.raster.module(), "dump_samples", &constants);
         let bg = self.device.bind_group(
-            "strata.dump_samples",
+            &layout::bindings::DUMP_SAMPLES,
             &pipeline,
-            &[(0, &frame_buffer), (6, &samples), (11, &out)],
+            &[&frame_buffer, &samples, &out],
         );
         self.device.run(
             "strata.dump_samples",

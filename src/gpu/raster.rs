@@ -9,7 +9,7 @@ use crate::scene::FrameGeometry;
 
 use super::binning::Batch;
 use super::device::{Device, Dispatch};
-use super::layout::{FrameUniform, PassParams};
+use super::layout::{FrameUniform, PassParams, bindings};
 use super::pipelines::RasterPipelines;
 use super::plan::{FramePlan, HIT_STATE_BYTES};
 
@@ -180,16 +180,16 @@ impl ChunkWork {
                 .iter()
                 .map(|batch| {
                     device.bind_group(
-                        "strata.shade",
+                        &bindings::SHADE,
                         shade_pipeline,
                         &[
-                            (0, &s.frame),
-                            (1, &batch.triangles),
-                            (5, &s.materials),
-                            (7, &s.hit_depth_ids),
-                            (8, &s.pixel_sums),
-                            (10, &s.sample_ids),
-                            (12, &s.hit_barycentrics),
+                            &s.frame,
+                            &batch.triangles,
+                            &s.materials,
+                            &s.hit_depth_ids,
+                            &s.pixel_sums,
+                            &s.sample_ids,
+                            &s.hit_barycentrics,
                         ],
                     )
                 })
@@ -208,21 +208,21 @@ impl ChunkWork {
             .iter()
             .map(|batch| {
                 device.bind_group(
-                    "strata.raster",
+                    &bindings::RASTER,
                     &pipelines.raster,
                     &[
-                        (0, &s.frame),
-                        (1, &batch.triangles),
-                        (2, &batch.setups),
-                        (3, &batch.tile_offsets),
-                        (4, &batch.tile_lists),
-                        (5, &s.materials),
-                        (6, &s.samples),
-                        (7, &s.hit_depth_ids),
-                        (8, &s.pixel_sums),
-                        (9, &s.pixel_counts),
-                        (10, &s.sample_ids),
-                        (12, &s.hit_barycentrics),
+                        &s.frame,
+                        &batch.triangles,
+                        &batch.setups,
+                        &batch.tile_offsets,
+                        &batch.tile_lists,
+                        &s.materials,
+                        &s.samples,
+                        &s.hit_depth_ids,
+                        &s.pixel_sums,
+                        &s.pixel_counts,
+                        &s.sample_ids,
+                        &s.hit_barycentrics,
                     ],
                 )
             })

@@ -8,7 +8,7 @@ use crate::checkpoint::Accumulation;
 use crate::error::Result;
 
 use super::device::{Device, Dispatch};
-use super::layout::{PassParams, PixelTotal};
+use super::layout::{PassParams, PixelTotal, bindings};
 use super::pipelines::Pipelines;
 use super::raster::SharedBuffers;
 
@@ -72,26 +72,21 @@ impl Totals {
             });
         let image = device.zeroed("image", pixels * 3, "channels", 4, read)?;
         let resources = device.bind_group(
-            "strata.resolve",
+            &bindings::RESOLVE,
             &pipelines.resolve,
             &[
-                (0, &shared.frame),
-                (8, &shared.pixel_sums),
-                (9, &shared.pixel_counts),
-                (12, &sums),
-                (13, &compensations),
-                (14, &counts),
+                &shared.frame,
+                &shared.pixel_sums,
+                &shared.pixel_counts,
+                &sums,
+                &compensations,
+                &counts,
             ],
         );
         let finish_resources = device.bind_group(
-            "strata.finish_image",
+            &bindings::FINISH_IMAGE,
             &pipelines.finish_image,
-            &[
-                (0, &shared.frame),
-                (12, &sums),
-                (13, &compensations),
-                (15, &image),
-            ],
+            &[&shared.frame, &sums, &compensations, &image],
         );
         let tile = super::layout::TILE_SIZE;
         Ok(Self {
