@@ -2,9 +2,9 @@
 //! the study's 10 two-dimensional projections (it verified its patterns by inspecting
 //! them), and spectrum figures.
 
+use super::plot::colour8;
 use super::plot::{BLACK, Canvas, GREY, WHITE};
 use super::spectrum::Ring;
-use crate::metrics::heatmap::colour8;
 use crate::sampling::{Sample, SampleSource};
 
 /// One sample with its pixel.

@@ -142,3 +142,31 @@ impl Canvas {
         )
     }
 }
+
+/// Anchors of a perceptually ordered dark-to-bright map (inferno-like), in sRGB: the
+/// colour map of heatmaps and figures.
+const ANCHORS: [[f32; 3]; 5] = [
+    [0.0, 0.0, 0.016],
+    [0.34, 0.06, 0.43],
+    [0.73, 0.21, 0.33],
+    [0.98, 0.55, 0.04],
+    [0.99, 1.0, 0.64],
+];
+
+/// sRGB colour of t in [0, 1] (piecewise linear between the anchors).
+pub fn colour_map(t: f32) -> [f32; 3] {
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        1.0
+    };
+    let x = t * (ANCHORS.len() - 1) as f32;
+    let i = (x.floor() as usize).min(ANCHORS.len() - 2);
+    let f = x - i as f32;
+    [0, 1, 2].map(|c| ANCHORS[i][c] + f * (ANCHORS[i + 1][c] - ANCHORS[i][c]))
+}
+
+/// [`colour_map`] as 8-bit sRGB.
+pub fn colour8(t: f32) -> [u8; 3] {
+    colour_map(t).map(|v| (v * 255.0 + 0.5) as u8)
+}

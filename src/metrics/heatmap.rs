@@ -5,30 +5,9 @@ use std::path::Path;
 
 use super::blur::Plane;
 use crate::analysis::plot::{Canvas, WHITE};
+pub use crate::analysis::plot::{colour_map, colour8};
 use crate::error::Result;
 use crate::image_io::{self, Image};
-
-/// Anchors of a perceptually ordered dark-to-bright map (inferno-like), in sRGB.
-const ANCHORS: [[f32; 3]; 5] = [
-    [0.0, 0.0, 0.016],
-    [0.34, 0.06, 0.43],
-    [0.73, 0.21, 0.33],
-    [0.98, 0.55, 0.04],
-    [0.99, 1.0, 0.64],
-];
-
-/// sRGB colour of t in [0, 1] (piecewise linear between the anchors).
-pub fn colour_map(t: f32) -> [f32; 3] {
-    let t = if t.is_finite() {
-        t.clamp(0.0, 1.0)
-    } else {
-        1.0
-    };
-    let x = t * (ANCHORS.len() - 1) as f32;
-    let i = (x.floor() as usize).min(ANCHORS.len() - 2);
-    let f = x - i as f32;
-    [0, 1, 2].map(|c| ANCHORS[i][c] + f * (ANCHORS[i + 1][c] - ANCHORS[i][c]))
-}
 
 const SCALE: i64 = 2;
 const BAR_WIDTH: usize = 16;
@@ -60,11 +39,6 @@ pub fn heatmap_canvas(values: &Plane, max: f32) -> Canvas {
     canvas.text(text_x, 0, &label, SCALE, WHITE);
     canvas.text(text_x, h as i64 - 5 * SCALE, "0", SCALE, WHITE);
     canvas
-}
-
-/// [`colour_map`] as 8-bit sRGB.
-pub fn colour8(t: f32) -> [u8; 3] {
-    colour_map(t).map(|v| (v * 255.0 + 0.5) as u8)
 }
 
 /// Writes a heatmap: `.exr` holds the raw values (grey), anything else a colour-mapped PNG
