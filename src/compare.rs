@@ -1,6 +1,6 @@
 //! The metric commands of the CLI: `compare`, `weights`, `dither`.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use strata::analysis::dither::{self, DitherMethod};
 use strata::image_io::{self, read_image};
 use strata::metrics::bpmse::{self, BANDS, ColourMode};
-use strata::metrics::weights::{self, ScoredPair};
+use strata::metrics::weights;
 use strata::metrics::{Metric, heatmap};
 
 #[derive(clap::Args)]
@@ -131,7 +131,7 @@ pub fn weights(args: &WeightsArgs) -> Result<()> {
         }
         return Ok(());
     };
-    let pairs = read_scores(csv)?;
+    let pairs = weights::read_scored_pairs(csv)?;
     if pairs.len() < 3 {
         bail!(
             "{}: {} scored pairs; fitting needs at least 3",
@@ -163,51 +163,6 @@ pub fn weights(args: &WeightsArgs) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// Reads `ref,test,score[,score2]` rows; a first row that does not parse is a header.
-fn read_scores(csv: &Path) -> Result<Vec<ScoredPair>> {
-    let text =
-        std::fs::read_to_string(csv).with_context(|| format!("cannot read {}", csv.display()))?;
-    let base = csv.parent().unwrap_or(Path::new("."));
-    let mut pairs = Vec::new();
-    for (line_no, line) in text.lines().enumerate() {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        if line.trim().is_empty() {
-            continue;
-        }
-        let score = fields.get(2).and_then(|s| s.parse::<f64>().ok());
-        let Some(score) = score else {
-            if line_no == 0 {
-                continue;
-            }
-            bail!(
-                "{}:{}: expected ref,test,score[,score2], got '{line}'",
-                csv.display(),
-                line_no + 1
-            );
-        };
-        let second_score = match fields.get(3) {
-            Some(s) => Some(s.parse::<f64>().with_context(|| {
-                format!(
-                    "{}:{}: score2 '{s}' is not a number",
-                    csv.display(),
-                    line_no + 1
-                )
-            })?),
-            None => None,
-        };
-        let reference = read_image(&base.join(fields[0]))?;
-        let test = read_image(&base.join(fields[1]))?;
-        let bands = bpmse::band_errors(&reference, &test, ColourMode::Mono)
-            .with_context(|| format!("{}:{}", csv.display(), line_no + 1))?;
-        pairs.push(ScoredPair {
-            bands,
-            score,
-            second_score,
-        });
-    }
-    Ok(pairs)
 }
 
 #[derive(clap::Args)]

@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 
 use strata::Error;
-use strata::analysis::discrepancy::{Discrepancy, star_discrepancy};
+use strata::analysis::discrepancy::{Discrepancy, tile_discrepancies};
 use strata::analysis::patterns::{self, region_samples, unit_coordinates};
 use strata::analysis::spectrum;
 use strata::image_io::write_atomically;
@@ -52,25 +52,7 @@ pub fn samples(args: &SamplesArgs) -> Result<()> {
         bail!("nothing to write: give -o samples.csv and/or --plot figure.png");
     }
     if let Some(path) = &args.output {
-        let mut csv = String::from("px,py,i,x,y,t,u,v\n");
-        for s in &samples {
-            let (u, v) = if args.square {
-                (s.sample.square[0], s.sample.square[1])
-            } else {
-                (s.sample.lens[0], s.sample.lens[1])
-            };
-            csv += &format!(
-                "{},{},{},{},{},{},{},{}\n",
-                s.px,
-                s.py,
-                s.index,
-                s.px as f64 + s.sample.x as f64,
-                s.py as f64 + s.sample.y as f64,
-                s.sample.t,
-                u,
-                v
-            );
-        }
+        let csv = patterns::samples_csv(&samples, args.square);
         write_atomically(path, |tmp| {
             std::fs::write(tmp, &csv).map_err(|e| Error::io(tmp, e))
         })?;
@@ -110,21 +92,8 @@ pub fn discrepancy(args: &DiscrepancyArgs) -> Result<()> {
         bail!("--tile and --tiles must be ≥ 1");
     }
     let (kind, source) = source(&args.sampler, args.spp, args.seed)?;
-    let size = [args.tile, args.tile];
-    // Tiles on a grid with a stride that is not a multiple of table widths (powers of two),
-    // so they sample different parts of a repeating pattern.
-    let per_row = (args.tiles as f64).sqrt().ceil() as u32;
-    let stride = args.tile + 3;
     let start = Instant::now();
-    let mut values = Vec::new();
-    for k in 0..args.tiles {
-        let origin = [(k % per_row) * stride, (k / per_row) * stride];
-        let points: Vec<Vec<f64>> = region_samples(&source, args.spp, origin, size)
-            .iter()
-            .map(|s| unit_coordinates(s, origin, size).to_vec())
-            .collect();
-        values.push(star_discrepancy(&points, k as u64));
-    }
+    let values = tile_discrepancies(&source, args.spp, args.tile, args.tiles);
     let n = args.tile * args.tile * args.spp;
     let ms = start.elapsed().as_secs_f64() * 1e3;
     let exact: Vec<f64> = values

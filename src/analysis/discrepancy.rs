@@ -10,7 +10,8 @@
 
 use rayon::prelude::*;
 
-use crate::sampling::Pcg32;
+use super::patterns::{region_samples, unit_coordinates};
+use crate::sampling::{Pcg32, SampleSource};
 
 /// Largest (n + 1)^(d − 1) · n for which the exact enumeration runs (seconds on 2 cores).
 pub const EXACT_WORK_LIMIT: f64 = 3e9;
@@ -24,6 +25,30 @@ pub enum Discrepancy {
         lower: f64,
         upper: f64,
     },
+}
+
+/// The 5-D star discrepancy of the samples of `tiles` regions of `tile`×`tile` pixels (x, y
+/// normalised over the region), on a grid whose stride is no multiple of a table's width
+/// (a power of two), so the regions sample different parts of a repeating pattern.
+pub fn tile_discrepancies(
+    source: &SampleSource,
+    spp: u32,
+    tile: u32,
+    tiles: u32,
+) -> Vec<Discrepancy> {
+    let size = [tile, tile];
+    let per_row = (tiles as f64).sqrt().ceil() as u32;
+    let stride = tile + 3;
+    (0..tiles)
+        .map(|k| {
+            let origin = [(k % per_row) * stride, (k / per_row) * stride];
+            let points: Vec<Vec<f64>> = region_samples(source, spp, origin, size)
+                .iter()
+                .map(|s| unit_coordinates(s, origin, size).to_vec())
+                .collect();
+            star_discrepancy(&points, k as u64)
+        })
+        .collect()
 }
 
 pub fn exact_is_affordable(n: usize, d: usize) -> bool {

@@ -53,6 +53,31 @@ pub fn unit_coordinates(s: &PixelSample, origin: [u32; 2], size: [u32; 2]) -> [f
     ]
 }
 
+/// The samples as CSV: `px,py,i,x,y,t,u,v` with x, y in pixels over the region and (u, v) the
+/// lens point on the unit disk, or before the concentric map with `square`.
+pub fn samples_csv(samples: &[PixelSample], square: bool) -> String {
+    let mut csv = String::from("px,py,i,x,y,t,u,v\n");
+    for s in samples {
+        let [u, v] = if square {
+            s.sample.square
+        } else {
+            s.sample.lens
+        };
+        csv += &format!(
+            "{},{},{},{},{},{},{},{}\n",
+            s.px,
+            s.py,
+            s.index,
+            s.px as f64 + s.sample.x as f64,
+            s.py as f64 + s.sample.y as f64,
+            s.sample.t,
+            u,
+            v
+        );
+    }
+    csv
+}
+
 /// Parses a dimension name (x, y, t, u, v).
 pub fn dimension_index(name: &str) -> Option<usize> {
     DIMENSION_NAMES.iter().position(|&d| d == name)

@@ -1,9 +1,12 @@
 //! BPMSE band weights (study §6.7): CSF-derived, evolved, or user-given; and fitting them to
 //! perceptual scores.
 
-use super::bpmse::{BANDS, BandErrors, SIGMAS};
+use std::path::Path;
+
+use super::bpmse::{BANDS, BandErrors, ColourMode, SIGMAS, band_errors};
 use crate::analysis::stats::spearman;
 use crate::error::{Error, Result};
+use crate::image_io::read_image;
 use crate::sampling::Pcg32;
 
 /// Viewing distance of the study: 30 pixels per degree (a 72 dpi monitor at arm's length).
@@ -120,6 +123,51 @@ pub fn evolve(
         }
     }
     (best, best_fitness)
+}
+
+/// Reads a score file of `ref,test,score[,score2]` rows (image paths relative to the file; a
+/// first row that does not parse is a header) and computes each pair's mono band errors.
+pub fn read_scored_pairs(csv: &Path) -> Result<Vec<ScoredPair>> {
+    let text = std::fs::read_to_string(csv).map_err(|e| Error::io(csv, e))?;
+    let base = csv.parent().unwrap_or(Path::new("."));
+    let mut pairs = Vec::new();
+    for (line_no, line) in text.lines().enumerate() {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        if line.trim().is_empty() {
+            continue;
+        }
+        let score = fields.get(2).and_then(|s| s.parse::<f64>().ok());
+        let Some(score) = score else {
+            if line_no == 0 {
+                continue;
+            }
+            return Err(Error::bad_input(format!(
+                "{}:{}: expected ref,test,score[,score2], got '{line}'",
+                csv.display(),
+                line_no + 1
+            )));
+        };
+        let second_score = match fields.get(3) {
+            Some(s) => Some(s.parse::<f64>().map_err(|_| {
+                Error::bad_input(format!(
+                    "{}:{}: score2 '{s}' is not a number",
+                    csv.display(),
+                    line_no + 1
+                ))
+            })?),
+            None => None,
+        };
+        let reference = read_image(&base.join(fields[0]))?;
+        let test = read_image(&base.join(fields[1]))?;
+        let bands = band_errors(&reference, &test, ColourMode::Mono)
+            .map_err(|e| Error::bad_input(format!("{}:{}: {e}", csv.display(), line_no + 1)))?;
+        pairs.push(ScoredPair {
+            bands,
+            score,
+            second_score,
+        });
+    }
+    Ok(pairs)
 }
 
 #[cfg(test)]
