@@ -30,6 +30,9 @@ override PERMUTE_AXES: bool = false;
 // final in the raster itself, which shades them and skips the hit state and the shade pass,
 // so a simple frame costs what one multisampling pass costs.
 override FUSED_SHADE: bool = false;
+// Groups of four samples a batch holds, 1 … 4 (from the chunk's samples per pixel): the
+// groups a chunk cannot fill are compiled out, so 4 spp costs a quarter of 16.
+override GROUPS: u32 = 4u;
 
 // Samples per raster invocation, as four groups of four (`Rays4`): each triangle's data is
 // loaded once per batch, not once per sample (on a CPU-based Vulkan those per-lane gathers
@@ -475,9 +478,19 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     let end = list_begin + min(work.list_begin + work.list_count, list_len);
     let state = slot.pixel * frame.chunk_spp + first;
     let r0 = rays4(slot, first, count);
-    let r1 = rays4(slot, first + 4u, count);
-    let r2 = rays4(slot, first + 8u, count);
-    let r3 = rays4(slot, first + 12u, count);
+    // Groups past GROUPS stay empty (nothing live) and their code is compiled out.
+    var r1: Rays4;
+    var r2: Rays4;
+    var r3: Rays4;
+    if GROUPS > 1u {
+        r1 = rays4(slot, first + 4u, count);
+    }
+    if GROUPS > 2u {
+        r2 = rays4(slot, first + 8u, count);
+    }
+    if GROUPS > 3u {
+        r3 = rays4(slot, first + 12u, count);
+    }
     var b0 = load_best(state, r0);
     var b1 = load_best(state + 4u, r1);
     var b2 = load_best(state + 8u, r2);
@@ -496,9 +509,18 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
             // Whole groups of four skip the test when no live sample is inside the bounds
             // (GPUs skip the branch; CPU Vulkan runs it anyway, which is why it is off there).
             let pass0 = r0.live & !outside4(r0, slabs, coc);
-            let pass1 = r1.live & !outside4(r1, slabs, coc);
-            let pass2 = r2.live & !outside4(r2, slabs, coc);
-            let pass3 = r3.live & !outside4(r3, slabs, coc);
+            var pass1 = vec4<bool>(false);
+            if GROUPS > 1u {
+                pass1 = r1.live & !outside4(r1, slabs, coc);
+            }
+            var pass2 = vec4<bool>(false);
+            if GROUPS > 2u {
+                pass2 = r2.live & !outside4(r2, slabs, coc);
+            }
+            var pass3 = vec4<bool>(false);
+            if GROUPS > 3u {
+                pass3 = r3.live & !outside4(r3, slabs, coc);
+            }
             if any(pass0) {
                 var r = r0;
                 r.live = pass0;
@@ -526,22 +548,40 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
         } else {
             tests += live;
             found += test4(corners, r0, moving, id, &b0);
-            found += test4(corners, r1, moving, id, &b1);
-            found += test4(corners, r2, moving, id, &b2);
-            found += test4(corners, r3, moving, id, &b3);
+            if GROUPS > 1u {
+                found += test4(corners, r1, moving, id, &b1);
+            }
+            if GROUPS > 2u {
+                found += test4(corners, r2, moving, id, &b2);
+            }
+            if GROUPS > 3u {
+                found += test4(corners, r3, moving, id, &b3);
+            }
         }
     }
     if FUSED_SHADE {
         var sum = shade_best(vec3<f32>(0.0), slot, first, r0, b0);
-        sum = shade_best(sum, slot, first + 4u, r1, b1);
-        sum = shade_best(sum, slot, first + 8u, r2, b2);
-        sum = shade_best(sum, slot, first + 12u, r3, b3);
+        if GROUPS > 1u {
+            sum = shade_best(sum, slot, first + 4u, r1, b1);
+        }
+        if GROUPS > 2u {
+            sum = shade_best(sum, slot, first + 8u, r2, b2);
+        }
+        if GROUPS > 3u {
+            sum = shade_best(sum, slot, first + 12u, r3, b3);
+        }
         pixel_sums[slot.pixel] = vec4<f32>(sum, 0.0);
     } else {
         store_best(state, r0, b0);
-        store_best(state + 4u, r1, b1);
-        store_best(state + 8u, r2, b2);
-        store_best(state + 12u, r3, b3);
+        if GROUPS > 1u {
+            store_best(state + 4u, r1, b1);
+        }
+        if GROUPS > 2u {
+            store_best(state + 8u, r2, b2);
+        }
+        if GROUPS > 3u {
+            store_best(state + 12u, r3, b3);
+        }
     }
     if tests > 0u {
         atomicAdd(&pixel_counts[slot.pixel * 2u], tests);

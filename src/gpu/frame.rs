@@ -15,7 +15,7 @@ use super::binning::{Batch, prepare_batch};
 use super::device::Device;
 use super::layout::{self, FrameUniform};
 use super::pipelines::{RasterPipelines, RasterVariant, needs_axis_permutation};
-use super::plan::FramePlan;
+use super::plan::{self, FramePlan};
 use super::raster::{ChunkWork, SharedBuffers};
 use super::resolve::Totals;
 use super::{GpuRenderer, Spent, seconds_ms};
@@ -118,6 +118,7 @@ impl GpuRenderer {
             sample_bounds: self.sample_bounds,
             permute_axes: needs_axis_permutation(&frame.camera, frame.effects.defocus),
             fused_shade,
+            groups: plan.chunk_spp.min(plan::RASTER_BATCH).div_ceil(4),
         };
         if settings.force_effects {
             variant = variant.unspecialised();

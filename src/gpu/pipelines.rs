@@ -52,6 +52,8 @@ pub struct RasterVariant {
     pub sample_bounds: bool,
     pub permute_axes: bool,
     pub fused_shade: bool,
+    /// Groups of four samples per raster batch (raster.wgsl `GROUPS`).
+    pub groups: u32,
 }
 
 impl RasterVariant {
@@ -69,7 +71,7 @@ impl RasterVariant {
         }
     }
 
-    fn constants(&self) -> [(&'static str, f64); 7] {
+    fn constants(&self) -> [(&'static str, f64); 8] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
@@ -79,6 +81,7 @@ impl RasterVariant {
             ("SAMPLE_BOUNDS", flag(self.sample_bounds)),
             ("PERMUTE_AXES", flag(self.permute_axes)),
             ("FUSED_SHADE", flag(self.fused_shade)),
+            ("GROUPS", self.groups as f64),
         ]
     }
 }
