@@ -35,6 +35,9 @@ pub struct CompareArgs {
 }
 
 pub fn compare(args: &CompareArgs) -> Result<()> {
+    if let Some(heatmap) = &args.heatmap {
+        image_io::check_outputs(&[&args.reference, &args.test], &[heatmap])?;
+    }
     let reference = read_image(&args.reference)?;
     let test = read_image(&args.test)?;
     bpmse::check_same_size(&reference, &test)
@@ -186,6 +189,7 @@ pub struct DitherArgs {
 }
 
 pub fn dither(args: &DitherArgs) -> Result<()> {
+    image_io::check_outputs(&[&args.image], &[&args.output])?;
     let method = match args.method.as_str() {
         "ostromoukhov" => DitherMethod::Ostromoukhov,
         "floyd-steinberg" => DitherMethod::FloydSteinberg,

@@ -107,12 +107,118 @@ pub fn write_image(path: &Path, image: &Image) -> Result<()> {
     }
 }
 
-/// Writes `path` atomically: `write` fills a temporary sibling, which is then renamed.
-pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let dir = path
-        .parent()
+/// Where writing `path` lands: `path`, or for a symlink the file it points to. A target that
+/// exists and is not a regular file (a device such as /dev/null, a folder, a pipe) is refused:
+/// renaming over it would replace it.
+pub fn output_target(path: &Path) -> Result<PathBuf> {
+    let not_regular = |p: &Path| {
+        Error::bad_input(format!(
+            "{}: exists and is not a regular file (a device, folder or pipe); strata writes \
+             only regular files",
+            p.display()
+        ))
+    };
+    match std::fs::symlink_metadata(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(path.to_path_buf()),
+        Err(e) => Err(Error::io(path, e)),
+        Ok(meta) if meta.file_type().is_symlink() => {
+            let resolved = std::fs::canonicalize(path).map_err(|_| {
+                Error::bad_input(format!(
+                    "{}: a symbolic link to nothing; give the file itself",
+                    path.display()
+                ))
+            })?;
+            if resolved.is_file() {
+                Ok(resolved)
+            } else {
+                Err(not_regular(path))
+            }
+        }
+        Ok(meta) if meta.is_file() => Ok(path.to_path_buf()),
+        Ok(_) => Err(not_regular(path)),
+    }
+}
+
+/// The folder a file path lies in ("." for a bare name).
+fn folder_of(path: &Path) -> &Path {
+    path.parent()
         .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
+        .unwrap_or(Path::new("."))
+}
+
+/// A path's identity for comparing files that may not exist yet: the canonical folder and
+/// the file name.
+fn identity(path: &Path) -> Option<PathBuf> {
+    let target = output_target(path).unwrap_or_else(|_| path.to_path_buf());
+    let folder = std::fs::canonicalize(folder_of(&target)).ok()?;
+    Some(folder.join(target.file_name()?))
+}
+
+/// Checks a command's outputs before any work: each in an existing folder and not an existing
+/// non-regular file, no two the same file, and none the same file as an input.
+pub fn check_outputs(inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
+    let mut seen: Vec<(PathBuf, &Path)> = Vec::new();
+    for &output in outputs {
+        let target = output_target(output)?;
+        let dir = folder_of(&target);
+        if !dir.is_dir() {
+            return Err(Error::bad_input(format!(
+                "{}: the folder {} does not exist",
+                output.display(),
+                dir.display()
+            )));
+        }
+        let id = identity(output)
+            .ok_or_else(|| Error::bad_input(format!("{}: not a file name", output.display())))?;
+        if let Some(input) = inputs.iter().find(|i| identity(i).as_ref() == Some(&id)) {
+            return Err(Error::bad_input(format!(
+                "{}: the same file as the input {}; it would be overwritten",
+                output.display(),
+                input.display()
+            )));
+        }
+        if let Some((_, other)) = seen.iter().find(|(s, _)| *s == id) {
+            return Err(Error::bad_input(format!(
+                "{} and {}: the same file given for two outputs",
+                other.display(),
+                output.display()
+            )));
+        }
+        seen.push((id, output));
+    }
+    Ok(())
+}
+
+/// Removes temporary siblings `.NAME.tmp-PID` of `name` in `dir` left by processes that no
+/// longer run (killed while writing). Only where /proc tells which processes run.
+fn remove_stale_temps(dir: &Path, name: &str) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let prefix = format!(".{name}.tmp-");
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file = entry.file_name();
+        let Some(pid) = file.to_str().and_then(|f| f.strip_prefix(&prefix)) else {
+            continue;
+        };
+        let alive = pid
+            .parse::<u32>()
+            .is_ok_and(|p| Path::new(&format!("/proc/{p}")).exists());
+        if !alive && entry.file_type().is_ok_and(|t| t.is_file()) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
+/// Writes `path` atomically: `write` fills a temporary sibling, which is then renamed. A
+/// symlink is written through (its target replaced, the link kept); a target that is not a
+/// regular file is refused; stale temporary siblings of killed runs are removed first.
+pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let target = output_target(path)?;
+    let dir = folder_of(&target);
     if !dir.is_dir() {
         return Err(Error::bad_input(format!(
             "{}: the folder {} does not exist",
@@ -120,16 +226,15 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) ->
             dir.display()
         )));
     }
-    let name = path
+    let name = target
         .file_name()
-        .ok_or_else(|| Error::bad_input(format!("{}: not a file name", path.display())))?;
-    let tmp: PathBuf = dir.join(format!(
-        ".{}.tmp-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+        .ok_or_else(|| Error::bad_input(format!("{}: not a file name", path.display())))?
+        .to_string_lossy()
+        .into_owned();
+    remove_stale_temps(dir, &name);
+    let tmp: PathBuf = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let result =
-        write(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
+        write(&tmp).and_then(|()| std::fs::rename(&tmp, &target).map_err(|e| Error::io(path, e)));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }

@@ -45,6 +45,11 @@ pub struct SamplesArgs {
 }
 
 pub fn samples(args: &SamplesArgs) -> Result<()> {
+    let outputs: Vec<&std::path::Path> = [args.output.as_deref(), args.plot.as_deref()]
+        .into_iter()
+        .flatten()
+        .collect();
+    strata::image_io::check_outputs(&[], &outputs)?;
     let size = strata::parse_size("--pixels", &args.pixels)?;
     let (kind, source) = source(&args.sampler, args.spp, args.seed)?;
     let samples = region_samples(&source, args.spp, [0, 0], size);
@@ -160,6 +165,9 @@ pub struct SpectrumArgs {
 }
 
 pub fn spectrum(args: &SpectrumArgs) -> Result<()> {
+    // The figure goes to -o and the radial statistics beside it as .csv: two files.
+    let csv_out = args.output.with_extension("csv");
+    strata::image_io::check_outputs(&[], &[&args.output, &csv_out])?;
     let dims: Vec<usize> = args
         .dims
         .split(',')

@@ -160,6 +160,21 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
+/// Refuses an output path whose extension does not name the format written to it.
+fn require_extension(path: &Path, flag: &str, extension: &str) -> Result<()> {
+    let matches = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case(extension));
+    if !matches {
+        anyhow::bail!(
+            "{flag} {}: writes {} data, so the name must end in .{extension}",
+            path.display(),
+            extension.to_uppercase()
+        );
+    }
+    Ok(())
+}
+
 fn list_scenes(dir: &Path) -> Result<()> {
     let mut paths: Vec<_> = std::fs::read_dir(dir)
         .with_context(|| format!("cannot read scene folder {}", dir.display()))?
@@ -197,11 +212,23 @@ fn render(
 ) -> Result<()> {
     let sampler: SamplerKind = sampler.parse()?;
     let backend: Backend = args.backend.parse()?;
+    let mut partial = args.output.clone().into_os_string();
+    partial.push(".partial");
+    // Every output is checked before any work, so a bad one leaves nothing written.
+    require_extension(&args.output, "-o", "exr")?;
+    if let Some(png) = &args.png {
+        require_extension(png, "--png", "png")?;
+    }
+    let partial_path = PathBuf::from(&partial);
+    let outputs: Vec<&Path> = [Some(args.output.as_path()), Some(partial_path.as_path())]
+        .into_iter()
+        .chain([args.png.as_deref(), args.stats.as_deref()])
+        .flatten()
+        .collect();
+    image_io::check_outputs(&[args.scene.as_path()], &outputs)?;
     let scene = Scene::load(&args.scene)?;
     let mut settings = RenderSettings::new(sampler, spp);
     settings.seed = args.seed;
-    let mut partial = args.output.clone().into_os_string();
-    partial.push(".partial");
     settings.checkpoint = Some(partial.into());
     settings.stop_after_chunks = args.stop_after_chunks;
     settings.force_effects = args.force_effects;

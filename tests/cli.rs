@@ -553,3 +553,123 @@ fn reference_stops_and_resumes_through_the_cli() {
     );
     assert!(out.exists() && !partial.exists());
 }
+
+/// Issue 9's output cases: nothing but a regular file is ever replaced, a symlink is written
+/// through, an output never lands on an input or another output, every output is checked
+/// before the render (so a bad one leaves nothing written), and a killed run's temporary
+/// file is cleaned up by the next.
+#[test]
+fn outputs_never_replace_inputs_devices_or_each_other() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let scene = d.join("s.toml");
+    std::fs::write(&scene, format!("{CAMERA}resolution = [8, 6]\n")).expect("write");
+    let render = |args: &[&std::ffi::OsStr]| {
+        strata()
+            .arg("render")
+            .arg(&scene)
+            .args(["--backend", "cpu", "--spp", "1"])
+            .args(args)
+            .output()
+            .expect("run strata")
+    };
+    let os = |p: &Path| p.as_os_str().to_owned();
+    let fails_with = |args: &[&std::ffi::OsStr], needle: &str| {
+        let out = render(args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} must fail");
+        assert!(
+            stderr.contains(needle),
+            "{args:?}: stderr lacks {needle:?}:\n{stderr}"
+        );
+    };
+
+    // A folder (like a device node) at the output path is refused and left alone.
+    let folder = d.join("folder.exr");
+    std::fs::create_dir(&folder).expect("mkdir");
+    fails_with(&["-o".as_ref(), &os(&folder)], "not a regular file");
+    assert!(folder.is_dir());
+
+    // Outputs equal to the input or to each other, and wrong extensions.
+    let out = d.join("out.exr");
+    fails_with(&["-o".as_ref(), &os(&scene)], "must end in .exr");
+    fails_with(
+        &["-o".as_ref(), &os(&out), "--stats".as_ref(), &os(&scene)],
+        "same file as the input",
+    );
+    fails_with(
+        &["-o".as_ref(), &os(&out), "--stats".as_ref(), &os(&out)],
+        "two outputs",
+    );
+    fails_with(
+        &["-o".as_ref(), &os(&out), "--png".as_ref(), &os(&out)],
+        "must end in .png",
+    );
+    let missing = d.join("missing").join("p.png");
+    fails_with(
+        &["-o".as_ref(), &os(&out), "--png".as_ref(), &os(&missing)],
+        "does not exist",
+    );
+    assert!(!out.exists(), "a refused render writes nothing");
+    assert!(
+        std::fs::read_to_string(&scene)
+            .expect("scene")
+            .contains("resolution")
+    );
+
+    // A symlink is written through: the link stays, its target gets the image.
+    let real = d.join("real.exr");
+    std::fs::write(&real, b"old").expect("write");
+    let link = d.join("link.exr");
+    std::os::unix::fs::symlink(&real, &link).expect("symlink");
+    // A temporary file of a run killed while writing (no such process) is removed.
+    let stale = d.join(".real.exr.tmp-4294967");
+    std::fs::write(&stale, b"partial").expect("write");
+    let ok = render(&["-o".as_ref(), &os(&link)]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .expect("link")
+            .file_type()
+            .is_symlink()
+    );
+    assert!(
+        std::fs::metadata(&real).expect("real").len() > 3,
+        "the target got the image"
+    );
+    assert!(!stale.exists(), "the stale temporary file is cleaned up");
+
+    // compare: the heatmap may not overwrite the reference.
+    let out = strata()
+        .arg("compare")
+        .arg(&real)
+        .arg(&real)
+        .arg("--heatmap")
+        .arg(&real)
+        .output()
+        .expect("run strata");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("same file as the input"));
+
+    // spectrum writes a figure and a CSV beside it: -o x.csv would put both in one file.
+    let out = strata()
+        .args([
+            "spectrum",
+            "--sampler",
+            "random",
+            "--spp",
+            "4",
+            "--pixels",
+            "4",
+            "-o",
+        ])
+        .arg(d.join("psd.csv"))
+        .output()
+        .expect("run strata");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("two outputs"));
+}
