@@ -146,6 +146,19 @@ fn folder_of(path: &Path) -> &Path {
         .unwrap_or(Path::new("."))
 }
 
+/// The folder `target` (where writing `path` lands) lies in, which must exist.
+fn existing_folder<'a>(path: &Path, target: &'a Path) -> Result<&'a Path> {
+    let dir = folder_of(target);
+    if !dir.is_dir() {
+        return Err(Error::bad_input(format!(
+            "{}: the folder {} does not exist",
+            path.display(),
+            dir.display()
+        )));
+    }
+    Ok(dir)
+}
+
 /// A path's identity for comparing files that may not exist yet: the canonical folder and
 /// the file name.
 fn identity(path: &Path) -> Option<PathBuf> {
@@ -160,14 +173,7 @@ pub fn check_outputs(inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
     let mut seen: Vec<(PathBuf, &Path)> = Vec::new();
     for &output in outputs {
         let target = output_target(output)?;
-        let dir = folder_of(&target);
-        if !dir.is_dir() {
-            return Err(Error::bad_input(format!(
-                "{}: the folder {} does not exist",
-                output.display(),
-                dir.display()
-            )));
-        }
+        existing_folder(output, &target)?;
         let id = identity(output)
             .ok_or_else(|| Error::bad_input(format!("{}: not a file name", output.display())))?;
         if let Some(input) = inputs.iter().find(|i| identity(i).as_ref() == Some(&id)) {
@@ -218,14 +224,7 @@ fn remove_stale_temps(dir: &Path, name: &str) {
 /// regular file is refused; stale temporary siblings of killed runs are removed first.
 pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let target = output_target(path)?;
-    let dir = folder_of(&target);
-    if !dir.is_dir() {
-        return Err(Error::bad_input(format!(
-            "{}: the folder {} does not exist",
-            path.display(),
-            dir.display()
-        )));
-    }
+    let dir = existing_folder(path, &target)?;
     let name = target
         .file_name()
         .ok_or_else(|| Error::bad_input(format!("{}: not a file name", path.display())))?
