@@ -372,45 +372,36 @@ fn test4(v: Corners, r: Rays4, moving: bool, id: u32, best: ptr<function, Best4>
     return dot(select(vec4<u32>(0u), vec4<u32>(1u), valid), vec4<u32>(1u));
 }
 
-// The hit state of chunk samples [first, first + 4) at `state` (fresh: no hit).
+// The stored hit of one chunk sample: (depth bits, id, barycentric bits).
+fn hit_at(at: u32) -> vec4<u32> {
+    return vec4<u32>(hit_depth_ids[at], hit_barycentrics[at]);
+}
+
+// The hit state of chunk samples [first, first + 4) at `state` (fresh or not live: no hit).
 fn load_best(state: u32, r: Rays4) -> Best4 {
-    var best = Best4(vec4<f32>(FAR_DEPTH), vec4<u32>(NO_HIT), vec4<f32>(0.0), vec4<f32>(0.0));
-    if work.fresh != 0u {
-        return best;
+    let none = vec4<u32>(bitcast<u32>(FAR_DEPTH), NO_HIT, 0u, 0u);
+    var h0 = none;
+    var h1 = none;
+    var h2 = none;
+    var h3 = none;
+    if work.fresh == 0u {
+        if r.live.x {
+            h0 = hit_at(state);
+        }
+        if r.live.y {
+            h1 = hit_at(state + 1u);
+        }
+        if r.live.z {
+            h2 = hit_at(state + 2u);
+        }
+        if r.live.w {
+            h3 = hit_at(state + 3u);
+        }
     }
-    if r.live.x {
-        let h = hit_depth_ids[state];
-        let b = bitcast<vec2<f32>>(hit_barycentrics[state]);
-        best.depth.x = bitcast<f32>(h.x);
-        best.id.x = h.y;
-        best.b1.x = b.x;
-        best.b2.x = b.y;
-    }
-    if r.live.y {
-        let h = hit_depth_ids[state + 1u];
-        let b = bitcast<vec2<f32>>(hit_barycentrics[state + 1u]);
-        best.depth.y = bitcast<f32>(h.x);
-        best.id.y = h.y;
-        best.b1.y = b.x;
-        best.b2.y = b.y;
-    }
-    if r.live.z {
-        let h = hit_depth_ids[state + 2u];
-        let b = bitcast<vec2<f32>>(hit_barycentrics[state + 2u]);
-        best.depth.z = bitcast<f32>(h.x);
-        best.id.z = h.y;
-        best.b1.z = b.x;
-        best.b2.z = b.y;
-    }
-    if r.live.w {
-        let h = hit_depth_ids[state + 3u];
-        let b = bitcast<vec2<f32>>(hit_barycentrics[state + 3u]);
-        best.depth.w = bitcast<f32>(h.x);
-        best.id.w = h.y;
-        best.b1.w = b.x;
-        best.b2.w = b.y;
-    }
-    return best;
+    return Best4(bitcast<vec4<f32>>(vec4<u32>(h0.x, h1.x, h2.x, h3.x)),
+                 vec4<u32>(h0.y, h1.y, h2.y, h3.y),
+                 bitcast<vec4<f32>>(vec4<u32>(h0.z, h1.z, h2.z, h3.z)),
+                 bitcast<vec4<f32>>(vec4<u32>(h0.w, h1.w, h2.w, h3.w)));
 }
 
 fn store_one(at: u32, depth: f32, id: u32, b1: f32, b2: f32) {

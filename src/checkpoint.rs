@@ -79,10 +79,6 @@ impl Checkpoint {
         }
     }
 
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// The saved state of this render, if the file exists, belongs to it and verifies.
     pub fn load(&mut self, pixels: usize) -> Loaded {
         let Ok(bytes) = std::fs::read(&self.path) else {

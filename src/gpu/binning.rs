@@ -129,16 +129,9 @@ pub fn prepare_batch(
             },
         ],
     );
-    // Only the total and the longest list come back.
-    let staging = device.wgpu().create_buffer(&wgpu::BufferDescriptor {
-        label: Some("strata.list_lengths"),
-        size: 8,
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
-        mapped_at_creation: false,
-    });
-    encoder.copy_buffer_to_buffer(&tile_offsets, tiles * 4, &staging, 0, 8);
     device.submit(encoder);
-    let lengths = device.read_back(&staging, 8)?;
+    // Only the total and the longest list come back.
+    let lengths = device.read_back_range(&tile_offsets, tiles * 4, 8)?;
     spent.readback_bytes += lengths.len() as u64;
     let [entries, longest_list]: [u32; 2] = bytemuck::pod_read_unaligned(&lengths);
     let entries = entries as u64;

@@ -246,9 +246,19 @@ impl Device {
         self.wait(Some(index))
     }
 
-    /// Copies the first `size` bytes of `buffer` into host memory (a separate MAP_READ
-    /// buffer, since storage buffers cannot be mapped), after all queued work.
+    /// Copies the first `size` bytes of `buffer` into host memory, after all queued work.
     pub fn read_back(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+        self.read_back_range(buffer, 0, size)
+    }
+
+    /// Copies `size` bytes of `buffer` from `offset` into host memory (a separate MAP_READ
+    /// buffer, since storage buffers cannot be mapped), after all queued work.
+    pub fn read_back_range(
+        &self,
+        buffer: &wgpu::Buffer,
+        offset: u64,
+        size: u64,
+    ) -> Result<Vec<u8>> {
         let staging = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("strata.readback"),
             size,
@@ -256,7 +266,7 @@ impl Device {
             mapped_at_creation: false,
         });
         let mut encoder = self.encoder("strata.readback");
-        encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+        encoder.copy_buffer_to_buffer(buffer, offset, &staging, 0, size);
         let index = self.submit(encoder);
         let slice = staging.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();

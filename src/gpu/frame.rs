@@ -23,12 +23,12 @@ use super::{GpuRenderer, Spent, seconds_ms};
 /// Raster dispatches submitted together (progress moves between submissions).
 const RASTER_SUBMIT: usize = 8;
 
-/// Everything that determines a render's totals, hashed for its checkpoint.
-fn render_key(frame: &FrameGeometry, source: &SampleSource, spp: u32, plan: &FramePlan) -> u64 {
-    let uniform = layout::frame_uniform(frame, source, spp, plan);
+/// Everything that determines a render's totals (the frame uniform with spp and chunk size,
+/// geometry, materials, samples), hashed for its checkpoint.
+fn render_key(uniform: &FrameUniform, frame: &FrameGeometry, source: &SampleSource) -> u64 {
     let (kind, table) = (source.shader_kind(), source.table_samples());
     fingerprint([
-        bytemuck::bytes_of(&uniform),
+        bytemuck::bytes_of(uniform),
         bytemuck::cast_slice(&frame.triangles),
         bytemuck::cast_slice(&frame.materials),
         bytemuck::cast_slice(table),
@@ -144,7 +144,7 @@ impl GpuRenderer {
             .as_deref()
             .filter(|_| !settings.record_ids)
             .map(|path| {
-                let key = render_key(frame, source, settings.spp, &plan);
+                let key = render_key(&uniform, frame, source);
                 Checkpoint::new(path, key, plan.chunks)
             });
         let mut base_stats = RenderStats::new(frame);
@@ -274,11 +274,6 @@ impl GpuFrame<'_> {
         self.spent.timings.readback_ms += seconds_ms(start);
         self.checkpoint.as_mut().expect("checked").save(&acc)?;
         Ok(true)
-    }
-
-    /// The checkpoint file, if this render keeps one.
-    pub fn checkpoint_path(&self) -> Option<&std::path::Path> {
-        self.checkpoint.as_ref().map(Checkpoint::path)
     }
 
     /// The image of the chunks done so far (each pixel the mean of its samples so far); when

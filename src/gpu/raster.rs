@@ -41,6 +41,11 @@ impl SharedBuffers {
         use wgpu::util::DeviceExt;
         let pixels = plan.pixels;
         let read = wgpu::BufferUsages::COPY_SRC;
+        let hit_state = |label: &str| {
+            let samples = pixels * plan.chunk_spp as u64;
+            let none = wgpu::BufferUsages::empty();
+            device.zeroed(label, samples, "samples", HIT_STATE_BYTES, none)
+        };
         let id_words = if record_ids {
             pixels * uniform.spp as u64
         } else {
@@ -66,20 +71,8 @@ impl SharedBuffers {
                 source.table_samples(),
                 Zeroable::zeroed(),
             )?,
-            hit_depth_ids: device.zeroed(
-                "per-sample hit state",
-                pixels * plan.chunk_spp as u64,
-                "samples",
-                HIT_STATE_BYTES,
-                wgpu::BufferUsages::empty(),
-            )?,
-            hit_barycentrics: device.zeroed(
-                "per-sample hit barycentrics",
-                pixels * plan.chunk_spp as u64,
-                "samples",
-                HIT_STATE_BYTES,
-                wgpu::BufferUsages::empty(),
-            )?,
+            hit_depth_ids: hit_state("per-sample hit state")?,
+            hit_barycentrics: hit_state("per-sample hit barycentrics")?,
             pixel_sums: device.zeroed("pixel sums", pixels, "pixels", 16, read)?,
             pixel_counts: device.zeroed(
                 "pixel counts",
