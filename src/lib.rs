@@ -28,6 +28,7 @@ mod progress;
 mod render;
 pub mod sampling;
 pub mod scene;
+pub mod study;
 
 pub use error::{Error, Result};
 pub use progress::{NoProgress, Progress};

@@ -7,6 +7,7 @@ mod bench;
 mod compare;
 mod lab;
 mod progress_bar;
+mod study_cli;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -53,6 +54,9 @@ enum Command {
     Discrepancy(lab::DiscrepancyArgs),
     /// Periodogram, radial power and anisotropy of a 2-D projection.
     Spectrum(lab::SpectrumArgs),
+    /// Run a study: scenes × samplers × spp × seeds, each render compared with its scene's
+    /// reference by every metric, timed, with a report (`study merge`, `study report` too).
+    Study(study_cli::StudyArgs),
 }
 
 /// What `render` and `reference` share: the scene, the frame and the outputs.
@@ -113,8 +117,14 @@ struct ReferenceArgs {
     spp: u32,
 }
 
-/// Exit status of a render stopped by `--stop-after-chunks` (resumable, not a failure).
+/// Exit status of a render stopped by `--stop-after-chunks` or a study by
+/// `--stop-after-runs` (resumable, not a failure).
 const EXIT_INTERRUPTED: u8 = 3;
+
+/// A study stopped on request; its message is already printed.
+#[derive(Debug, thiserror::Error)]
+#[error("study stopped")]
+struct StudyStopped;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -125,6 +135,9 @@ fn main() -> ExitCode {
                 eprintln!("{interrupted}");
                 return ExitCode::from(EXIT_INTERRUPTED);
             }
+            if e.downcast_ref::<StudyStopped>().is_some() {
+                return ExitCode::from(EXIT_INTERRUPTED);
+            }
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
@@ -133,6 +146,10 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Study(args) => match study_cli::run(args)? {
+            study_cli::Finished::Complete => Ok(()),
+            study_cli::Finished::Stopped => Err(StudyStopped.into()),
+        },
         Command::Scenes { dir } => list_scenes(&dir),
         Command::Adapters => {
             let names = strata::gpu::adapter_names();

@@ -347,6 +347,14 @@ impl Renderer {
         })
     }
 
+    /// `gpu` or `cpu`, as in the stats.
+    pub fn backend_name(&self) -> &'static str {
+        match self {
+            Renderer::Gpu(_) => "gpu",
+            Renderer::Cpu => "cpu",
+        }
+    }
+
     /// Starts rendering `scene`: builds its geometry and samples, uploads, sets up and bins
     /// (GPU), and resumes from `settings.checkpoint` when it holds this render's state.
     /// `progress` reports the sample table's generation where that is long (best candidate).

@@ -92,11 +92,14 @@ pub fn band_errors(a: &Image, b: &Image, mode: ColourMode) -> Result<BandErrors>
     check_same_size(a, b)?;
     let mut sums = [0.0f64; BANDS];
     for_each_band(a, b, mode, |k, band| {
-        sums[k] += band
+        // Fixed-size blocks summed in order: rayon's own `sum` splits by work stealing, which
+        // would make the last bits depend on timing.
+        let blocks: Vec<f64> = band
             .data
-            .par_iter()
-            .map(|&v| v as f64 * v as f64)
-            .sum::<f64>();
+            .par_chunks(4096)
+            .map(|block| block.iter().map(|&v| v as f64 * v as f64).sum())
+            .collect();
+        sums[k] += blocks.iter().sum::<f64>();
     });
     let n = a.pixels.len() as f64;
     Ok(BandErrors(sums.map(|s| (s / n).sqrt())))
