@@ -175,7 +175,10 @@ impl strata::study::StudyObserver for StudyProgress {
                 let elapsed = (now - self.started).as_secs_f64();
                 let new_runs = done - first_done.min(done);
                 let eta = if new_runs > 0 {
-                    format!(", about {:.0} s left", elapsed / new_runs as f64 * (total - done) as f64)
+                    format!(
+                        ", about {:.0} s left",
+                        elapsed / new_runs as f64 * (total - done) as f64
+                    )
                 } else {
                     String::new()
                 };

@@ -113,7 +113,11 @@ fn run_study(args: StudyArgs) -> Result<Finished> {
         outcome.runs,
         outcome.done_now,
         shard.map_or(String::new(), |s| format!(" in shard {s}")),
-        if stages.is_empty() { "nothing to do".into() } else { stages.join(", ") }
+        if stages.is_empty() {
+            "nothing to do".into()
+        } else {
+            stages.join(", ")
+        }
     );
     if !outcome.complete {
         eprintln!(

@@ -66,8 +66,14 @@ pub fn plot(axes: &Axes, series: &[Series]) -> String {
                 .chain(s.band.iter().flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)]))
         })
     };
-    let usable = |(x, y): (f64, f64)| x.is_finite() && y.is_finite() && (!axes.log || (x > 0.0 && y > 0.0));
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let usable =
+        |(x, y): (f64, f64)| x.is_finite() && y.is_finite() && (!axes.log || (x > 0.0 && y > 0.0));
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for (x, y) in values().filter(|&p| usable(p)) {
         (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
     }
@@ -85,7 +91,14 @@ pub fn plot(axes: &Axes, series: &[Series]) -> String {
         };
         let (xa, xb) = pad(x0, x1);
         let (ya, yb) = pad(y0, y1);
-        draw(&mut svg, axes, series, (xa..xb).log_scale(), (ya..yb).log_scale(), &usable)
+        draw(
+            &mut svg,
+            axes,
+            series,
+            (xa..xb).log_scale(),
+            (ya..yb).log_scale(),
+            &usable,
+        )
     } else {
         let pad = |lo: f64, hi: f64| {
             let d = if hi > lo { 0.05 * (hi - lo) } else { 0.5 };
@@ -125,54 +138,76 @@ where
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(70)
-        .build_cartesian_2d(x, y).map_err(err)?;
+        .build_cartesian_2d(x, y)
+        .map_err(err)?;
     chart
         .configure_mesh()
         .x_desc(axes.x)
         .y_desc(axes.y)
+        .x_labels(8)
+        .y_labels(8)
         .x_label_formatter(&|v| short(*v))
         .y_label_formatter(&|v| short(*v))
         .light_line_style(RGBColor(235, 235, 235))
-        .draw().map_err(err)?;
+        .draw()
+        .map_err(err)?;
     for (i, s) in series.iter().enumerate() {
         let c = colour(i);
-        let band: Vec<(f64, f64, f64)> =
-            s.band.iter().copied().filter(|&(x, lo, hi)| usable((x, lo)) && usable((x, hi))).collect();
+        let band: Vec<(f64, f64, f64)> = s
+            .band
+            .iter()
+            .copied()
+            .filter(|&(x, lo, hi)| usable((x, lo)) && usable((x, hi)))
+            .collect();
         if band.len() > 1 {
             let outline: Vec<(f64, f64)> = band
                 .iter()
                 .map(|&(x, _, hi)| (x, hi))
                 .chain(band.iter().rev().map(|&(x, lo, _)| (x, lo)))
                 .collect();
-            chart.draw_series(std::iter::once(Polygon::new(outline, c.mix(0.15).filled()))).map_err(err)?;
+            chart
+                .draw_series(std::iter::once(Polygon::new(outline, c.mix(0.15).filled())))
+                .map_err(err)?;
         }
         let points: Vec<(f64, f64)> = s.points.iter().copied().filter(|&p| usable(p)).collect();
         let style = c.stroke_width(2);
-        let legend = move |(x, y): (i32, i32)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2));
+        let legend = move |(x, y): (i32, i32)| {
+            PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+        };
         if s.scatter {
             chart
-                .draw_series(points.iter().map(|&p| Circle::new(p, 3, c.filled()))).map_err(err)?
+                .draw_series(points.iter().map(|&p| Circle::new(p, 3, c.filled())))
+                .map_err(err)?
                 .label(&s.name)
                 .legend(legend);
         } else if s.dashed {
             chart
-                .draw_series(DashedLineSeries::new(points.clone(), 6, 4, style)).map_err(err)?
+                .draw_series(DashedLineSeries::new(points.clone(), 6, 4, style))
+                .map_err(err)?
                 .label(&s.name)
                 .legend(legend);
         } else {
             chart
-                .draw_series(LineSeries::new(points.clone(), style)).map_err(err)?
+                .draw_series(LineSeries::new(points.clone(), style))
+                .map_err(err)?
                 .label(&s.name)
                 .legend(legend);
-            chart.draw_series(points.iter().map(|&p| Circle::new(p, 2, c.filled()))).map_err(err)?;
+            chart
+                .draw_series(points.iter().map(|&p| Circle::new(p, 2, c.filled())))
+                .map_err(err)?;
         }
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(if series.iter().all(|s| s.scatter) {
+            SeriesLabelPosition::LowerRight
+        } else {
+            SeriesLabelPosition::UpperRight
+        })
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(200, 200, 200))
-        .draw().map_err(err)?;
+        .draw()
+        .map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -200,7 +235,12 @@ mod tests {
     #[test]
     fn a_log_log_plot_has_its_labels_and_one_path_per_series() {
         let svg = plot(
-            &Axes { title: "error vs time", x: "ms", y: "BPMSE", log: true },
+            &Axes {
+                title: "error vs time",
+                x: "ms",
+                y: "BPMSE",
+                log: true,
+            },
             &[
                 Series::line("random", vec![(1.0, 0.1), (4.0, 0.05)]),
                 Series::line("hwlds", vec![(1.0, 0.08), (4.0, 0.02)]),
@@ -210,7 +250,15 @@ mod tests {
         for label in ["error vs time", "random", "hwlds", "BPMSE"] {
             assert!(svg.contains(label), "{label} missing");
         }
-        let empty = plot(&Axes { title: "t", x: "x", y: "y", log: true }, &[Series::line("a", vec![(0.0, 1.0)])]);
+        let empty = plot(
+            &Axes {
+                title: "t",
+                x: "x",
+                y: "y",
+                log: true,
+            },
+            &[Series::line("a", vec![(0.0, 1.0)])],
+        );
         assert!(empty.contains("no data"), "a log plot of x = 0 has no data");
     }
 }

@@ -53,18 +53,21 @@ impl Manifest {
     pub fn read(dir: &Path) -> Result<Option<Self>> {
         let path = dir.join(MANIFEST);
         match std::fs::read_to_string(&path) {
-            Ok(text) => serde_json::from_str(&text)
-                .map(Some)
-                .map_err(|e| Error::bad_input(format!("{}: not a study manifest ({e})", path.display()))),
+            Ok(text) => serde_json::from_str(&text).map(Some).map_err(|e| {
+                Error::bad_input(format!("{}: not a study manifest ({e})", path.display()))
+            }),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
             Err(e) => Err(Error::io(&path, e)),
         }
     }
 
     fn write(&self, dir: &Path) -> Result<()> {
-        let json = serde_json::to_string_pretty(self).map_err(|e| Error::bad_input(e.to_string()))?;
+        let json =
+            serde_json::to_string_pretty(self).map_err(|e| Error::bad_input(e.to_string()))?;
         let path = dir.join(MANIFEST);
-        write_atomically(&path, |tmp| std::fs::write(tmp, json).map_err(|e| Error::io(tmp, e)))
+        write_atomically(&path, |tmp| {
+            std::fs::write(tmp, json).map_err(|e| Error::io(tmp, e))
+        })
     }
 
     /// Why `other` holds results of a different study, if it does.
@@ -76,7 +79,10 @@ impl Manifest {
             return Some(format!("backend {} vs {}", self.backend, other.backend));
         }
         if self.strata_version != other.strata_version {
-            return Some(format!("strata {} vs {}", self.strata_version, other.strata_version));
+            return Some(format!(
+                "strata {} vs {}",
+                self.strata_version, other.strata_version
+            ));
         }
         None
     }
@@ -146,7 +152,10 @@ pub fn run_study(
     }
     let existing = results::read_rows(dir, true)?;
     let wanted: HashMap<&str, &Run> = all.iter().map(|r| (r.key.as_str(), r)).collect();
-    if let Some(stray) = existing.iter().find(|r| !wanted.contains_key(r.key.as_str())) {
+    if let Some(stray) = existing
+        .iter()
+        .find(|r| !wanted.contains_key(r.key.as_str()))
+    {
         return Err(Error::bad_input(format!(
             "{}: row {} ({} {} {} spp seed {}) is not a run of this study{}",
             dir.join(results::JSONL).display(),
@@ -155,7 +164,11 @@ pub fn run_study(
             stray.sampler,
             stray.spp,
             stray.seed,
-            if options.shard.is_some() { " shard" } else { "" }
+            if options.shard.is_some() {
+                " shard"
+            } else {
+                ""
+            }
         )));
     }
     let done: std::collections::HashSet<String> = existing.iter().map(|r| r.key.clone()).collect();
@@ -170,35 +183,46 @@ pub fn run_study(
     let mut log = results::ResultsLog::new(dir, &study.metrics, existing)?;
     let todo: Vec<&Run> = all.iter().filter(|r| !done.contains(&r.key)).collect();
     let mut stages: BTreeMap<String, f64> = BTreeMap::new();
-    let mut references: BTreeMap<usize, reference::Reference> = BTreeMap::new();
-    let mut scenes: BTreeMap<usize, Scene> = BTreeMap::new();
+    // Each scene's reference and scene, loaded when its first run comes.
+    let mut loaded: BTreeMap<usize, (reference::Reference, Scene)> = BTreeMap::new();
     let mut done_now = 0;
     for run in &todo {
-        if options.stop_after_runs.is_some_and(|limit| done_now >= limit) {
+        if options
+            .stop_after_runs
+            .is_some_and(|limit| done_now >= limit)
+        {
             break;
         }
         let scene_info = &study.scenes[run.scene];
         observer.run(
             done.len() + done_now,
             all.len(),
-            &format!("{} {} {} spp seed {}", scene_info.name, run.sampler, run.spp, run.seed),
+            &format!(
+                "{} {} {} spp seed {}",
+                scene_info.name, run.sampler, run.spp, run.seed
+            ),
         );
-        if !references.contains_key(&run.scene) {
-            let start = Instant::now();
-            let r = reference::load_or_render(renderer, study, run.scene, dir, observer.render_progress(), &|m| {
-                observer.note(m)
-            })?;
-            *stages.entry("reference".into()).or_default() += start.elapsed().as_secs_f64();
-            write_reference_crop(dir, &scene_info.name, &r.image)?;
-            references.insert(run.scene, r);
-            scenes.insert(run.scene, Scene::load(&scene_info.path)?);
-        }
-        let (Some(reference), Some(scene)) = (references.get(&run.scene), scenes.get(&run.scene)) else {
-            unreachable!("inserted above");
+        let (reference, scene) = match loaded.entry(run.scene) {
+            std::collections::btree_map::Entry::Occupied(entry) => entry.into_mut(),
+            std::collections::btree_map::Entry::Vacant(entry) => {
+                let start = Instant::now();
+                let r = reference::load_or_render(
+                    renderer,
+                    study,
+                    run.scene,
+                    dir,
+                    observer.render_progress(),
+                    &|m| observer.note(m),
+                )?;
+                *stages.entry("reference".into()).or_default() += start.elapsed().as_secs_f64();
+                write_reference_crop(dir, &scene_info.name, &r.image)?;
+                entry.insert((r, Scene::load(&scene_info.path)?))
+            }
         };
         let row = measure(study, run, scene, reference, renderer, dir, observer)?;
         *stages.entry("samples".into()).or_default() += row.sample_ms * 1e-3;
         *stages.entry("render".into()).or_default() += row.render_ms * 1e-3;
+        *stages.entry("compile".into()).or_default() += row.compile_ms * 1e-3;
         *stages.entry("metrics".into()).or_default() += row.metrics_ms * 1e-3;
         log.append(row)?;
         done_now += 1;
@@ -222,7 +246,10 @@ pub fn run_study(
 /// Creates `dir` or checks it holds this study (and may be continued).
 fn prepare_folder(dir: &Path, manifest: &Manifest, resume: bool) -> Result<()> {
     if dir.exists() && !dir.is_dir() {
-        return Err(Error::bad_input(format!("-o {}: exists and is not a folder", dir.display())));
+        return Err(Error::bad_input(format!(
+            "-o {}: exists and is not a folder",
+            dir.display()
+        )));
     }
     match Manifest::read(dir)? {
         Some(old) => {
@@ -233,7 +260,8 @@ fn prepare_folder(dir: &Path, manifest: &Manifest, resume: bool) -> Result<()> {
                 )));
             }
             if old.shard != manifest.shard {
-                let show = |s: Option<Shard>| s.map_or("the whole study".into(), |s| format!("shard {s}"));
+                let show =
+                    |s: Option<Shard>| s.map_or("the whole study".into(), |s| format!("shard {s}"));
                 return Err(Error::bad_input(format!(
                     "{} holds {}, not {}",
                     dir.display(),
@@ -298,7 +326,14 @@ fn measure(
     }
     let metrics_ms = start.elapsed().as_secs_f64() * 1e3;
     if run.spp == study.crop_spp() && run.seed == study.seeds[0] {
-        write_run_crops(dir, &info.name, &run.sampler, &reference.image, &image, &csf)?;
+        write_run_crops(
+            dir,
+            &info.name,
+            &run.sampler,
+            &reference.image,
+            &image,
+            &csf,
+        )?;
     }
     let sample_ms = stats.timings.sample_table_ms;
     Ok(Row {
@@ -319,7 +354,8 @@ fn measure(
         sample_tests: stats.sample_tests,
         hits: stats.hits,
         sample_ms,
-        render_ms: (stats.timings.total_ms - sample_ms).max(0.0),
+        render_ms: (stats.timings.total_ms - sample_ms - stats.timings.compile_ms).max(0.0),
+        compile_ms: stats.timings.compile_ms,
         metrics_ms,
     })
 }
@@ -347,7 +383,12 @@ fn write_reference_crop(dir: &Path, scene: &str, image: &Image) -> Result<()> {
     let folder = dir.join(CROPS);
     std::fs::create_dir_all(&folder).map_err(|e| Error::io(&folder, e))?;
     let c = crop(image);
-    image_io::write_png(&crop_path(dir, scene, "reference"), c.width, c.height, &c.pixels)
+    image_io::write_png(
+        &crop_path(dir, scene, "reference"),
+        c.width,
+        c.height,
+        &c.pixels,
+    )
 }
 
 fn write_run_crops(
@@ -359,7 +400,12 @@ fn write_run_crops(
     weights: &[f64; bpmse::BANDS],
 ) -> Result<()> {
     let c = crop(image);
-    image_io::write_png(&crop_path(dir, scene, sampler), c.width, c.height, &c.pixels)?;
+    image_io::write_png(
+        &crop_path(dir, scene, sampler),
+        c.width,
+        c.height,
+        &c.pixels,
+    )?;
     let map = bpmse::heatmap(&crop(reference), &c, weights, ColourMode::Rgb)?;
     heatmap::write_heatmap(&crop_path(dir, scene, &format!("{sampler}-heatmap")), &map)
 }
@@ -372,10 +418,17 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<(usize, usize)> {
     let mut rows: BTreeMap<String, (Row, PathBuf)> = BTreeMap::new();
     for dir in inputs {
         if dir == out {
-            return Err(Error::bad_input(format!("merge: {} is both an input and the output", dir.display())));
+            return Err(Error::bad_input(format!(
+                "merge: {} is both an input and the output",
+                dir.display()
+            )));
         }
-        let manifest = Manifest::read(dir)?
-            .ok_or_else(|| Error::bad_input(format!("{}: no {MANIFEST}; not a study folder", dir.display())))?;
+        let manifest = Manifest::read(dir)?.ok_or_else(|| {
+            Error::bad_input(format!(
+                "{}: no {MANIFEST}; not a study folder",
+                dir.display()
+            ))
+        })?;
         if let Some((first_dir, m)) = &first
             && let Some(why) = m.mismatch(&manifest)
         {
@@ -390,7 +443,13 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<(usize, usize)> {
                 Some((kept, from)) if !kept.same_results(&row) => {
                     return Err(Error::bad_input(format!(
                         "merge: run {} ({} {} {} spp seed {}) has different results in {} and {}",
-                        row.key, row.scene, row.sampler, row.spp, row.seed, from.display(), dir.display()
+                        row.key,
+                        row.scene,
+                        row.sampler,
+                        row.spp,
+                        row.seed,
+                        from.display(),
+                        dir.display()
                     )));
                 }
                 Some(_) => {}
@@ -407,8 +466,17 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<(usize, usize)> {
         return Err(Error::bad_input("merge: no input folders"));
     };
     manifest.shard = None;
-    if out.exists() && (!out.is_dir() || std::fs::read_dir(out).map_err(|e| Error::io(out, e))?.next().is_some()) {
-        return Err(Error::bad_input(format!("merge -o {}: must be a new or empty folder", out.display())));
+    if out.exists()
+        && (!out.is_dir()
+            || std::fs::read_dir(out)
+                .map_err(|e| Error::io(out, e))?
+                .next()
+                .is_some())
+    {
+        return Err(Error::bad_input(format!(
+            "merge -o {}: must be a new or empty folder",
+            out.display()
+        )));
     }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     manifest.write(out)?;
@@ -420,7 +488,10 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<(usize, usize)> {
         .collect();
     let mut merged: Vec<Row> = rows.into_values().map(|(r, _)| r).collect();
     if let Some(stray) = merged.iter().find(|r| !order.contains_key(&r.key)) {
-        return Err(Error::bad_input(format!("merge: row {} is not a run of the study", stray.key)));
+        return Err(Error::bad_input(format!(
+            "merge: row {} is not a run of the study",
+            stray.key
+        )));
     }
     merged.sort_by_key(|r| order[&r.key]);
     let mut log = results::ResultsLog::new(out, &manifest.study.metrics, Vec::new())?;
@@ -449,7 +520,8 @@ fn copy_missing_files(from: &Path, to: &Path) -> Result<()> {
     for entry in entries.flatten() {
         let source = entry.path();
         let name = entry.file_name();
-        let is_temp = name.to_string_lossy().starts_with('.') || name.to_string_lossy().ends_with(".partial");
+        let is_temp =
+            name.to_string_lossy().starts_with('.') || name.to_string_lossy().ends_with(".partial");
         let target = to.join(&name);
         if entry.file_type().is_ok_and(|t| t.is_file()) && !is_temp && !target.exists() {
             std::fs::copy(&source, &target).map_err(|e| Error::io(&target, e))?;
@@ -461,12 +533,19 @@ fn copy_missing_files(from: &Path, to: &Path) -> Result<()> {
 /// Writes the report of a finished study folder again (after a merge, or with a newer
 /// strata); refuses a folder whose runs are not all done.
 pub fn report_folder(dir: &Path) -> Result<()> {
-    let manifest = Manifest::read(dir)?
-        .ok_or_else(|| Error::bad_input(format!("{}: no {MANIFEST}; not a study folder", dir.display())))?;
+    let manifest = Manifest::read(dir)?.ok_or_else(|| {
+        Error::bad_input(format!(
+            "{}: no {MANIFEST}; not a study folder",
+            dir.display()
+        ))
+    })?;
     let rows = results::read_rows(dir, false)?;
     let runs = runs::runs(&manifest.study, &manifest.backend);
     let keys: std::collections::HashSet<&str> = rows.iter().map(|r| r.key.as_str()).collect();
-    let missing = runs.iter().filter(|r| !keys.contains(r.key.as_str())).count();
+    let missing = runs
+        .iter()
+        .filter(|r| !keys.contains(r.key.as_str()))
+        .count();
     if missing > 0 {
         return Err(Error::bad_input(format!(
             "{}: {missing} of {} runs are missing; finish the study (--resume) or merge all its shards first",

@@ -102,7 +102,12 @@ pub fn load_or_render(
         render_ms: rendered.stats.timings.total_ms,
         image,
     };
-    image_io::write_exr(&image_path, reference.image.width, reference.image.height, &reference.image.pixels)?;
+    image_io::write_exr(
+        &image_path,
+        reference.image.width,
+        reference.image.height,
+        &reference.image.pixels,
+    )?;
     let bytes = std::fs::read(&image_path).map_err(|e| Error::io(&image_path, e))?;
     let sidecar = Sidecar {
         key,
@@ -110,9 +115,12 @@ pub fn load_or_render(
         quantised_bpmse: reference.quantised_bpmse,
         render_ms: reference.render_ms,
     };
-    let json = serde_json::to_string_pretty(&sidecar).map_err(|e| Error::bad_input(e.to_string()))?;
+    let json =
+        serde_json::to_string_pretty(&sidecar).map_err(|e| Error::bad_input(e.to_string()))?;
     let side = sidecar_path(&image_path);
-    write_atomically(&side, |tmp| std::fs::write(tmp, json).map_err(|e| Error::io(tmp, e)))?;
+    write_atomically(&side, |tmp| {
+        std::fs::write(tmp, json).map_err(|e| Error::io(tmp, e))
+    })?;
     Ok(reference)
 }
 
@@ -141,7 +149,9 @@ fn load(image_path: &Path, key: &str) -> std::result::Result<Option<Reference>, 
 
 /// A loaded reference of an existing study folder (for reports), checked like the cache.
 pub fn load_existing(dir: &Path, study: &Study, index: usize, backend: &str) -> Option<Reference> {
-    load(&path(dir, study, index), &key(study, index, backend)).ok().flatten()
+    load(&path(dir, study, index), &key(study, index, backend))
+        .ok()
+        .flatten()
 }
 
 /// BPMSE of `image` against itself rounded to 8-bit sRGB.

@@ -44,9 +44,9 @@ pub fn mean_ci(values: &[f64]) -> (f64, Option<f64>) {
 /// Two-sided 95 % quantile of Student's t with `df` degrees of freedom.
 fn student_t95(df: usize) -> f64 {
     const T: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-        2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-        2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
     ];
     T.get(df.wrapping_sub(1)).copied().unwrap_or(1.96)
 }
@@ -77,6 +77,30 @@ pub fn time_to_quality(points: &[(u32, f64, f64)], target: f64) -> Option<(f64, 
     Some((lerp(a.0 as f64, b.0 as f64), lerp(a.2, b.2)))
 }
 
+/// Beyond the last level: the power laws through the last two points (error and time
+/// against spp), when the error still falls. (spp, time ms).
+pub fn extrapolate(points: &[(u32, f64, f64)], target: f64) -> Option<(f64, f64)> {
+    let [.., a, b] = points else { return None };
+    if !(b.0 > a.0 && b.1 < a.1 && b.1 > 0.0 && a.2 > 0.0 && b.2 > 0.0) {
+        return None;
+    }
+    let ln_spp = (b.0 as f64 / a.0 as f64).ln();
+    let error_slope = (b.1 / a.1).ln() / ln_spp;
+    let time_slope = (b.2 / a.2).ln() / ln_spp;
+    let spp = b.0 as f64 * (target / b.1).powf(1.0 / error_slope);
+    Some((spp, b.2 * (spp / b.0 as f64).powf(time_slope)))
+}
+
+fn duration(ms: f64) -> String {
+    if ms < 1000.0 {
+        format!("{ms:.0} ms")
+    } else if ms < 120_000.0 {
+        format!("{:.1} s", ms * 1e-3)
+    } else {
+        format!("{:.0} min", ms / 60_000.0)
+    }
+}
+
 struct Report<'a> {
     manifest: &'a Manifest,
     rows: &'a [Row],
@@ -88,12 +112,12 @@ struct Report<'a> {
 impl Report<'_> {
     fn heading(&mut self, text: &str) {
         let _ = write!(self.md, "\n## {text}\n\n");
-        let _ = write!(self.html, "<h2>{}</h2>\n", escape(text));
+        let _ = writeln!(self.html, "<h2>{}</h2>", escape(text));
     }
 
     fn para(&mut self, text: &str) {
         let _ = write!(self.md, "{text}\n\n");
-        let _ = write!(self.html, "<p>{}</p>\n", escape(text));
+        let _ = writeln!(self.html, "<p>{}</p>", escape(text));
     }
 
     fn table(&mut self, header: &[String], rows: &[Vec<String>]) {
@@ -120,7 +144,7 @@ impl Report<'_> {
 
     fn figure(&mut self, file: &str, svg: String) {
         let _ = write!(self.md, "![{file}]({FIGURES}/{file}.svg)\n\n");
-        let _ = write!(self.html, "<div class=\"fig\">{svg}</div>\n");
+        let _ = writeln!(self.html, "<div class=\"fig\">{svg}</div>");
         self.figures.push((format!("{file}.svg"), svg));
     }
 
@@ -138,8 +162,14 @@ impl Report<'_> {
         levels
     }
 
-    fn select<'r>(&'r self, scene: &'r str, sampler: &'r str) -> impl Iterator<Item = &'r Row> + 'r {
-        self.rows.iter().filter(move |r| r.scene == scene && r.sampler == sampler)
+    fn select<'r>(
+        &'r self,
+        scene: &'r str,
+        sampler: &'r str,
+    ) -> impl Iterator<Item = &'r Row> + 'r {
+        self.rows
+            .iter()
+            .filter(move |r| r.scene == scene && r.sampler == sampler)
     }
 
     /// A sampler's curve on a scene, over seeds, by spp.
@@ -147,13 +177,21 @@ impl Report<'_> {
         self.spp_levels()
             .into_iter()
             .filter_map(|spp| {
-                let runs: Vec<&Row> = self.select(scene, sampler).filter(|r| r.spp == spp).collect();
+                let runs: Vec<&Row> = self
+                    .select(scene, sampler)
+                    .filter(|r| r.spp == spp)
+                    .collect();
                 if runs.is_empty() {
                     return None;
                 }
                 let (bpmse, ci) = mean_ci(&runs.iter().map(|r| r.bpmse).collect::<Vec<_>>());
                 let time_ms = runs.iter().map(|r| r.time_ms()).sum::<f64>() / runs.len() as f64;
-                Some(Point { spp, bpmse, ci, time_ms })
+                Some(Point {
+                    spp,
+                    bpmse,
+                    ci,
+                    time_ms,
+                })
             })
             .collect()
     }
@@ -164,8 +202,14 @@ impl Report<'_> {
         for scene in self.scenes() {
             let rows: Vec<&Row> = self.rows.iter().filter(|r| r.scene == scene).collect();
             let values: Vec<f64> = rows.iter().map(|r| r.bpmse).collect();
-            for (r, n) in rows.iter().zip(normalise_per_scene(&values, NORMALISATION_C)) {
-                by_seed.entry((r.sampler.clone(), r.spp, r.seed)).or_default().push(n);
+            for (r, n) in rows
+                .iter()
+                .zip(normalise_per_scene(&values, NORMALISATION_C))
+            {
+                by_seed
+                    .entry((r.sampler.clone(), r.spp, r.seed))
+                    .or_default()
+                    .push(n);
             }
         }
         let mut out: BTreeMap<(String, u32), Vec<f64>> = BTreeMap::new();
@@ -179,7 +223,9 @@ impl Report<'_> {
 }
 
 fn escape(text: &str) -> String {
-    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 fn sci(v: f64) -> String {
@@ -207,9 +253,9 @@ pub fn write(dir: &Path, manifest: &Manifest, rows: &[Row]) -> Result<()> {
         .map(|i| reference::load_existing(dir, study, i, &manifest.backend))
         .collect();
     let _ = write!(r.md, "# Study `{}`\n\n", study.name);
-    let _ = write!(
+    let _ = writeln!(
         r.html,
-        "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>strata study {0}</title><style>body{{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}}table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #ccc;padding:2px 6px;font-size:90%}}.fig{{display:inline-block}}img{{image-rendering:pixelated}}</style></head><body><h1>Study <code>{0}</code></h1>\n",
+        "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>strata study {0}</title><style>body{{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}}table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #ccc;padding:2px 6px;font-size:90%}}.fig{{display:inline-block}}img{{image-rendering:pixelated}}</style></head><body><h1>Study <code>{0}</code></h1>",
         escape(&study.name)
     );
     summary(&mut r);
@@ -227,11 +273,15 @@ pub fn write(dir: &Path, manifest: &Manifest, rows: &[Row]) -> Result<()> {
     std::fs::create_dir_all(&figures).map_err(|e| Error::io(&figures, e))?;
     for (name, svg) in &r.figures {
         let path = figures.join(name);
-        write_atomically(&path, |tmp| std::fs::write(tmp, svg).map_err(|e| Error::io(tmp, e)))?;
+        write_atomically(&path, |tmp| {
+            std::fs::write(tmp, svg).map_err(|e| Error::io(tmp, e))
+        })?;
     }
     for (name, text) in [(MD, &r.md), (HTML, &r.html)] {
         let path = dir.join(name);
-        write_atomically(&path, |tmp| std::fs::write(tmp, text).map_err(|e| Error::io(tmp, e)))?;
+        write_atomically(&path, |tmp| {
+            std::fs::write(tmp, text).map_err(|e| Error::io(tmp, e))
+        })?;
     }
     Ok(())
 }
@@ -243,7 +293,7 @@ fn summary(r: &mut Report) {
     }
     let total = |f: fn(&Row) -> f64| r.rows.iter().map(f).sum::<f64>() * 1e-3;
     let text = format!(
-        "{} runs: {} scenes × {} samplers × spp {:?} × {} seeds, backend {}, references {} spp (padded stratified). Time in all: sample tables {:.1} s, renders {:.1} s, metrics {:.1} s. Error is BPMSE (RGB, CSF weights) unless named; time is sample-table generation plus render, per run.",
+        "{} runs: {} scenes × {} samplers × spp {:?} × {} seeds, backend {}, references {} spp (padded stratified). Time in all: sample tables {:.1} s, renders {:.1} s, pipeline compilation {:.1} s (once per pipeline variant), metrics {:.1} s. Error is BPMSE (RGB, CSF weights) unless named; time is sample-table generation plus render, per run, without pipeline compilation.",
         r.rows.len(),
         study.scenes.len(),
         study.samplers.len(),
@@ -253,6 +303,7 @@ fn summary(r: &mut Report) {
         study.reference.spp,
         total(|x| x.sample_ms),
         total(|x| x.render_ms),
+        total(|x| x.compile_ms),
         total(|x| x.metrics_ms),
     );
     r.para(&text);
@@ -270,12 +321,20 @@ fn error_curves(r: &mut Report) {
             let band = |x: &dyn Fn(&Point) -> f64| {
                 curve
                     .iter()
-                    .filter_map(|p| p.ci.map(|h| (x(p), (p.bpmse - h).max(p.bpmse * 0.05), p.bpmse + h)))
+                    .filter_map(|p| {
+                        p.ci.map(|h| (x(p), (p.bpmse - h).max(p.bpmse * 0.05), p.bpmse + h))
+                    })
                     .collect::<Vec<_>>()
             };
-            let mut t = Series::line(&sampler, curve.iter().map(|p| (p.time_ms, p.bpmse)).collect());
+            let mut t = Series::line(
+                &sampler,
+                curve.iter().map(|p| (p.time_ms, p.bpmse)).collect(),
+            );
             t.band = band(&|p| p.time_ms);
-            let mut s = Series::line(&sampler, curve.iter().map(|p| (p.spp as f64, p.bpmse)).collect());
+            let mut s = Series::line(
+                &sampler,
+                curve.iter().map(|p| (p.spp as f64, p.bpmse)).collect(),
+            );
             s.band = band(&|p| p.spp as f64);
             by_time.push(t);
             by_spp.push(s);
@@ -283,12 +342,28 @@ fn error_curves(r: &mut Report) {
         let title = format!("{scene}: error vs time");
         r.figure(
             &format!("{scene}-error-vs-time"),
-            plot(&Axes { title: &title, x: "time per run (ms)", y: "BPMSE", log: true }, &by_time),
+            plot(
+                &Axes {
+                    title: &title,
+                    x: "time per run (ms)",
+                    y: "BPMSE",
+                    log: true,
+                },
+                &by_time,
+            ),
         );
         let title = format!("{scene}: error vs spp");
         r.figure(
             &format!("{scene}-error-vs-spp"),
-            plot(&Axes { title: &title, x: "samples per pixel", y: "BPMSE", log: true }, &by_spp),
+            plot(
+                &Axes {
+                    title: &title,
+                    x: "samples per pixel",
+                    y: "BPMSE",
+                    log: true,
+                },
+                &by_spp,
+            ),
         );
     }
 }
@@ -297,8 +372,8 @@ fn time_to_quality_section(r: &mut Report, references: &[Option<reference::Refer
     r.heading("Time to quality");
     let fixed = r.manifest.study.report.target_bpmse;
     r.para(&match fixed {
-        Some(t) => format!("Time and spp each sampler needs to reach BPMSE {}, interpolated log–log between the measured levels.", sci(t)),
-        None => "Time and spp each sampler needs to reach the BPMSE of its scene's reference quantised to 8-bit sRGB (an error an 8-bit display shows anyway), interpolated log–log between the measured levels.".into(),
+        Some(t) => format!("Time and spp each sampler needs to reach BPMSE {}, interpolated log–log between the measured levels (beyond the last level: extrapolated along the last two).", sci(t)),
+        None => "Time and spp each sampler needs to reach the BPMSE of its scene's reference quantised to 8-bit sRGB (an error an 8-bit display shows anyway), interpolated log–log between the measured levels (beyond the last level: extrapolated along the last two).".into(),
     });
     let mut header = vec!["scene".to_string(), "target".to_string()];
     header.extend(r.samplers().iter().cloned());
@@ -312,14 +387,20 @@ fn time_to_quality_section(r: &mut Report, references: &[Option<reference::Refer
         };
         let mut row = vec![scene.clone(), sci(target)];
         for sampler in r.samplers().to_vec() {
-            let curve: Vec<(u32, f64, f64)> =
-                r.curve(&scene, &sampler).iter().map(|p| (p.spp, p.bpmse, p.time_ms)).collect();
+            let curve: Vec<(u32, f64, f64)> = r
+                .curve(&scene, &sampler)
+                .iter()
+                .map(|p| (p.spp, p.bpmse, p.time_ms))
+                .collect();
             row.push(match time_to_quality(&curve, target) {
-                Some((spp, ms)) => format!("{ms:.0} ms ({spp:.0} spp)"),
-                None => {
-                    let best = curve.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
-                    format!("not reached (best {})", sci(best))
-                }
+                Some((spp, ms)) => format!("{} ({spp:.0} spp)", duration(ms)),
+                None => match extrapolate(&curve, target) {
+                    Some((spp, ms)) => format!("≈ {} ({spp:.0} spp), extrapolated", duration(ms)),
+                    None => {
+                        let best = curve.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+                        format!("not reached (best {})", sci(best))
+                    }
+                },
             });
         }
         rows.push(row);
@@ -336,10 +417,12 @@ fn rankings(r: &mut Report) {
         let mut entries: Vec<(String, f64, Option<f64>)> = r
             .samplers()
             .iter()
-            .filter_map(|s| normalised.get(&(s.clone(), spp)).map(|v| {
-                let (m, ci) = mean_ci(v);
-                (s.clone(), m, ci)
-            }))
+            .filter_map(|s| {
+                normalised.get(&(s.clone(), spp)).map(|v| {
+                    let (m, ci) = mean_ci(v);
+                    (s.clone(), m, ci)
+                })
+            })
             .collect();
         entries.sort_by(|a, b| a.1.total_cmp(&b.1));
         let text: Vec<String> = entries
@@ -350,12 +433,20 @@ fn rankings(r: &mut Report) {
                     (Some(a), Some(b)) => m + a >= next.1 - b,
                     _ => false,
                 });
-                format!("{}. {s} {}{}", i + 1, with_ci(*m, *ci), if tied { " ≈" } else { "" })
+                format!(
+                    "{}. {s} {}{}",
+                    i + 1,
+                    with_ci(*m, *ci),
+                    if tied { " ≈" } else { "" }
+                )
             })
             .collect();
         rows.push(vec![spp.to_string(), text.join("; ")]);
     }
-    r.table(&["spp".into(), "ranking (mean normalised BPMSE)".into()], &rows);
+    r.table(
+        &["spp".into(), "ranking (mean normalised BPMSE)".into()],
+        &rows,
+    );
     let series: Vec<Series> = r
         .samplers()
         .iter()
@@ -363,14 +454,26 @@ fn rankings(r: &mut Report) {
             let pts = r
                 .spp_levels()
                 .into_iter()
-                .filter_map(|spp| normalised.get(&(s.clone(), spp)).map(|v| (spp as f64, mean_ci(v).0)))
+                .filter_map(|spp| {
+                    normalised
+                        .get(&(s.clone(), spp))
+                        .map(|v| (spp as f64, mean_ci(v).0))
+                })
                 .collect();
             Series::line(s, pts)
         })
         .collect();
     r.figure(
         "normalised-bpmse",
-        plot(&Axes { title: "mean normalised BPMSE over scenes", x: "samples per pixel", y: "normalised BPMSE", log: false }, &series),
+        plot(
+            &Axes {
+                title: "mean normalised BPMSE over scenes",
+                x: "samples per pixel",
+                y: "normalised BPMSE",
+                log: false,
+            },
+            &series,
+        ),
     );
     r.heading("Per-scene rankings");
     let mut rows = Vec::new();
@@ -380,26 +483,48 @@ fn rankings(r: &mut Report) {
             let mut entries: Vec<(String, f64)> = r
                 .samplers()
                 .iter()
-                .filter_map(|s| r.curve(scene, s).into_iter().find(|p| p.spp == spp).map(|p| (s.clone(), p.bpmse)))
+                .filter_map(|s| {
+                    r.curve(scene, s)
+                        .into_iter()
+                        .find(|p| p.spp == spp)
+                        .map(|p| (s.clone(), p.bpmse))
+                })
                 .collect();
             entries.sort_by(|a, b| a.1.total_cmp(&b.1));
-            let order: Vec<String> = entries.iter().map(|(s, v)| format!("{s} {}", sci(*v))).collect();
+            let order: Vec<String> = entries
+                .iter()
+                .map(|(s, v)| format!("{s} {}", sci(*v)))
+                .collect();
             rows.push(vec![scene.clone(), spp.to_string(), order.join(" < ")]);
         }
     }
-    r.table(&["scene".into(), "spp".into(), "samplers by mean BPMSE".into()], &rows);
+    r.table(
+        &[
+            "scene".into(),
+            "spp".into(),
+            "samplers by mean BPMSE".into(),
+        ],
+        &rows,
+    );
 }
 
 /// Mean RGB/mono BPMSE ratio over the runs.
 fn rgb_mono_ratio(rows: &[&Row]) -> f64 {
-    let ratios: Vec<f64> = rows.iter().filter(|r| r.mono_bpmse > 0.0).map(|r| r.bpmse / r.mono_bpmse).collect();
+    let ratios: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.mono_bpmse > 0.0)
+        .map(|r| r.bpmse / r.mono_bpmse)
+        .collect();
     ratios.iter().sum::<f64>() / ratios.len().max(1) as f64
 }
 
 fn ratio_and_correlations(r: &mut Report) {
     r.heading("RGB against luminance BPMSE");
     let all: Vec<&Row> = r.rows.iter().collect();
-    let mut rows = vec![vec!["all runs".to_string(), format!("{:.3}", rgb_mono_ratio(&all))]];
+    let mut rows = vec![vec![
+        "all runs".to_string(),
+        format!("{:.3}", rgb_mono_ratio(&all)),
+    ]];
     for s in r.samplers() {
         let runs: Vec<&Row> = r.rows.iter().filter(|x| &x.sampler == s).collect();
         rows.push(vec![s.clone(), format!("{:.3}", rgb_mono_ratio(&runs))]);
@@ -409,8 +534,14 @@ fn ratio_and_correlations(r: &mut Report) {
     r.para("Over all runs. SSIM-family metrics rise as error falls, so their correlations are negative.");
     let bpmse: Vec<f64> = r.rows.iter().map(|x| x.bpmse).collect();
     let mut columns: Vec<(String, Vec<f64>)> = vec![
-        ("mono-bpmse".into(), r.rows.iter().map(|x| x.mono_bpmse).collect()),
-        ("bpmse (evolved weights)".into(), r.rows.iter().map(|x| x.bpmse_evolved).collect()),
+        (
+            "mono-bpmse".into(),
+            r.rows.iter().map(|x| x.mono_bpmse).collect(),
+        ),
+        (
+            "bpmse (evolved weights)".into(),
+            r.rows.iter().map(|x| x.bpmse_evolved).collect(),
+        ),
     ];
     for m in &r.manifest.study.metrics {
         let values: Option<Vec<f64>> = r.rows.iter().map(|x| x.metrics.get(m).copied()).collect();
@@ -429,14 +560,26 @@ fn ratio_and_correlations(r: &mut Report) {
             ]
         })
         .collect();
-    r.table(&["metric".into(), "Spearman ρ".into(), "Kendall τ-b".into(), "Pearson r".into()], &rows);
+    r.table(
+        &[
+            "metric".into(),
+            "Spearman ρ".into(),
+            "Kendall τ-b".into(),
+            "Pearson r".into(),
+        ],
+        &rows,
+    );
 }
 
 /// Fig. 6.5: per tile width, Spearman's ρ between tile star discrepancy and mean normalised
 /// BPMSE over (sampler, spp) points; returns (tile, ρ) for the findings.
 fn discrepancy_section(r: &mut Report) -> Vec<(u32, f64)> {
     let max_spp = r.manifest.study.report.discrepancy_max_spp;
-    let levels: Vec<u32> = r.spp_levels().into_iter().filter(|&s| s <= max_spp).collect();
+    let levels: Vec<u32> = r
+        .spp_levels()
+        .into_iter()
+        .filter(|&s| s <= max_spp)
+        .collect();
     if levels.is_empty() {
         return Vec::new();
     }
@@ -448,9 +591,13 @@ fn discrepancy_section(r: &mut Report) -> Vec<(u32, f64)> {
     let seed = r.manifest.study.seeds[0];
     let mut points: Vec<(String, u32, [f64; 4])> = Vec::new();
     for s in r.samplers().to_vec() {
-        let Ok(kind) = s.parse::<SamplerKind>() else { continue };
+        let Ok(kind) = s.parse::<SamplerKind>() else {
+            continue;
+        };
         for &spp in &levels {
-            let Ok(source) = SampleSource::new(kind, spp, seed, &NoProgress) else { continue };
+            let Ok(source) = SampleSource::new(kind, spp, seed, &NoProgress) else {
+                continue;
+            };
             let mut d = [0.0; 4];
             for (k, slot) in d.iter_mut().enumerate() {
                 let values = tile_discrepancies(&source, spp, k as u32 + 1, DISCREPANCY_TILES);
@@ -468,7 +615,11 @@ fn discrepancy_section(r: &mut Report) -> Vec<(u32, f64)> {
     }
     let quality: Vec<f64> = points
         .iter()
-        .map(|(s, spp, _)| normalised.get(&(s.clone(), *spp)).map_or(f64::NAN, |v| mean_ci(v).0))
+        .map(|(s, spp, _)| {
+            normalised
+                .get(&(s.clone(), *spp))
+                .map_or(f64::NAN, |v| mean_ci(v).0)
+        })
         .collect();
     let mut rows = Vec::new();
     let mut rho = Vec::new();
@@ -483,7 +634,15 @@ fn discrepancy_section(r: &mut Report) -> Vec<(u32, f64)> {
             format!("{:.3}", pearson(&d, &quality)),
         ]);
     }
-    r.table(&["tile".into(), "Spearman ρ".into(), "Kendall τ-b".into(), "Pearson r".into()], &rows);
+    r.table(
+        &[
+            "tile".into(),
+            "Spearman ρ".into(),
+            "Kendall τ-b".into(),
+            "Pearson r".into(),
+        ],
+        &rows,
+    );
     let series: Vec<Series> = r
         .samplers()
         .iter()
@@ -503,7 +662,15 @@ fn discrepancy_section(r: &mut Report) -> Vec<(u32, f64)> {
         .collect();
     r.figure(
         "discrepancy-2x2",
-        plot(&Axes { title: "2×2-pixel tile star discrepancy vs mean normalised BPMSE", x: "star discrepancy", y: "normalised BPMSE", log: false }, &series),
+        plot(
+            &Axes {
+                title: "2×2-pixel tile star discrepancy vs mean normalised BPMSE",
+                x: "star discrepancy",
+                y: "normalised BPMSE",
+                log: false,
+            },
+            &series,
+        ),
     );
     rho
 }
@@ -518,14 +685,23 @@ fn dither_section(r: &mut Report, references: &[Option<reference::Reference>]) {
     let mut rows = Vec::new();
     let scenes: Vec<(usize, String)> = r.scenes().map(String::from).enumerate().collect();
     for (i, scene) in scenes {
-        let Some(reference) = &references[i] else { continue };
+        let Some(reference) = &references[i] else {
+            continue;
+        };
         for spp in r.spp_levels() {
             let dithered = dither::dither(&reference.image, spp + 1, DitherMethod::Ostromoukhov, 0);
-            let Ok(value) = bpmse::bpmse(&reference.image, &dithered, &csf, ColourMode::Rgb) else { continue };
+            let Ok(value) = bpmse::bpmse(&reference.image, &dithered, &csf, ColourMode::Rgb) else {
+                continue;
+            };
             let best = r
                 .samplers()
                 .iter()
-                .filter_map(|s| r.curve(&scene, s).into_iter().find(|p| p.spp == spp).map(|p| (s.clone(), p.bpmse)))
+                .filter_map(|s| {
+                    r.curve(&scene, s)
+                        .into_iter()
+                        .find(|p| p.spp == spp)
+                        .map(|p| (s.clone(), p.bpmse))
+                })
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             rows.push(vec![
                 scene.clone(),
@@ -535,18 +711,39 @@ fn dither_section(r: &mut Report, references: &[Option<reference::Reference>]) {
             ]);
         }
     }
-    r.table(&["scene".into(), "spp".into(), "dithered BPMSE".into(), "best sampler".into()], &rows);
+    r.table(
+        &[
+            "scene".into(),
+            "spp".into(),
+            "dithered BPMSE".into(),
+            "best sampler".into(),
+        ],
+        &rows,
+    );
 }
 
 fn crops(r: &mut Report, dir: &Path) {
     let spp = r.manifest.study.crop_spp();
-    r.heading(&format!("Crops at {spp} spp, first seed: reference, each render and its BPMSE heatmap"));
+    r.heading(&format!(
+        "Crops at {spp} spp, first seed: reference, each render and its BPMSE heatmap"
+    ));
     let scenes: Vec<String> = r.scenes().map(String::from).collect();
     for scene in &scenes {
-        let _ = write!(r.md, "**{scene}**: ![reference](crops/{scene}-reference.png)");
-        let _ = write!(r.html, "<h3>{}</h3><table><tr><td>reference<br>{}</td>", escape(scene), embed_png(&super::crop_path(dir, scene, "reference")));
+        let _ = write!(
+            r.md,
+            "**{scene}**: ![reference](crops/{scene}-reference.png)"
+        );
+        let _ = write!(
+            r.html,
+            "<h3>{}</h3><table><tr><td>reference<br>{}</td>",
+            escape(scene),
+            embed_png(&super::crop_path(dir, scene, "reference"))
+        );
         for s in r.samplers().to_vec() {
-            let _ = write!(r.md, " {s}: ![{s}](crops/{scene}-{s}.png) ![{s} heatmap](crops/{scene}-{s}-heatmap.png)");
+            let _ = write!(
+                r.md,
+                " {s}: ![{s}](crops/{scene}-{s}.png) ![{s} heatmap](crops/{scene}-{s}-heatmap.png)"
+            );
             let _ = write!(
                 r.html,
                 "<td>{}<br>{}<br>{}</td>",
@@ -571,9 +768,16 @@ fn base64(bytes: &[u8]) -> String {
     const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
     for chunk in bytes.chunks(3) {
-        let n = chunk.iter().enumerate().fold(0u32, |n, (i, &b)| n | (b as u32) << (16 - 8 * i));
+        let n = chunk
+            .iter()
+            .enumerate()
+            .fold(0u32, |n, (i, &b)| n | (b as u32) << (16 - 8 * i));
         for i in 0..4 {
-            out.push(if i <= chunk.len() { ALPHABET[(n >> (18 - 6 * i) & 63) as usize] as char } else { '=' });
+            out.push(if i <= chunk.len() {
+                ALPHABET[(n >> (18 - 6 * i) & 63) as usize] as char
+            } else {
+                '='
+            });
         }
     }
     out
@@ -603,7 +807,16 @@ fn weight_fit(r: &mut Report) {
     let (evolved, _) = weights::evolve(&pairs, fitted, 2000, 0);
     let correlation = |w: &[f64; 6], second: bool| {
         let values: Vec<f64> = pairs.iter().map(|p| p.bands.weighted(w)).collect();
-        let scores: Vec<f64> = pairs.iter().map(|p| if second { p.second_score.unwrap_or(0.0) } else { p.score }).collect();
+        let scores: Vec<f64> = pairs
+            .iter()
+            .map(|p| {
+                if second {
+                    p.second_score.unwrap_or(0.0)
+                } else {
+                    p.score
+                }
+            })
+            .collect();
         spearman(&values, &scores).abs()
     };
     let rows: Vec<Vec<String>> = [
@@ -618,12 +831,23 @@ fn weight_fit(r: &mut Report) {
             name,
             format!("{:.4}", correlation(&w, false)),
             format!("{:.4}", correlation(&w, true)),
-            w.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(", "),
+            w.iter()
+                .map(|v| format!("{v:.3}"))
+                .collect::<Vec<_>>()
+                .join(", "),
         ]
     })
     .collect();
     r.para(&format!("{} runs; luminance BPMSE; fitness 5·|ρ_s(FLIP)| + |ρ_s(MS-SSIM)|, f0 searched over 3–5 cycles/degree by 0.01, then 2000 hill-climbing steps.", pairs.len()));
-    r.table(&["weights".into(), "|ρ_s| FLIP".into(), "|ρ_s| MS-SSIM".into(), "w1…w6".into()], &rows);
+    r.table(
+        &[
+            "weights".into(),
+            "|ρ_s| FLIP".into(),
+            "|ρ_s| MS-SSIM".into(),
+            "w1…w6".into(),
+        ],
+        &rows,
+    );
 }
 
 fn findings(r: &mut Report, discrepancy: Vec<(u32, f64)>) {
@@ -635,7 +859,11 @@ fn findings(r: &mut Report, discrepancy: Vec<(u32, f64)>) {
         let mut e: Vec<(String, f64)> = r
             .samplers()
             .iter()
-            .filter_map(|s| normalised.get(&(s.clone(), spp)).map(|v| (s.clone(), mean_ci(v).0)))
+            .filter_map(|s| {
+                normalised
+                    .get(&(s.clone(), spp))
+                    .map(|v| (s.clone(), mean_ci(v).0))
+            })
             .collect();
         e.sort_by(|a, b| a.1.total_cmp(&b.1));
         e.into_iter().map(|x| x.0).collect()
@@ -643,7 +871,10 @@ fn findings(r: &mut Report, discrepancy: Vec<(u32, f64)>) {
     let rank = |spp: u32, s: &str| order(spp).iter().position(|x| x == s).map(|i| i + 1);
     let has = |s: &str| r.samplers().iter().any(|x| x == s);
     let show_rank = |s: &str| match (rank(low, s), rank(high, s)) {
-        (Some(a), Some(b)) => format!("{s}: rank {a} at {low} spp, {b} at {high} spp of {}", r.samplers().len()),
+        (Some(a), Some(b)) => format!(
+            "{s}: rank {a} at {low} spp, {b} at {high} spp of {}",
+            r.samplers().len()
+        ),
         _ => format!("{s}: not in this study"),
     };
     let mut rows = Vec::new();
@@ -653,14 +884,24 @@ fn findings(r: &mut Report, discrepancy: Vec<(u32, f64)>) {
         format!("best at {low} spp: {best_low}"),
         verdict(has("hwlds"), best_low == "hwlds"),
     ]);
-    let catch_up = ["latin", "stratified"].iter().filter(|s| has(s)).all(|s| match (rank(high, s), rank(high, "hwlds")) {
-        (Some(a), Some(b)) => a < b,
-        _ => false,
+    let catch_up = ["latin", "stratified"].iter().filter(|s| has(s)).all(|s| {
+        match (rank(high, s), rank(high, "hwlds")) {
+            (Some(a), Some(b)) => a < b,
+            _ => false,
+        }
     });
     rows.push(vec![
         "Latin hypercube and padded stratified catch up with HWLDS around 256 spp".into(),
-        format!("{}; {}; {}", show_rank("latin"), show_rank("stratified"), show_rank("hwlds")),
-        verdict(has("hwlds") && (has("latin") || has("stratified")), catch_up),
+        format!(
+            "{}; {}; {}",
+            show_rank("latin"),
+            show_rank("stratified"),
+            show_rank("hwlds")
+        ),
+        verdict(
+            has("hwlds") && (has("latin") || has("stratified")),
+            catch_up,
+        ),
     ]);
     let bc_falls = match (rank(low, "best-candidate"), rank(high, "best-candidate")) {
         (Some(a), Some(b)) => b > a,
@@ -678,35 +919,55 @@ fn findings(r: &mut Report, discrepancy: Vec<(u32, f64)>) {
         format!("{ratio:.2}"),
         verdict(true, (1.3..=1.7).contains(&ratio)),
     ]);
-    let best_tile = discrepancy.iter().max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
+    let best_tile = discrepancy
+        .iter()
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
     rows.push(vec![
         "2×2-pixel tiles give the best discrepancy–BPMSE correlation".into(),
-        best_tile.map_or("not measured".into(), |(k, rho)| format!("best: {k}×{k} (ρ {rho:.3})")),
+        best_tile.map_or("not measured".into(), |(k, rho)| {
+            format!("best: {k}×{k} (ρ {rho:.3})")
+        }),
         verdict(best_tile.is_some(), best_tile.is_some_and(|t| t.0 == 2)),
     ]);
     for modern in ["sobol-owen", "zsobol", "pmj02", "halton"] {
         if has(modern) {
-            rows.push(vec![format!("where {modern} ranks (not in the study)"), show_rank(modern), "new".into()]);
+            rows.push(vec![
+                format!("where {modern} ranks (not in the study)"),
+                show_rank(modern),
+                "new".into(),
+            ]);
         }
     }
-    r.table(&["the study found".into(), "here".into(), "agrees?".into()], &rows);
+    r.table(
+        &["the study found".into(), "here".into(), "agrees?".into()],
+        &rows,
+    );
     let study = &r.manifest.study;
     let mut caveats = Vec::new();
     if high < 256 {
         caveats.push(format!("spp stops at {high}, where the study went to 256: trends the study saw at high spp may not show yet"));
     }
     if study.seeds.len() < 3 {
-        caveats.push(format!("{} seed(s): rank differences without a confidence interval may be noise", study.seeds.len()));
+        caveats.push(format!(
+            "{} seed(s): rank differences without a confidence interval may be noise",
+            study.seeds.len()
+        ));
     }
     let small = study.scenes.iter().any(|s| s.size[0] < 512);
     if small {
         caveats.push("images narrower than 512 pixels: the study measured at 1024 wide, and BPMSE's coarse bands see less of a small image".into());
     }
     if study.scenes.len() < 10 {
-        caveats.push(format!("{} of the study's 20 scenes: averages over scenes weigh these alone", study.scenes.len()));
+        caveats.push(format!(
+            "{} of the study's 20 scenes: averages over scenes weigh these alone",
+            study.scenes.len()
+        ));
     }
     if !caveats.is_empty() {
-        let text = format!("Where these results can differ from the study's: {}.", caveats.join("; "));
+        let text = format!(
+            "Where these results can differ from the study's: {}.",
+            caveats.join("; ")
+        );
         r.para(&text);
     }
 }
@@ -732,6 +993,12 @@ mod tests {
         assert!((ms - 20.0 * 2f64.sqrt()).abs() < 1e-9, "{ms}");
         assert_eq!(time_to_quality(&curve, 0.5), Some((1.0, 10.0)));
         assert_eq!(time_to_quality(&curve, 0.01), None);
+        // Error ∝ spp^-½ and time ∝ spp^½ from the last two levels: 0.01 needs 16·100 spp.
+        let (spp, ms) = extrapolate(&curve, 0.01).expect("falling");
+        assert!(
+            (spp - 1600.0).abs() < 1e-6 && (ms - 400.0).abs() < 1e-6,
+            "{spp} {ms}"
+        );
     }
 
     #[test]
@@ -745,7 +1012,13 @@ mod tests {
 
     #[test]
     fn base64_matches_rfc_4648() {
-        for (text, code) in [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foobar", "Zm9vYmFy")] {
+        for (text, code) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foobar", "Zm9vYmFy"),
+        ] {
             assert_eq!(base64(text.as_bytes()), code);
         }
     }

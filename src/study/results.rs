@@ -40,9 +40,12 @@ pub struct Row {
     pub metrics: BTreeMap<String, f64>,
     pub sample_tests: u64,
     pub hits: u64,
-    /// Sample table generation (or cache load), the render without it, and all metrics.
+    /// Sample table generation (or cache load), the render without it and without
+    /// pipeline compilation (paid once per pipeline variant, not per image: kept apart in
+    /// `compile_ms`), and all metrics.
     pub sample_ms: f64,
     pub render_ms: f64,
+    pub compile_ms: f64,
     pub metrics_ms: f64,
 }
 
@@ -52,6 +55,7 @@ impl Row {
         let strip = |r: &Row| Row {
             sample_ms: 0.0,
             render_ms: 0.0,
+            compile_ms: 0.0,
             metrics_ms: 0.0,
             ..r.clone()
         };
@@ -155,7 +159,7 @@ pub fn write_csv(path: &Path, metrics: &[String], rows: &[Row]) -> Result<()> {
     for m in metrics {
         text += &format!(",{m}");
     }
-    text += ",sample_tests,hits,sample_ms,render_ms,metrics_ms\n";
+    text += ",sample_tests,hits,sample_ms,render_ms,compile_ms,metrics_ms\n";
     for r in rows {
         text += &format!(
             "{},{},{},{},{},{},{},{},{},{},{},{}",
@@ -179,8 +183,8 @@ pub fn write_csv(path: &Path, metrics: &[String], rows: &[Row]) -> Result<()> {
             text += &r.metrics.get(m).map_or(",".into(), |v| format!(",{v}"));
         }
         text += &format!(
-            ",{},{},{:.3},{:.3},{:.3}\n",
-            r.sample_tests, r.hits, r.sample_ms, r.render_ms, r.metrics_ms
+            ",{},{},{:.3},{:.3},{:.3},{:.3}\n",
+            r.sample_tests, r.hits, r.sample_ms, r.render_ms, r.compile_ms, r.metrics_ms
         );
     }
     write_atomically(path, |tmp| {
@@ -221,6 +225,7 @@ mod tests {
             hits: 5,
             sample_ms: 1.0,
             render_ms: 2.0,
+            compile_ms: 0.5,
             metrics_ms: 3.0,
         }
     }
@@ -237,13 +242,28 @@ mod tests {
         text += "{\"key\":\"3\",\"sce";
         std::fs::write(&path, &text).expect("write");
         let rows = read_rows(dir.path(), true).expect("rows");
-        assert_eq!(rows, vec![row("1"), row("2")], "round trip, partial row dropped");
-        assert!(std::fs::read_to_string(&path).expect("read").ends_with("}\n"));
+        assert_eq!(
+            rows,
+            vec![row("1"), row("2")],
+            "round trip, partial row dropped"
+        );
+        assert!(
+            std::fs::read_to_string(&path)
+                .expect("read")
+                .ends_with("}\n")
+        );
         let csv = std::fs::read_to_string(dir.path().join(CSV)).expect("csv");
         assert_eq!(csv.lines().count(), 3);
-        assert!(csv.lines().nth(1).expect("row").contains(",\"a,b\",random,4,"));
+        assert!(
+            csv.lines()
+                .nth(1)
+                .expect("row")
+                .contains(",\"a,b\",random,4,")
+        );
         std::fs::write(&path, "{}\n").expect("write");
-        let error = read_rows(dir.path(), false).expect_err("damaged").to_string();
+        let error = read_rows(dir.path(), false)
+            .expect_err("damaged")
+            .to_string();
         assert!(error.contains("line 1: not a result row"), "{error}");
     }
 

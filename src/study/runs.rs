@@ -75,7 +75,8 @@ impl std::str::FromStr for Shard {
             ))
         };
         let (k, n) = text.split_once('/').ok_or_else(bad)?;
-        let (index, count): (u32, u32) = (k.parse().map_err(|_| bad())?, n.parse().map_err(|_| bad())?);
+        let (index, count): (u32, u32) =
+            (k.parse().map_err(|_| bad())?, n.parse().map_err(|_| bad())?);
         if index == 0 || index > count || count > 10_000 {
             return Err(bad());
         }
@@ -160,7 +161,10 @@ mod tests {
 
     #[test]
     fn shard_syntax_is_checked() {
-        assert_eq!("2/8".parse::<Shard>().ok(), Some(Shard { index: 2, count: 8 }));
+        assert_eq!(
+            "2/8".parse::<Shard>().ok(),
+            Some(Shard { index: 2, count: 8 })
+        );
         for bad in ["0/3", "4/3", "3", "a/b", "1/0"] {
             assert!(bad.parse::<Shard>().is_err(), "{bad}");
         }

@@ -153,7 +153,8 @@ impl Study {
     }
 
     fn from_file(file: StudyFile, name: &str, base: &Path, file_name: &str) -> Result<Self> {
-        let fail = |field: &str, why: String| Error::bad_input(format!("{file_name}: {field}: {why}"));
+        let fail =
+            |field: &str, why: String| Error::bad_input(format!("{file_name}: {field}: {why}"));
         for (field, empty) in [
             ("scenes", file.scenes.is_empty()),
             ("samplers", file.samplers.is_empty()),
@@ -161,7 +162,10 @@ impl Study {
             ("seeds", file.seeds.is_empty()),
         ] {
             if empty {
-                return Err(fail(field, "the list is empty; a study needs at least one".into()));
+                return Err(fail(
+                    field,
+                    "the list is empty; a study needs at least one".into(),
+                ));
             }
         }
         for sampler in &file.samplers {
@@ -170,7 +174,10 @@ impl Study {
                 .map_err(|e| fail("samplers", e.to_string()))?;
         }
         if let Some(&bad) = file.spp.iter().find(|&&s| s == 0 || s > MAX_SPP) {
-            return Err(fail("spp", format!("{bad}: each level must be in 1..={MAX_SPP}")));
+            return Err(fail(
+                "spp",
+                format!("{bad}: each level must be in 1..={MAX_SPP}"),
+            ));
         }
         if !(1..=MAX_SPP).contains(&file.reference.spp) {
             return Err(fail(
@@ -192,12 +199,18 @@ impl Study {
         if let Some(target) = file.report.target_bpmse
             && !(target.is_finite() && target > 0.0)
         {
-            return Err(fail("report.target_bpmse", format!("{target}: must be a positive number")));
+            return Err(fail(
+                "report.target_bpmse",
+                format!("{target}: must be a positive number"),
+            ));
         }
         if let Some(crop) = file.report.crop_spp
             && !file.spp.contains(&crop)
         {
-            return Err(fail("report.crop_spp", format!("{crop} is not one of the spp levels")));
+            return Err(fail(
+                "report.crop_spp",
+                format!("{crop} is not one of the spp levels"),
+            ));
         }
         if file.width == Some(0) {
             return Err(fail("width", "0: must be at least 1 pixel".into()));
@@ -216,7 +229,10 @@ impl Study {
         if file.seeds.contains(&file.reference.seed) {
             return Err(fail(
                 "reference.seed",
-                format!("{} is also a run seed: runs would share the reference's samples", file.reference.seed),
+                format!(
+                    "{} is also a run seed: runs would share the reference's samples",
+                    file.reference.seed
+                ),
             ));
         }
         let metrics = match file.metrics {
@@ -254,16 +270,25 @@ impl Study {
             if size[0] as u64 * size[1] as u64 > MAX_PIXELS {
                 return Err(fail(
                     "width",
-                    format!("{}×{} for {}: more than {MAX_PIXELS} pixels", size[0], size[1], scene.name),
+                    format!(
+                        "{}×{} for {}: more than {MAX_PIXELS} pixels",
+                        size[0], size[1], scene.name
+                    ),
                 ));
             }
             if scenes.iter().any(|s: &StudyScene| s.name == scene.name) {
-                return Err(fail("scenes", format!("two scenes are named '{}'", scene.name)));
+                return Err(fail(
+                    "scenes",
+                    format!("two scenes are named '{}'", scene.name),
+                ));
             }
             scenes.push(StudyScene {
                 name: scene.name,
                 path,
-                fingerprint: format!("{:016x}", crate::checkpoint::fingerprint([bytes.as_slice()])),
+                fingerprint: format!(
+                    "{:016x}",
+                    crate::checkpoint::fingerprint([bytes.as_slice()])
+                ),
                 size,
             });
         }
@@ -272,7 +297,10 @@ impl Study {
             * file.spp.len() as u64
             * file.seeds.len() as u64;
         if runs > MAX_RUNS {
-            return Err(fail("scenes", format!("{runs} runs in all: more than {MAX_RUNS}")));
+            return Err(fail(
+                "scenes",
+                format!("{runs} runs in all: more than {MAX_RUNS}"),
+            ));
         }
         Ok(Self {
             name: name.into(),
@@ -292,7 +320,12 @@ impl Study {
         self.report.crop_spp.unwrap_or_else(|| {
             let mut levels = self.spp.clone();
             levels.sort_unstable();
-            levels.iter().rev().copied().find(|&s| s <= 16).unwrap_or(levels[0])
+            levels
+                .iter()
+                .rev()
+                .copied()
+                .find(|&s| s <= 16)
+                .unwrap_or(levels[0])
         })
     }
 
@@ -343,18 +376,48 @@ mod tests {
     #[test]
     fn bad_studies_name_the_field_and_value() {
         for (edit, expected) in [
-            (GOOD.replace("spp = [1, 4]", "spp = []"), "spp: the list is empty"),
-            (GOOD.replace("\"hwlds\"", "\"hwldz\""), "unknown sampler 'hwldz'"),
+            (
+                GOOD.replace("spp = [1, 4]", "spp = []"),
+                "spp: the list is empty",
+            ),
+            (
+                GOOD.replace("\"hwlds\"", "\"hwldz\""),
+                "unknown sampler 'hwldz'",
+            ),
             (GOOD.replace("spp = [1, 4]", "spp = [1, 0]"), "spp: 0"),
-            (GOOD.replace("spp = [1, 4]", "spp = [4, 4]"), "4 is listed twice"),
-            (GOOD.replace("width = 128", "width = 128\nmetrics = [\"psnr\", \"lpips\"]"), "unknown metric 'lpips'"),
-            (GOOD.replace("width = 128", "widht = 128"), "unknown field `widht`"),
-            (GOOD.replace("01-billboard-motion", "99-missing"), "99-missing.toml"),
-            (GOOD.replace("width = 128", "width = 128\n[reference]\nspp = 4"), "reference.spp: 4 is not above"),
-            (GOOD.replace("seeds = [0]", "seeds = [0]\n[reference]\nseed = 0"), "reference.seed: 0 is also a run seed"),
+            (
+                GOOD.replace("spp = [1, 4]", "spp = [4, 4]"),
+                "4 is listed twice",
+            ),
+            (
+                GOOD.replace(
+                    "width = 128",
+                    "width = 128\nmetrics = [\"psnr\", \"lpips\"]",
+                ),
+                "unknown metric 'lpips'",
+            ),
+            (
+                GOOD.replace("width = 128", "widht = 128"),
+                "unknown field `widht`",
+            ),
+            (
+                GOOD.replace("01-billboard-motion", "99-missing"),
+                "99-missing.toml",
+            ),
+            (
+                GOOD.replace("width = 128", "width = 128\n[reference]\nspp = 4"),
+                "reference.spp: 4 is not above",
+            ),
+            (
+                GOOD.replace("width = 128", "width = 128\n[reference]\nseed = 0"),
+                "reference.seed: 0 is also a run seed",
+            ),
         ] {
             let error = parse(&edit).expect_err(expected).to_string();
-            assert!(error.contains(expected), "{error:?} should contain {expected:?}");
+            assert!(
+                error.contains(expected),
+                "{error:?} should contain {expected:?}"
+            );
         }
     }
 }
