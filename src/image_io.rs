@@ -252,9 +252,33 @@ pub fn write_exr(path: &Path, width: u32, height: u32, pixels: &[[f32; 3]]) -> R
     })
 }
 
-/// Reads an RGB(A) EXR as linear RGB.
+/// Largest image strata reads: 2^28 pixels (16384 × 16384, 3 GiB as f32 RGB).
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
+/// Pixels an EXR may claim per byte of file: beyond what its compressions reach on any
+/// content (zlib's limit is ≈ 1032:1 on 2-byte channels), so a header claiming more is lying.
+const MAX_EXR_PIXELS_PER_BYTE: u64 = 1024;
+
+/// Reads an RGB(A) EXR as linear RGB. The size in the header is checked against
+/// [`MAX_IMAGE_PIXELS`] and the file's length before anything is allocated.
 pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
     use exr::prelude::read_first_rgba_layer_from_file;
+    let bad = |why: String| Error::bad_input(format!("{}: cannot read EXR: {why}", path.display()));
+    let file_bytes = std::fs::metadata(path)
+        .map_err(|e| Error::io(path, e))?
+        .len();
+    let meta = exr::meta::MetaData::read_from_file(path, false).map_err(|e| bad(e.to_string()))?;
+    for header in &meta.headers {
+        let size = header.layer_size;
+        let pixels = size.width() as u64 * size.height() as u64;
+        if pixels > MAX_IMAGE_PIXELS || pixels > file_bytes.saturating_mul(MAX_EXR_PIXELS_PER_BYTE)
+        {
+            return Err(bad(format!(
+                "the header claims {}×{} pixels, too many for a {file_bytes}-byte file (at most {MAX_IMAGE_PIXELS} pixels, {MAX_EXR_PIXELS_PER_BYTE} per byte)",
+                size.width(),
+                size.height(),
+            )));
+        }
+    }
     let image = read_first_rgba_layer_from_file(
         path,
         |resolution, _| {

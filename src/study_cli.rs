@@ -39,7 +39,8 @@ pub struct StudyArgs {
 
 #[derive(clap::Subcommand)]
 enum StudyAction {
-    /// Join the folders of a study's shards into one and write its report.
+    /// Join the folders of a study's shards into one and write its report (exit status 3
+    /// when runs are still missing).
     Merge {
         /// Shard folders.
         #[arg(required = true)]
@@ -64,9 +65,10 @@ pub fn run(args: StudyArgs) -> Result<Finished> {
             let (rows, missing) = study::merge(&folders, &output)?;
             if missing > 0 {
                 eprintln!(
-                    "merged {rows} runs into {}; {missing} runs are still missing (run or resume their shards, then merge again) — no report written",
+                    "merged {rows} runs into {}; {missing} runs are still missing (run or resume their shards, then merge again into a new folder) — no report written",
                     output.display()
                 );
+                return Ok(Finished::Stopped);
             } else {
                 eprintln!(
                     "merged {rows} runs into {}; report: {}",

@@ -673,3 +673,73 @@ fn outputs_never_replace_inputs_devices_or_each_other() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("two outputs"));
 }
+
+/// Replaces the data and display windows of an EXR header (box2i: x min, y min, x max,
+/// y max) so the file claims `w` × `h` pixels while staying a few hundred bytes.
+fn claim_size(bytes: &mut [u8], w: i32, h: i32) {
+    for name in [&b"dataWindow\0box2i\0"[..], &b"displayWindow\0box2i\0"[..]] {
+        let at = bytes
+            .windows(name.len())
+            .position(|win| win == name)
+            .expect("window attribute")
+            + name.len()
+            + 4;
+        for (i, v) in [0, 0, w - 1, h - 1].into_iter().enumerate() {
+            bytes[at + 4 * i..at + 4 * i + 4].copy_from_slice(&v.to_le_bytes());
+        }
+    }
+}
+
+#[test]
+fn an_exr_header_claiming_a_huge_image_is_refused_before_allocating() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let small = dir.path().join("small.exr");
+    write_exr(&small, 2, 2, |_, _| [0.5; 3]);
+    let mut bytes = std::fs::read(&small).expect("read");
+    claim_size(&mut bytes, 100_000, 100_000);
+    let huge = dir.path().join("huge.exr");
+    std::fs::write(&huge, &bytes).expect("write");
+    for args in [
+        vec!["compare".as_ref(), huge.as_os_str(), small.as_os_str()],
+        vec![
+            "dither".as_ref(),
+            huge.as_os_str(),
+            "--levels".as_ref(),
+            "2".as_ref(),
+            "-o".as_ref(),
+            dir.path().join("d.png").as_os_str(),
+        ],
+    ] {
+        run_fails(
+            &args,
+            &["huge.exr", "claims 100000×100000 pixels, too many"],
+        );
+    }
+}
+
+#[test]
+fn an_empty_cache_dir_turns_the_sample_cache_off() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    run_ok(
+        strata()
+            .current_dir(dir.path())
+            .env("STRATA_CACHE_DIR", "")
+            .args([
+                "render",
+                "--backend",
+                "cpu",
+                "--sampler",
+                "best-candidate",
+                "--spp",
+                "2",
+            ])
+            .args(["--width", "16", "--height", "12", "-o", "out.exr"])
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/01-billboard-motion.toml")),
+    );
+    let mut names: Vec<_> = std::fs::read_dir(dir.path())
+        .expect("list")
+        .map(|e| e.expect("entry").file_name())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["out.exr"], "no cache files in the working folder");
+}

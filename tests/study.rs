@@ -129,19 +129,28 @@ fn ci_study_reports_resumes_shards_and_merges_to_the_same_results() {
     ok(study(&killed, &["--resume"]));
     assert_same_results(&reference, &rows(&killed), "killed + resumed");
 
-    // Three shards as separate processes, shard 2 stopped and resumed, then merged.
+    // Three shards as separate processes: 1 and 3 through the Slurm array script as the
+    // cluster runs them, 2 stopped and resumed by hand; then merged.
+    let results = tmp.path().join("cluster");
     let shards: Vec<PathBuf> = (1..=3)
-        .map(|k| tmp.path().join(format!("shard{k}")))
+        .map(|k| results.join(format!("shard-{k}-of-3")))
         .collect();
-    for (k, dir) in shards.iter().enumerate() {
-        let shard = format!("{}/3", k + 1);
-        if k == 1 {
-            let out = study(dir, &["--shard", &shard, "--stop-after-runs", "2"]);
-            assert_eq!(out.status.code(), Some(3));
-            ok(study(dir, &["--shard", &shard, "--resume"]));
-        } else {
-            ok(study(dir, &["--shard", &shard]));
-        }
+    let slurm = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/cluster/slurm.sh");
+    for k in [1, 3] {
+        ok(Command::new("bash")
+            .arg(&slurm)
+            .arg(ci_study())
+            .arg(&results)
+            .env("SLURM_ARRAY_TASK_ID", k.to_string())
+            .env("SLURM_ARRAY_TASK_COUNT", "3")
+            .env("STRATA", env!("CARGO_BIN_EXE_strata"))
+            .output()
+            .expect("slurm.sh"));
+    }
+    let out = study(&shards[1], &["--shard", "2/3", "--stop-after-runs", "2"]);
+    assert_eq!(out.status.code(), Some(3));
+    ok(study(&shards[1], &["--shard", "2/3", "--resume"]));
+    for dir in &shards {
         assert!(
             !dir.join("report.html").exists(),
             "a shard writes no report"
@@ -161,6 +170,11 @@ fn ci_study_reports_resumes_shards_and_merges_to_the_same_results() {
         .arg(tmp.path().join("partial"))
         .output()
         .expect("merge");
+    assert_eq!(
+        partial.status.code(),
+        Some(3),
+        "an incomplete merge is not a success"
+    );
     assert!(String::from_utf8_lossy(&partial.stderr).contains("still missing"));
     ok(strata()
         .args(["study", "merge"])

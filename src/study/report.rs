@@ -77,18 +77,17 @@ pub fn time_to_quality(points: &[(u32, f64, f64)], target: f64) -> Option<(f64, 
     Some((lerp(a.0 as f64, b.0 as f64), lerp(a.2, b.2)))
 }
 
-/// Beyond the last level: the power laws through the last two points (error and time
-/// against spp), when the error still falls. (spp, time ms).
+/// Beyond the last level: the error's power law through the last two points, when it still
+/// falls, and time growing in proportion to spp from the last level (sample work dominates
+/// there; timings of cheap runs are too noisy for a slope). (spp, time ms).
 pub fn extrapolate(points: &[(u32, f64, f64)], target: f64) -> Option<(f64, f64)> {
     let [.., a, b] = points else { return None };
-    if !(b.0 > a.0 && b.1 < a.1 && b.1 > 0.0 && a.2 > 0.0 && b.2 > 0.0) {
+    if !(b.0 > a.0 && b.1 < a.1 && b.1 > 0.0 && b.2 > 0.0) {
         return None;
     }
-    let ln_spp = (b.0 as f64 / a.0 as f64).ln();
-    let error_slope = (b.1 / a.1).ln() / ln_spp;
-    let time_slope = (b.2 / a.2).ln() / ln_spp;
+    let error_slope = (b.1 / a.1).ln() / (b.0 as f64 / a.0 as f64).ln();
     let spp = b.0 as f64 * (target / b.1).powf(1.0 / error_slope);
-    Some((spp, b.2 * (spp / b.0 as f64).powf(time_slope)))
+    Some((spp, b.2 * spp / b.0 as f64))
 }
 
 fn duration(ms: f64) -> String {
@@ -372,8 +371,8 @@ fn time_to_quality_section(r: &mut Report, references: &[Option<reference::Refer
     r.heading("Time to quality");
     let fixed = r.manifest.study.report.target_bpmse;
     r.para(&match fixed {
-        Some(t) => format!("Time and spp each sampler needs to reach BPMSE {}, interpolated log–log between the measured levels (beyond the last level: extrapolated along the last two).", sci(t)),
-        None => "Time and spp each sampler needs to reach the BPMSE of its scene's reference quantised to 8-bit sRGB (an error an 8-bit display shows anyway), interpolated log–log between the measured levels (beyond the last level: extrapolated along the last two).".into(),
+        Some(t) => format!("Time and spp each sampler needs to reach BPMSE {}, interpolated log–log between the measured levels (beyond the last level: the error extrapolated along the last two levels, time in proportion to spp).", sci(t)),
+        None => "Time and spp each sampler needs to reach the BPMSE of its scene's reference quantised to 8-bit sRGB (an error an 8-bit display shows anyway), interpolated log–log between the measured levels (beyond the last level: the error extrapolated along the last two levels, time in proportion to spp).".into(),
     });
     let mut header = vec!["scene".to_string(), "target".to_string()];
     header.extend(r.samplers().iter().cloned());
@@ -842,8 +841,8 @@ fn weight_fit(r: &mut Report) {
     r.table(
         &[
             "weights".into(),
-            "|ρ_s| FLIP".into(),
-            "|ρ_s| MS-SSIM".into(),
+            "ρ_s FLIP (abs)".into(),
+            "ρ_s MS-SSIM (abs)".into(),
             "w1…w6".into(),
         ],
         &rows,
@@ -914,9 +913,16 @@ fn findings(r: &mut Report, discrepancy: Vec<(u32, f64)>) {
     ]);
     let all: Vec<&Row> = r.rows.iter().collect();
     let ratio = rgb_mono_ratio(&all);
+    let grey = all
+        .iter()
+        .all(|x| x.mono_bpmse > 0.0 && (x.bpmse / x.mono_bpmse - 3f64.sqrt()).abs() < 1e-6);
     rows.push(vec![
         "RGB BPMSE ≈ 1.5 × mono".into(),
-        format!("{ratio:.2}"),
+        if grey {
+            format!("{ratio:.3} = √3 in every run: these scenes are grey, and RGB BPMSE (the Euclidean norm over three equal channel errors, eq. 5.18) is then √3 × mono by definition; a ratio of 1.5 needs coloured content")
+        } else {
+            format!("{ratio:.2}")
+        },
         verdict(true, (1.3..=1.7).contains(&ratio)),
     ]);
     let best_tile = discrepancy
@@ -993,10 +999,10 @@ mod tests {
         assert!((ms - 20.0 * 2f64.sqrt()).abs() < 1e-9, "{ms}");
         assert_eq!(time_to_quality(&curve, 0.5), Some((1.0, 10.0)));
         assert_eq!(time_to_quality(&curve, 0.01), None);
-        // Error ∝ spp^-½ and time ∝ spp^½ from the last two levels: 0.01 needs 16·100 spp.
+        // Error ∝ spp^-½ from the last two levels: 0.01 needs 16·100 spp, at 40 ms per 16.
         let (spp, ms) = extrapolate(&curve, 0.01).expect("falling");
         assert!(
-            (spp - 1600.0).abs() < 1e-6 && (ms - 400.0).abs() < 1e-6,
+            (spp - 1600.0).abs() < 1e-6 && (ms - 4000.0).abs() < 1e-6,
             "{spp} {ms}"
         );
     }
