@@ -20,6 +20,7 @@ pub mod sobol;
 mod sobol_owen;
 mod stratified;
 mod table;
+pub use table::cache_dir;
 mod zsobol;
 
 pub use best_candidate::Distance;

@@ -97,35 +97,38 @@ pub fn load_or_render(
     std::fs::create_dir_all(&folder).map_err(|e| Error::io(&folder, e))?;
     let rendered = renderer.render(&scene, &settings, progress)?;
     let image = Image::new(rendered.width, rendered.height, rendered.pixels);
+    store(&image_path, &key, image, rendered.stats.timings.total_ms)
+}
+
+/// Writes `image` as the cached reference at `image_path` with its sidecar (`key`, the
+/// image file's checksum), so [`load`] can verify it later.
+pub fn store(image_path: &Path, key: &str, image: Image, render_ms: f64) -> Result<Reference> {
     let reference = Reference {
         quantised_bpmse: quantised_bpmse(&image)?,
-        render_ms: rendered.stats.timings.total_ms,
+        render_ms,
         image,
     };
-    image_io::write_exr(
-        &image_path,
-        reference.image.width,
-        reference.image.height,
-        &reference.image.pixels,
-    )?;
-    let bytes = std::fs::read(&image_path).map_err(|e| Error::io(&image_path, e))?;
+    let r = &reference.image;
+    image_io::write_exr(image_path, r.width, r.height, &r.pixels)?;
+    let bytes = std::fs::read(image_path).map_err(|e| Error::io(image_path, e))?;
     let sidecar = Sidecar {
-        key,
+        key: key.into(),
         image_checksum: format!("{:016x}", fingerprint([bytes.as_slice()])),
         quantised_bpmse: reference.quantised_bpmse,
         render_ms: reference.render_ms,
     };
     let json =
         serde_json::to_string_pretty(&sidecar).map_err(|e| Error::bad_input(e.to_string()))?;
-    let side = sidecar_path(&image_path);
+    let side = sidecar_path(image_path);
     write_atomically(&side, |tmp| {
         std::fs::write(tmp, json).map_err(|e| Error::io(tmp, e))
     })?;
     Ok(reference)
 }
 
-/// The cached reference, `None` when there is none, or why it cannot be trusted.
-fn load(image_path: &Path, key: &str) -> std::result::Result<Option<Reference>, String> {
+/// The cached reference at `image_path` if its sidecar holds `key` and the image matches its
+/// checksum; `None` when there is none, or why it cannot be trusted.
+pub fn load(image_path: &Path, key: &str) -> std::result::Result<Option<Reference>, String> {
     let side = sidecar_path(image_path);
     let Ok(text) = std::fs::read_to_string(&side) else {
         return Ok(None);

@@ -913,13 +913,14 @@ fn findings(r: &mut Report, discrepancy: Vec<(u32, f64)>) {
     ]);
     let all: Vec<&Row> = r.rows.iter().collect();
     let ratio = rgb_mono_ratio(&all);
-    let grey = all
+    let grey_runs = all
         .iter()
-        .all(|x| x.mono_bpmse > 0.0 && (x.bpmse / x.mono_bpmse - 3f64.sqrt()).abs() < 1e-6);
+        .filter(|x| x.mono_bpmse > 0.0 && (x.bpmse / x.mono_bpmse - 3f64.sqrt()).abs() < 1e-6)
+        .count();
     rows.push(vec![
         "RGB BPMSE ≈ 1.5 × mono".into(),
-        if grey {
-            format!("{ratio:.3} = √3 in every run: these scenes are grey, and RGB BPMSE (the Euclidean norm over three equal channel errors, eq. 5.18) is then √3 × mono by definition; a ratio of 1.5 needs coloured content")
+        if grey_runs * 2 > all.len() {
+            format!("{ratio:.3}; {grey_runs} of {} runs exactly √3: grey scenes, where RGB BPMSE (the Euclidean norm over three equal channel errors, eq. 5.18) is √3 × mono by definition — a ratio of 1.5 needs coloured content", all.len())
         } else {
             format!("{ratio:.2}")
         },

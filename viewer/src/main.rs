@@ -1,63 +1,74 @@
-//! strata-viewer: opens a window and shows one render of a scene.
-//!
-//! Usage: `strata-viewer [SCENE.toml] [--spp N] [--backend gpu|cpu]`.
+//! strata-viewer: opens the window. `strata-viewer [SCENE.toml] [--sampler S] [--spp N]
+//! [--seed K] [--width W] [--backend gpu|cpu] [--adapter NAME]`; settings not given come
+//! from the last session.
 
-use anyhow::{Context, Result};
+use clap::Parser;
 use eframe::egui;
 
-use strata::{Backend, RenderImage, RenderSettings, Renderer, SamplerKind, Scene};
+use strata_viewer::{Settings, ViewerApp, app::SETTINGS_KEY};
 
-struct ViewerApp {
-    image: RenderImage,
-    texture: Option<egui::TextureHandle>,
+#[derive(Parser)]
+#[command(
+    name = "strata-viewer",
+    version,
+    about = "Render, reference and BPMSE heatmap side by side, refining live"
+)]
+struct Args {
+    /// Scene file (TOML).
+    scene: Option<std::path::PathBuf>,
+    #[arg(long)]
+    sampler: Option<String>,
+    #[arg(long)]
+    spp: Option<u32>,
+    #[arg(long)]
+    seed: Option<u32>,
+    /// Render width (aspect kept).
+    #[arg(long)]
+    width: Option<u32>,
+    /// gpu or cpu.
+    #[arg(long)]
+    backend: Option<String>,
+    /// Vulkan adapter name (substring); also $STRATA_ADAPTER.
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Folder of the scene picker's bundled scenes.
+    #[arg(long, default_value = "scenes")]
+    scenes: std::path::PathBuf,
 }
 
-impl eframe::App for ViewerApp {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
-        let image = &self.image;
-        let texture = self.texture.get_or_insert_with(|| {
-            let rgb = strata::image_io::to_srgb8(&image.pixels);
-            let colour =
-                egui::ColorImage::from_rgb([image.width as usize, image.height as usize], &rgb);
-            ui.ctx()
-                .load_texture("render", colour, egui::TextureOptions::NEAREST)
-        });
-        let s = &image.stats;
-        ui.label(format!(
-            "{} — {} {} spp on {} ({}): {:.1} ms, STE {:.3}",
-            s.scene, s.sampler, s.spp, s.backend, s.adapter, s.timings.total_ms, s.ste
-        ));
-        ui.add(egui::Image::new(&*texture).shrink_to_fit());
-    }
-}
-
-fn main() -> Result<()> {
-    let mut args = std::env::args().skip(1);
-    let mut scene_path = "scenes/01-billboard-motion.toml".to_string();
-    let mut spp = 16;
-    let mut backend = Backend::Gpu;
-    while let Some(arg) = args.next() {
-        match arg.as_str() {
-            "--spp" => spp = args.next().context("--spp needs a number")?.parse()?,
-            "--backend" => backend = args.next().context("--backend needs gpu or cpu")?.parse()?,
-            _ => scene_path = arg,
-        }
-    }
-    let scene = Scene::load(&scene_path)?;
-    let mut renderer = Renderer::new(backend, None)?;
-    let image = renderer.render(
-        &scene,
-        &RenderSettings::new(SamplerKind::Stratified, spp),
-        &strata::NoProgress,
-    )?;
-    let app = ViewerApp {
-        image,
-        texture: None,
-    };
+fn main() -> eframe::Result<()> {
+    let args = Args::parse();
     eframe::run_native(
         "strata viewer",
-        eframe::NativeOptions::default(),
-        Box::new(|_cc| Ok(Box::new(app))),
+        eframe::NativeOptions {
+            viewport: egui::ViewportBuilder::default().with_inner_size([1500.0, 860.0]),
+            ..Default::default()
+        },
+        Box::new(move |cc| {
+            let mut settings: Settings = cc
+                .storage
+                .and_then(|s| s.get_string(SETTINGS_KEY))
+                .and_then(|json| serde_json::from_str(&json).ok())
+                .unwrap_or_default();
+            if let Some(scene) = args.scene {
+                settings.scene = scene;
+            }
+            settings.sampler = args.sampler.unwrap_or(settings.sampler);
+            settings.spp = args.spp.unwrap_or(settings.spp);
+            settings.seed = args.seed.unwrap_or(settings.seed);
+            settings.width = args.width.unwrap_or(settings.width);
+            if let Some(backend) = args.backend {
+                settings.gpu = match backend.parse::<strata::Backend>()? {
+                    strata::Backend::Gpu => true,
+                    strata::Backend::Cpu => false,
+                };
+            }
+            Ok(Box::new(ViewerApp::new(
+                settings,
+                args.adapter,
+                &args.scenes,
+                strata_viewer::worker::cache_folder(),
+            )))
+        }),
     )
-    .map_err(|e| anyhow::anyhow!("cannot open the viewer window: {e}"))
 }
