@@ -132,6 +132,63 @@ pub struct ViewerApp {
     pub scenes: Vec<PathBuf>,
     /// A line about the last save.
     pub message: Option<String>,
+    pub clock: Clock,
+}
+
+/// UI timing for `--bench`: time to the first image, and frames drawn while the worker
+/// renders (reference and render), to show the UI stays responsive.
+#[derive(Debug, Clone)]
+pub struct Clock {
+    pub opened: std::time::Instant,
+    pub first_image: Option<std::time::Duration>,
+    pub busy_frames: u32,
+    pub busy_time: std::time::Duration,
+    last_frame: Option<std::time::Instant>,
+    /// When the first render finished.
+    pub finished: Option<std::time::Duration>,
+}
+
+impl Clock {
+    fn new() -> Self {
+        Self {
+            opened: std::time::Instant::now(),
+            first_image: None,
+            busy_frames: 0,
+            busy_time: std::time::Duration::ZERO,
+            last_frame: None,
+            finished: None,
+        }
+    }
+
+    fn tick(&mut self, busy: bool, has_image: bool, done: bool) {
+        let now = std::time::Instant::now();
+        if busy && let Some(last) = self.last_frame {
+            self.busy_frames += 1;
+            self.busy_time += now - last;
+        }
+        self.last_frame = Some(now);
+        if has_image && self.first_image.is_none() {
+            self.first_image = Some(self.opened.elapsed());
+        }
+        if done && self.finished.is_none() {
+            self.finished = Some(self.opened.elapsed());
+        }
+    }
+
+    /// The summary `--bench` prints.
+    pub fn report(&self) -> String {
+        let secs = |d: Option<std::time::Duration>| {
+            d.map_or("–".into(), |d| format!("{:.2} s", d.as_secs_f64()))
+        };
+        format!(
+            "first image {} and finished {} after opening; UI {:.1} frames/s while rendering ({} frames in {:.2} s)",
+            secs(self.first_image),
+            secs(self.finished),
+            self.busy_frames as f64 / self.busy_time.as_secs_f64().max(1e-9),
+            self.busy_frames,
+            self.busy_time.as_secs_f64()
+        )
+    }
 }
 
 impl ViewerApp {
@@ -173,6 +230,7 @@ impl ViewerApp {
             views: Views::default(),
             scenes,
             message: None,
+            clock: Clock::new(),
         }
     }
 
@@ -270,6 +328,11 @@ impl ViewerApp {
     /// The whole window: also what the headless tests drive.
     pub fn show(&mut self, ui: &mut egui::Ui) {
         self.poll();
+        self.clock.tick(
+            self.busy(),
+            self.render.is_some(),
+            self.activity == Activity::Done,
+        );
         self.request_if_changed();
         egui::Panel::left("controls")
             .default_size(260.0)

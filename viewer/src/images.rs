@@ -178,7 +178,7 @@ pub fn show(ui: &mut egui::Ui, app: &mut ViewerApp) {
     };
     let (w, h) = (image.width as f32, image.height as f32);
     let titles = ["render", "reference", app.settings.error_map.label()];
-    let bar = 40.0;
+    let bar = 64.0;
     let panel_width = ((ui.available_width() - bar - 16.0) / 3.0).max(32.0);
     let size = vec2(panel_width, panel_width * h / w);
     let uv = app.views.uv();
@@ -229,7 +229,13 @@ pub fn show(ui: &mut egui::Ui, app: &mut ViewerApp) {
 
 fn colour_bar(ui: &mut egui::Ui, (max, signed): (f32, bool), height: f32) {
     ui.vertical(|ui| {
-        ui.label(format!("{max:.2e}"));
+        let label = |ui: &mut egui::Ui, text: String| {
+            ui.add(
+                egui::Label::new(egui::RichText::new(text).small())
+                    .wrap_mode(egui::TextWrapMode::Extend),
+            );
+        };
+        label(ui, format!("{max:.2e}"));
         let (rect, _) = ui.allocate_exact_size(vec2(16.0, height - 40.0), Sense::hover());
         let steps = 64;
         for i in 0..steps {
@@ -247,11 +253,14 @@ fn colour_bar(ui: &mut egui::Ui, (max, signed): (f32, bool), height: f32) {
             ui.painter()
                 .rect_filled(band, 0.0, Color32::from_rgb(c[0], c[1], c[2]));
         }
-        ui.label(if signed {
-            format!("{:.2e}", -max)
-        } else {
-            "0".into()
-        });
+        label(
+            ui,
+            if signed {
+                format!("{:.2e}", -max)
+            } else {
+                "0".into()
+            },
+        );
     });
 }
 

@@ -34,6 +34,28 @@ struct Args {
     /// Folder of the scene picker's bundled scenes.
     #[arg(long, default_value = "scenes")]
     scenes: std::path::PathBuf,
+    /// Print the time to the first image and the frame rate while refining, then close
+    /// when the render is done.
+    #[arg(long)]
+    bench: bool,
+}
+
+/// The app, closing itself after one finished render under `--bench`.
+struct Bench(ViewerApp);
+
+impl eframe::App for Bench {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        eframe::App::ui(&mut self.0, ui, frame);
+        ui.ctx().request_repaint();
+        if self.0.clock.finished.is_some() {
+            eprintln!("{}: {}", self.0.summary, self.0.clock.report());
+            ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+        }
+        if let Some(error) = &self.0.error {
+            eprintln!("error: {error}");
+            ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+        }
+    }
 }
 
 fn main() -> eframe::Result<()> {
@@ -63,12 +85,17 @@ fn main() -> eframe::Result<()> {
                     strata::Backend::Cpu => false,
                 };
             }
-            Ok(Box::new(ViewerApp::new(
+            let app = ViewerApp::new(
                 settings,
                 args.adapter,
                 &args.scenes,
                 strata_viewer::worker::cache_folder(),
-            )))
+            );
+            Ok(if args.bench {
+                Box::new(Bench(app))
+            } else {
+                Box::new(app)
+            })
         }),
     )
 }

@@ -144,3 +144,18 @@ fn equal_images_give_an_all_zero_heatmap() {
         "a changed pixel shows"
     );
 }
+
+/// The main layout, drawn by lavapipe and compared with `tests/snapshots/layout-error.png`
+/// (egui_kittest's tolerance). After an intended change of the layout, update it with
+/// `UPDATE_SNAPSHOTS=1 cargo test -p strata-viewer --test ui` and look at the new image.
+#[test]
+fn the_layout_matches_its_snapshot() {
+    let cache = tempfile::tempdir().expect("temp dir");
+    let mut s = settings("01-billboard-motion.toml");
+    // A relative path, so the error text is the same on every machine.
+    s.scene = PathBuf::from("no-such-scene.toml");
+    let mut harness = harness(s, cache.path());
+    step_until(&mut harness, "the error", |a| a.error.is_some());
+    harness.run_steps(2);
+    harness.snapshot("layout-error");
+}
