@@ -1,20 +1,29 @@
 //! MSE, RMSE, PSNR and PSQNR (study §5.1, §5.5).
 
+use rayon::prelude::*;
+
 use super::bpmse::check_same_size;
 use crate::error::Result;
 use crate::image_io::{Image, linear_to_srgb, srgb8};
 
 /// Mean over pixels and channels of the squared difference of `value` of each channel.
-fn mean_squared_difference(a: &Image, b: &Image, value: impl Fn(f32) -> f64) -> Result<f64> {
+/// Blocks of pixels are summed in parallel, then the block sums in order: the same value
+/// on any number of threads.
+fn mean_squared_difference(a: &Image, b: &Image, value: impl Fn(f32) -> f64 + Sync) -> Result<f64> {
     check_same_size(a, b)?;
     let value = &value;
-    let sum: f64 = a
+    let blocks: Vec<f64> = a
         .pixels
-        .iter()
-        .zip(&b.pixels)
-        .flat_map(|(p, q)| (0..3).map(move |c| (value(p[c]) - value(q[c])).powi(2)))
-        .sum();
-    Ok(sum / (a.pixels.len() * 3) as f64)
+        .par_chunks(4096)
+        .zip(b.pixels.par_chunks(4096))
+        .map(|(pa, pb)| {
+            pa.iter()
+                .zip(pb)
+                .flat_map(|(p, q)| (0..3).map(move |c| (value(p[c]) - value(q[c])).powi(2)))
+                .sum()
+        })
+        .collect();
+    Ok(blocks.iter().sum::<f64>() / (a.pixels.len() * 3) as f64)
 }
 
 /// Mean over pixels and channels of the squared difference.

@@ -57,8 +57,35 @@ pub fn gaussian_blur(plane: &Plane, sigma: f64) -> Plane {
     blur_columns(&horizontal, &kernel)
 }
 
-/// Horizontal pass: each row is padded with its edge values, then every tap is one
-/// contiguous multiply-add over the row, which the compiler vectorises.
+/// Outputs accumulated together in registers: each block of LANES outputs sums its taps
+/// without touching memory in between, in the same tap order as a plain loop (the result is
+/// identical), which the compiler turns into vector multiply-adds.
+const LANES: usize = 16;
+
+/// `dst[i] = Σ_k kernel[k] · tap(k)[i]` for the outputs of one block, taps in order; each
+/// `tap(k)` holds at least `dst.len()` values.
+#[inline(always)]
+fn block<'a>(kernel: &[f32], dst: &mut [f32], tap: impl Fn(usize) -> &'a [f32]) {
+    let mut acc = [0.0f32; LANES];
+    if dst.len() == LANES {
+        for (k, &wk) in kernel.iter().enumerate() {
+            let s = &tap(k)[..LANES];
+            for i in 0..LANES {
+                acc[i] += wk * s[i];
+            }
+        }
+    } else {
+        for (k, &wk) in kernel.iter().enumerate() {
+            for (a, s) in acc.iter_mut().zip(tap(k)).take(dst.len()) {
+                *a += wk * s;
+            }
+        }
+    }
+    dst.copy_from_slice(&acc[..dst.len()]);
+}
+
+/// Horizontal pass: each row is padded with its edge values, then blocks of outputs sum
+/// their taps in registers.
 fn blur_rows(plane: &Plane, kernel: &[f32]) -> Plane {
     let (w, r) = (plane.width, kernel.len() / 2);
     let mut out = vec![0.0f32; plane.data.len()];
@@ -70,26 +97,31 @@ fn blur_rows(plane: &Plane, kernel: &[f32]) -> Plane {
                 padded[..r].fill(src[0]);
                 padded[r..r + w].copy_from_slice(src);
                 padded[r + w..].fill(src[w - 1]);
-                for (k, &wk) in kernel.iter().enumerate() {
-                    for (d, s) in dst.iter_mut().zip(&padded[k..k + w]) {
-                        *d += wk * s;
-                    }
+                let padded = &padded[..];
+                for (b, out) in dst.chunks_mut(LANES).enumerate() {
+                    let x = b * LANES;
+                    block(kernel, out, |k| &padded[x + k..]);
                 }
             },
         );
     Plane::new(w, plane.height, out)
 }
 
-/// Vertical pass: each output row is a weighted sum of whole input rows (clamped).
+/// Vertical pass: each output row is a weighted sum of whole input rows (clamped), a block
+/// of columns at a time.
 fn blur_columns(plane: &Plane, kernel: &[f32]) -> Plane {
     let (w, h, r) = (plane.width, plane.height, kernel.len() as i64 / 2);
     let mut out = vec![0.0f32; plane.data.len()];
     out.par_chunks_mut(w).enumerate().for_each(|(y, dst)| {
-        for (k, &wk) in kernel.iter().enumerate() {
-            let sy = (y as i64 + k as i64 - r).clamp(0, h as i64 - 1) as usize;
-            for (d, s) in dst.iter_mut().zip(&plane.data[sy * w..(sy + 1) * w]) {
-                *d += wk * s;
-            }
+        let rows: Vec<&[f32]> = (0..kernel.len())
+            .map(|k| {
+                let sy = (y as i64 + k as i64 - r).clamp(0, h as i64 - 1) as usize;
+                &plane.data[sy * w..(sy + 1) * w]
+            })
+            .collect();
+        for (b, out) in dst.chunks_mut(LANES).enumerate() {
+            let x = b * LANES;
+            block(kernel, out, |k| &rows[k][x..]);
         }
     });
     Plane::new(w, h, out)
