@@ -3,8 +3,8 @@
 
 use std::path::PathBuf;
 
-use strata::Result;
 use strata::{Backend, NoProgress, RenderSettings, Renderer};
+use strata::{Error, Result};
 
 use crate::progress_bar::TerminalProgress;
 use strata::sampling::SamplerKind;
@@ -325,6 +325,22 @@ fn bench_triangles(args: &BenchArgs, sampler: SamplerKind, sizes: &[[u32; 2]]) -
 }
 
 pub fn run(args: &BenchArgs) -> Result<()> {
+    // Options that would be silently ignored are refused.
+    if args.repeat == 0 {
+        return Err(Error::bad_input(
+            "--repeat 0: at least one run per configuration",
+        ));
+    }
+    if [args.metrics, args.samplers, !args.triangles.is_empty()]
+        .iter()
+        .filter(|&&m| m)
+        .count()
+        > 1
+    {
+        return Err(Error::bad_input(
+            "--metrics, --samplers and --triangles are separate benchmarks: choose one",
+        ));
+    }
     if args.metrics {
         return bench_metrics(args.repeat.max(3));
     }

@@ -53,15 +53,46 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
     }
     let mut results = serde_json::Map::new();
     let mut rows = Vec::new();
+    let several = metrics.len() > 1;
     for metric in metrics {
         let start = Instant::now();
-        let value = metric.evaluate(&reference, &test, &weights)?;
+        let value = metric.evaluate(&reference, &test, &weights).and_then(|v| {
+            if v.is_nan() {
+                Err(strata::Error::bad_input(format!(
+                    "{} is not defined for {}×{} images",
+                    metric.name(),
+                    reference.width,
+                    reference.height
+                )))
+            } else {
+                Ok(v)
+            }
+        });
         let ms = start.elapsed().as_secs_f64() * 1e3;
+        let value = match value {
+            Ok(v) => v,
+            // With several metrics, one that does not apply is reported, not fatal.
+            Err(e) if several => {
+                results.insert(
+                    metric.name().into(),
+                    serde_json::json!({ "error": e.to_string() }),
+                );
+                rows.push((metric.name(), Err(e.to_string()), ms));
+                continue;
+            }
+            Err(e) => return Err(e.into()),
+        };
+        // JSON has no infinity: PSNR of identical images is written as the string "inf".
+        let json_value = if value.is_finite() {
+            serde_json::json!(value)
+        } else {
+            serde_json::json!(if value > 0.0 { "inf" } else { "-inf" })
+        };
         results.insert(
             metric.name().into(),
-            serde_json::json!({ "value": value, "ms": ms }),
+            serde_json::json!({ "value": json_value, "ms": ms }),
         );
-        rows.push((metric.name(), value, ms));
+        rows.push((metric.name(), Ok(value), ms));
     }
     let mode = if args.mono {
         ColourMode::Mono
@@ -80,13 +111,20 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
     } else {
         println!("{:<12} {:>14} {:>10}", "metric", "value", "time ms");
         for (name, value, ms) in rows {
-            println!("{name:<12} {value:>14.6} {ms:>10.1}");
+            match value {
+                Ok(value) => println!("{name:<12} {value:>14.6} {ms:>10.1}"),
+                Err(why) => println!("{name:<12} {:>14} {ms:>10.1}  ({why})", "n/a"),
+            }
         }
         let list: Vec<String> = bands.0.iter().map(|e| format!("{e:.6}")).collect();
         println!("FRMSE per band (σ ½…16): {}", list.join(" "));
     }
     Ok(())
 }
+
+/// Bounds on `weights --fit` work: f0 grid points and hill-climbing steps.
+const MAX_F0_STEPS: f64 = 1e5;
+const MAX_ITERATIONS: u32 = 10_000_000;
 
 #[derive(clap::Args)]
 pub struct WeightsArgs {
@@ -121,6 +159,11 @@ fn format_weights(w: &[f64; BANDS]) -> String {
 }
 
 pub fn weights(args: &WeightsArgs) -> Result<()> {
+    for (flag, v) in [("--ppd", args.ppd), ("--f0", args.f0)] {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{flag} {v}: must be a positive number");
+        }
+    }
     let Some(csv) = &args.fit else {
         let w = weights::csf_weights(args.ppd, args.f0);
         println!("CSF weights (ppd {}, f0 {}):", args.ppd, args.f0);
@@ -134,6 +177,17 @@ pub fn weights(args: &WeightsArgs) -> Result<()> {
         }
         return Ok(());
     };
+    let (lo, hi) = (args.f0_range[0], args.f0_range[1]);
+    let steps = (hi - lo) / args.f0_step;
+    if !(lo > 0.0 && hi >= lo && hi.is_finite() && args.f0_step > 0.0 && steps <= MAX_F0_STEPS) {
+        bail!(
+            "--f0-range {lo} {hi} --f0-step {}: need 0 < lo ≤ hi, both finite, a positive step and at most {MAX_F0_STEPS} steps",
+            args.f0_step
+        );
+    }
+    if args.iterations > MAX_ITERATIONS {
+        bail!("--iterations {}: at most {MAX_ITERATIONS}", args.iterations);
+    }
     let pairs = weights::read_scored_pairs(csv)?;
     if pairs.len() < 3 {
         bail!(
@@ -143,13 +197,6 @@ pub fn weights(args: &WeightsArgs) -> Result<()> {
         );
     }
     let default = weights::csf_weights(args.ppd, weights::DEFAULT_F0);
-    let (lo, hi) = (args.f0_range[0], args.f0_range[1]);
-    if !(lo > 0.0 && hi >= lo && args.f0_step > 0.0) {
-        bail!(
-            "--f0-range {lo} {hi} --f0-step {}: need 0 < lo ≤ hi and a positive step",
-            args.f0_step
-        );
-    }
     let (f0, _) = weights::fit_f0(&pairs, args.ppd, (lo, hi), args.f0_step);
     let fitted = weights::csf_weights(args.ppd, f0);
     let (evolved, _) = weights::evolve(&pairs, fitted, args.iterations, args.seed);

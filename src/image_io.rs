@@ -173,7 +173,12 @@ pub fn check_outputs(inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
     let mut seen: Vec<(PathBuf, &Path)> = Vec::new();
     for &output in outputs {
         let target = output_target(output)?;
-        existing_folder(output, &target)?;
+        let dir = existing_folder(output, &target)?;
+        if let Some(name) = target.file_name() {
+            let tmp = temp_sibling(dir, &name.to_string_lossy());
+            probe_folder(output, dir, &tmp)?;
+            let _ = std::fs::remove_file(&tmp);
+        }
         let id = identity(output)
             .ok_or_else(|| Error::bad_input(format!("{}: not a file name", output.display())))?;
         if let Some(input) = inputs.iter().find(|i| identity(i).as_ref() == Some(&id)) {
@@ -222,6 +227,28 @@ fn remove_stale_temps(dir: &Path, name: &str) {
 /// Writes `path` atomically: `write` fills a temporary sibling, which is then renamed. A
 /// symlink is written through (its target replaced, the link kept); a target that is not a
 /// regular file is refused; stale temporary siblings of killed runs are removed first.
+/// The temporary file a write to `name` in `dir` goes through.
+fn temp_sibling(dir: &Path, name: &str) -> PathBuf {
+    dir.join(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+/// Creates `tmp`, so "cannot create files here" is said as such before any work (a folder
+/// such as /proc exists but takes no new files).
+fn probe_folder(path: &Path, dir: &Path, tmp: &Path) -> Result<()> {
+    std::fs::File::create(tmp).map(drop).map_err(|e| {
+        Error::bad_input(format!(
+            "{}: cannot create a file in {}: {e}",
+            path.display(),
+            if dir.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                dir
+            }
+            .display()
+        ))
+    })
+}
+
 pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let target = output_target(path)?;
     let dir = existing_folder(path, &target)?;
@@ -231,7 +258,8 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) ->
         .to_string_lossy()
         .into_owned();
     remove_stale_temps(dir, &name);
-    let tmp: PathBuf = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let tmp = temp_sibling(dir, &name);
+    probe_folder(path, dir, &tmp)?;
     let result =
         write(&tmp).and_then(|()| std::fs::rename(&tmp, &target).map_err(|e| Error::io(path, e)));
     if result.is_err() {
@@ -291,7 +319,21 @@ pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
             pixels[pos.y() * *width + pos.x()] = [r, g, b];
         },
     )
-    .map_err(|e| Error::bad_input(format!("{}: cannot read EXR: {e}", path.display())))?;
+    .map_err(|e| {
+        let found: Vec<String> = meta
+            .headers
+            .iter()
+            .flat_map(|h| h.channels.list.iter().map(|c| c.name.to_string()))
+            .collect();
+        if e.to_string().contains("no layer") {
+            bad(format!(
+                "expected a layer with R, G and B channels, found channels {}",
+                found.join(", ")
+            ))
+        } else {
+            bad(e.to_string())
+        }
+    })?;
     let size = image.layer_data.size;
     let (_, pixels) = image.layer_data.channel_data.pixels;
     Ok((size.width() as u32, size.height() as u32, pixels))

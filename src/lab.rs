@@ -14,6 +14,12 @@ use strata::sampling::{SampleSource, SamplerKind};
 
 use crate::progress_bar::TerminalProgress;
 
+/// Most samples one `samples` export or `spectrum` analyses (16 M: a CSV of ≈ 1 GB).
+const MAX_EXPORT_SAMPLES: u64 = 1 << 24;
+/// Highest `spectrum --max-frequency` and most frequency–point terms (minutes at worst).
+const MAX_FREQUENCY: i64 = 1024;
+const MAX_SPECTRUM_WORK: u64 = 20_000_000_000;
+
 fn source(sampler: &str, spp: u32, seed: u32) -> Result<(SamplerKind, SampleSource)> {
     let kind: SamplerKind = sampler.parse()?;
     Ok((
@@ -51,6 +57,14 @@ pub fn samples(args: &SamplesArgs) -> Result<()> {
         .collect();
     strata::image_io::check_outputs(&[], &outputs)?;
     let size = strata::parse_size("--pixels", &args.pixels)?;
+    let count = size[0] as u64 * size[1] as u64 * args.spp as u64;
+    if count > MAX_EXPORT_SAMPLES {
+        return Err(Error::Limits(format!(
+            "--pixels {} at --spp {}: {count} samples; at most {MAX_EXPORT_SAMPLES} in one export",
+            args.pixels, args.spp
+        ))
+        .into());
+    }
     let (kind, source) = source(&args.sampler, args.spp, args.seed)?;
     let samples = region_samples(&source, args.spp, [0, 0], size);
     if args.output.is_none() && args.plot.is_none() {
@@ -93,12 +107,16 @@ pub struct DiscrepancyArgs {
 }
 
 pub fn discrepancy(args: &DiscrepancyArgs) -> Result<()> {
-    if args.tile == 0 || args.tiles == 0 {
-        bail!("--tile and --tiles must be ≥ 1");
-    }
+    strata::analysis::discrepancy::check_tiles(args.spp, args.tile, args.tiles)?;
     let (kind, source) = source(&args.sampler, args.spp, args.seed)?;
     let start = Instant::now();
-    let values = tile_discrepancies(&source, args.spp, args.tile, args.tiles);
+    let values = tile_discrepancies(
+        &source,
+        args.spp,
+        args.tile,
+        args.tiles,
+        &TerminalProgress::new(),
+    );
     let n = args.tile * args.tile * args.spp;
     let ms = start.elapsed().as_secs_f64() * 1e3;
     let exact: Vec<f64> = values
@@ -182,6 +200,18 @@ pub fn spectrum(args: &SpectrumArgs) -> Result<()> {
         })?;
     if args.pixels == 0 || args.max_frequency < 1 {
         bail!("--pixels and --max-frequency must be ≥ 1");
+    }
+    // The periodogram evaluates (2F + 1)² frequencies for every point.
+    let points = args.pixels as u64 * args.pixels as u64 * args.spp as u64;
+    let side = 2 * args.max_frequency.unsigned_abs() + 1;
+    let work = side.saturating_mul(side).saturating_mul(points);
+    if args.max_frequency > MAX_FREQUENCY || points > MAX_EXPORT_SAMPLES || work > MAX_SPECTRUM_WORK
+    {
+        return Err(Error::Limits(format!(
+            "--max-frequency {} over {}×{} pixels at {} spp: {work} frequency–point terms; at most frequency {MAX_FREQUENCY} and {MAX_SPECTRUM_WORK:.0e} terms",
+            args.max_frequency, args.pixels, args.pixels, args.spp
+        ))
+        .into());
     }
     let (kind, source) = source(&args.sampler, args.spp, args.seed)?;
     let size = [args.pixels, args.pixels];

@@ -126,7 +126,20 @@ const EXIT_INTERRUPTED: u8 = 3;
 #[error("study stopped")]
 struct StudyStopped;
 
+/// Mesa's Vulkan device-select layer probes Wayland and X11 for the display's GPU, which a
+/// headless tool has no use for (without a session it prints "XDG_RUNTIME_DIR is invalid"
+/// twice); strata picks its adapter itself. Turned off unless the user set it.
+#[allow(unsafe_code)] // The one exception to the crate's no-unsafe rule, see below.
+fn headless_vulkan() {
+    if std::env::var_os("NODEVICE_SELECT").is_none() {
+        // SAFETY: called first thing in `main`, before any other thread exists, so nothing
+        // reads the environment concurrently.
+        unsafe { std::env::set_var("NODEVICE_SELECT", "1") };
+    }
+}
+
 fn main() -> ExitCode {
+    headless_vulkan();
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
@@ -203,9 +216,22 @@ fn list_scenes(dir: &Path) -> Result<()> {
         "{:<32} {:>11} {:>9} {:>7} {:>8}  description",
         "scene", "resolution", "triangles", "motion", "defocus"
     );
-    for path in paths {
-        let scene = Scene::load(&path)?;
-        let frame = scene.geometry(None)?;
+    let mut invalid = 0;
+    for path in &paths {
+        let loaded = Scene::load(path).and_then(|scene| Ok((scene.geometry(None)?, scene)));
+        let (frame, scene) = match loaded {
+            Ok(loaded) => loaded,
+            Err(e) => {
+                // A bad file is marked and the listing goes on.
+                invalid += 1;
+                let name = path
+                    .file_stem()
+                    .map(|s| s.to_string_lossy())
+                    .unwrap_or_default();
+                println!("{name:<32} INVALID: {e}");
+                continue;
+            }
+        };
         let [w, h] = scene.resolution();
         println!(
             "{:<32} {:>11} {:>9} {:>7} {:>8}  {}",
@@ -215,6 +241,13 @@ fn list_scenes(dir: &Path) -> Result<()> {
             if frame.effects.motion { "yes" } else { "no" },
             if frame.effects.defocus { "yes" } else { "no" },
             scene.file.description
+        );
+    }
+    if invalid > 0 {
+        anyhow::bail!(
+            "{invalid} of {} scene files in {} are invalid",
+            paths.len(),
+            dir.display()
         );
     }
     Ok(())
@@ -229,6 +262,11 @@ fn render(
 ) -> Result<()> {
     let sampler: SamplerKind = sampler.parse()?;
     let backend: Backend = args.backend.parse()?;
+    if args.stop_after_chunks.is_some() && backend == Backend::Cpu {
+        anyhow::bail!(
+            "--stop-after-chunks: only GPU renders keep a checkpoint to resume from; the CPU oracle renders in one go"
+        );
+    }
     let mut partial = args.output.clone().into_os_string();
     partial.push(".partial");
     // Every output is checked before any work, so a bad one leaves nothing written.

@@ -26,12 +26,18 @@ struct PlainProgress {
 impl PlainProgress {
     fn line(&mut self, now: Instant) {
         self.last_line = Some(now);
+        let elapsed = (now - self.started).as_secs_f64();
+        let eta = if self.pos > 0 && self.pos < self.len {
+            format!(
+                ", about {:.0} s left",
+                elapsed / self.pos as f64 * (self.len - self.pos) as f64
+            )
+        } else {
+            String::new()
+        };
         eprintln!(
-            "strata: {} {}/{} ({:.0} s)",
-            self.message,
-            self.pos,
-            self.len,
-            (now - self.started).as_secs_f64()
+            "strata: {} {}/{} ({elapsed:.0} s{eta})",
+            self.message, self.pos, self.len
         );
     }
 }

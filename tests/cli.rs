@@ -715,6 +715,18 @@ fn an_exr_header_claiming_a_huge_image_is_refused_before_allocating() {
             &["huge.exr", "claims 100000×100000 pixels, too many"],
         );
     }
+    // Under a 2 GB address-space limit: refused by the check, not killed by the allocator.
+    let limited = Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 2000000 && exec \"$0\" compare \"$1\" \"$2\"")
+        .arg(env!("CARGO_BIN_EXE_strata"))
+        .arg(&huge)
+        .arg(&small)
+        .output()
+        .expect("run under ulimit");
+    let stderr = String::from_utf8_lossy(&limited.stderr);
+    assert_eq!(limited.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("too many"), "{stderr}");
 }
 
 #[test]

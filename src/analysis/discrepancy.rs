@@ -30,25 +30,52 @@ pub enum Discrepancy {
 /// The 5-D star discrepancy of the samples of `tiles` regions of `tile`×`tile` pixels (x, y
 /// normalised over the region), on a grid whose stride is no multiple of a table's width
 /// (a power of two), so the regions sample different parts of a repeating pattern.
+/// `progress` counts tiles. Sizes are checked ([`check_tiles`]) by the callers.
 pub fn tile_discrepancies(
     source: &SampleSource,
     spp: u32,
     tile: u32,
     tiles: u32,
+    progress: &dyn crate::Progress,
 ) -> Vec<Discrepancy> {
     let size = [tile, tile];
     let per_row = (tiles as f64).sqrt().ceil() as u32;
     let stride = tile + 3;
-    (0..tiles)
+    progress.start(tiles as u64, "discrepancy tiles");
+    let values = (0..tiles)
         .map(|k| {
             let origin = [(k % per_row) * stride, (k / per_row) * stride];
             let points: Vec<Vec<f64>> = region_samples(source, spp, origin, size)
                 .iter()
                 .map(|s| unit_coordinates(s, origin, size).to_vec())
                 .collect();
-            star_discrepancy(&points, k as u64)
+            let d = star_discrepancy(&points, k as u64);
+            progress.inc(1);
+            d
         })
-        .collect()
+        .collect();
+    progress.finish();
+    values
+}
+
+/// Largest tile width, tile count and points per tile the discrepancy commands accept: the
+/// bounds take about a second at 4096 points and grow faster than linearly.
+pub const MAX_TILE: u32 = 64;
+pub const MAX_TILES: u32 = 1024;
+pub const MAX_POINTS_PER_TILE: u64 = 16384;
+
+/// Refuses tile sizes and counts whose measurement would not fit or not end.
+pub fn check_tiles(spp: u32, tile: u32, tiles: u32) -> crate::Result<()> {
+    let points = (tile as u64 * tile as u64).saturating_mul(spp as u64);
+    if tile == 0 || tiles == 0 {
+        return Err(crate::Error::bad_input("--tile and --tiles must be ≥ 1"));
+    }
+    if tile > MAX_TILE || tiles > MAX_TILES || points > MAX_POINTS_PER_TILE {
+        return Err(crate::Error::Limits(format!(
+            "--tile {tile} --tiles {tiles} at {spp} spp: {points} points per tile; at most {MAX_TILE} pixels wide, {MAX_TILES} tiles and {MAX_POINTS_PER_TILE} points per tile"
+        )));
+    }
+    Ok(())
 }
 
 pub fn exact_is_affordable(n: usize, d: usize) -> bool {

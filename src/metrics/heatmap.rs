@@ -18,7 +18,7 @@ pub fn heatmap_canvas(values: &Plane, max: f32) -> Canvas {
     let label = format!("{max:.2e}");
     let label_width = Canvas::text_width(&label, SCALE) as usize;
     let (w, h) = (values.width, values.height.max(5 * SCALE as usize * 2 + 4));
-    let total_w = w + MARGIN + BAR_WIDTH + MARGIN + label_width;
+    let total_w = w + MARGIN + BAR_WIDTH + MARGIN + label_width + MARGIN;
     let mut canvas = Canvas::new(total_w, h, [24; 3]);
     for y in 0..values.height {
         for x in 0..w {
@@ -36,7 +36,8 @@ pub fn heatmap_canvas(values: &Plane, max: f32) -> Canvas {
         canvas.fill_rect(bar_x as i64, y as i64, BAR_WIDTH as i64, 1, colour8(t));
     }
     let text_x = (bar_x + BAR_WIDTH + MARGIN) as i64;
-    canvas.text(text_x, 0, &label, SCALE, WHITE);
+    // Inset from the top and right edges so the label is never cut.
+    canvas.text(text_x, 2, &label, SCALE, WHITE);
     canvas.text(text_x, h as i64 - 5 * SCALE, "0", SCALE, WHITE);
     canvas
 }

@@ -85,7 +85,10 @@ pub fn downsample(p: &Plane, factor: usize) -> Plane {
 /// MSSIM: SSIM after box-downsampling to about 512 pixels wide.
 pub fn mssim(a: &Image, b: &Image) -> Result<f64> {
     check_same_size(a, b)?;
-    let factor = ((a.width as f64 / MSSIM_WIDTH as f64).round() as usize).max(1);
+    // Never so coarse that a side becomes 0 pixels (a 100000×1 image stays one row).
+    let factor = ((a.width as f64 / MSSIM_WIDTH as f64).round() as usize)
+        .min(a.height as usize)
+        .max(1);
     let x = downsample(&display_luminance(a), factor);
     let y = downsample(&display_luminance(b), factor);
     Ok(ssim_planes(&x, &y))

@@ -157,6 +157,17 @@ pub fn read_scored_pairs(csv: &Path) -> Result<Vec<ScoredPair>> {
             })?),
             None => None,
         };
+        if let Some(bad) = [Some(score), second_score]
+            .into_iter()
+            .flatten()
+            .find(|v| !v.is_finite())
+        {
+            return Err(Error::bad_input(format!(
+                "{}:{}: score {bad} is not a finite number",
+                csv.display(),
+                line_no + 1
+            )));
+        }
         let reference = read_image(&base.join(fields[0]))?;
         let test = read_image(&base.join(fields[1]))?;
         let bands = band_errors(&reference, &test, ColourMode::Mono)

@@ -61,6 +61,9 @@ impl Sample {
     }
 }
 
+/// Most samples per pixel any sampler generates (the study's references use 16384).
+pub const MAX_SPP: u32 = 1 << 16;
+
 /// The sampling patterns, named as everywhere in strata.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SamplerKind {
@@ -206,6 +209,11 @@ impl SampleSource {
     ) -> Result<Self> {
         if spp == 0 {
             return Err(Error::bad_input("--spp 0: at least 1 sample per pixel"));
+        }
+        if spp > MAX_SPP {
+            return Err(Error::Limits(format!(
+                "--spp {spp}: at most {MAX_SPP} samples per pixel (a table of one pixel's samples stays ≤ 2 MiB; render more chunks of fewer samples and average for more)"
+            )));
         }
         let tile = kind.tile_size(spp);
         let table = |samples| SampleSource::Table(SampleTable { tile, spp, samples });

@@ -183,6 +183,111 @@ pub const MAX_GRID_CELLS: u64 = 1 << 23;
 /// Most triangles of a whole scene.
 pub const MAX_SCENE_TRIANGLES: u64 = 1 << 24;
 
+/// A number as written in messages: scientific notation when very large or small.
+fn show(v: f64) -> String {
+    if v != 0.0 && !(1e-4..1e7).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
+/// Largest magnitude of a coordinate, size or scale in a scene file.
+pub const MAX_COORDINATE: f64 = 1e6;
+/// Largest colour component (linear; HDR values are fine).
+pub const MAX_COLOUR: f64 = 1e9;
+/// Most checker cells per side: the shaders take cell parity from an i32 floor.
+pub const MAX_CHECKER_CELLS: u32 = 1 << 24;
+
+/// Fixed-size arrays and their lengths: serde reads the first N elements of a longer TOML
+/// array and ignores the rest, so `resolution = [32, 24, 3]` must be refused here.
+const ARRAY_LENGTHS: [(&str, usize); 21] = [
+    ("camera.position", 3),
+    ("camera.look_at", 3),
+    ("camera.up", 3),
+    ("camera.resolution", 2),
+    ("camera.shutter", 2),
+    ("camera.motion.position", 3),
+    ("camera.motion.look_at", 3),
+    ("background", 3),
+    ("shape.size", 2),
+    ("shape.divisions", 2),
+    ("shape.positions[]", 3),
+    ("shape.indices[]", 3),
+    ("shape.uvs[]", 2),
+    ("material.color", 3),
+    ("material.from", 3),
+    ("material.to", 3),
+    ("material.a", 3),
+    ("material.b", 3),
+    ("open.translate", 3),
+    ("open.rotate", 3),
+    ("open.scale", 3),
+];
+
+/// Refuses a fixed-size array written with the wrong number of elements, naming it.
+fn check_array_lengths(root: &toml::Table, file: &str) -> Result<()> {
+    let objects: Vec<&toml::Table> = root
+        .get("object")
+        .and_then(|o| o.as_array())
+        .map(|a| a.iter().filter_map(|o| o.as_table()).collect())
+        .unwrap_or_default();
+    let wrong = |field: String, len: usize, want: usize| {
+        Error::bad_input(format!(
+            "{file}: {field} has {len} elements; it needs exactly {want}"
+        ))
+    };
+    for (path, want) in ARRAY_LENGTHS {
+        let (path, each) = path.strip_suffix("[]").map_or((path, false), |p| (p, true));
+        // Object fields apply to every object, and open.* also to close.*.
+        let per_object = !path.starts_with("camera") && path != "background";
+        let tables: Vec<(String, &toml::Table)> = if per_object {
+            objects
+                .iter()
+                .enumerate()
+                .map(|(i, t)| (format!("object[{i}]."), *t))
+                .collect()
+        } else {
+            vec![(String::new(), root)]
+        };
+        let paths: Vec<String> = if let Some(rest) = path.strip_prefix("open.") {
+            vec![path.to_string(), format!("close.{rest}")]
+        } else {
+            vec![path.to_string()]
+        };
+        for (prefix, table) in &tables {
+            for path in &paths {
+                let mut node: Option<&toml::Value> = None;
+                let mut current = Some(*table);
+                for key in path.split('.') {
+                    node = current.and_then(|t| t.get(key));
+                    current = node.and_then(|n| n.as_table());
+                }
+                let Some(array) = node.and_then(|n| n.as_array()) else {
+                    continue;
+                };
+                let items: Vec<(String, &toml::Value)> = if each {
+                    array
+                        .iter()
+                        .enumerate()
+                        .map(|(i, v)| (format!("{prefix}{path}[{i}]"), v))
+                        .collect()
+                } else {
+                    vec![(format!("{prefix}{path}"), node.expect("found above"))]
+                };
+                for (field, value) in items {
+                    if let Some(a) = value.as_array()
+                        && a.len() != want
+                    {
+                        return Err(wrong(field, a.len(), want));
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Collects the first problem found, phrased as `field = value: reason`.
 struct Checker<'a> {
     file: &'a str,
@@ -193,9 +298,33 @@ impl Checker<'_> {
         Error::bad_input(format!("{}: {field} = {value}: {why}", self.file))
     }
 
+    /// Every value finite and, unless 0, not so small that it becomes 0 as the f32 the
+    /// renderer uses.
     fn finite(&self, field: &str, values: &[f64]) -> Result<()> {
-        match values.iter().find(|v| !v.is_finite()) {
-            Some(v) => Err(self.fail(field, v, "must be a finite number")),
+        for &v in values {
+            if !v.is_finite() || v.abs() > f32::MAX as f64 {
+                return Err(self.fail(field, show(v), "must be a finite number (as an f32 too)"));
+            }
+            if v != 0.0 && v.abs() < f32::MIN_POSITIVE as f64 {
+                return Err(self.fail(
+                    field,
+                    show(v),
+                    "is 0 as an f32; write 0 or a value ≥ 1.2e-38",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// [`Checker::finite`] and within ±[`MAX_COORDINATE`]: positions, sizes, scales.
+    fn coordinates(&self, field: &str, values: &[f64]) -> Result<()> {
+        self.finite(field, values)?;
+        match values.iter().find(|v| v.abs() > MAX_COORDINATE) {
+            Some(&v) => Err(self.fail(
+                field,
+                show(v),
+                &format!("must be within ±{MAX_COORDINATE:e} (the f32 edge tests multiply three coordinates)"),
+            )),
             None => Ok(()),
         }
     }
@@ -206,6 +335,9 @@ impl SceneFile {
     pub fn parse(text: &str, file: &str) -> Result<Self> {
         let scene: SceneFile = toml::from_str(text)
             .map_err(|e| Error::bad_input(format!("{file}: {}", e.to_string().trim_end())))?;
+        if let Ok(value) = text.parse::<toml::Table>() {
+            check_array_lengths(&value, file)?;
+        }
         scene.validate(file)?;
         Ok(scene)
     }
@@ -213,9 +345,12 @@ impl SceneFile {
     pub fn validate(&self, file: &str) -> Result<()> {
         let check = Checker { file };
         let cam = &self.camera;
-        check.finite("camera.position", &cam.position)?;
-        check.finite("camera.look_at", &cam.look_at)?;
-        check.finite("camera.up", &cam.up)?;
+        check.coordinates("camera.position", &cam.position)?;
+        check.coordinates("camera.look_at", &cam.look_at)?;
+        // A direction, normalised in f64 before anything becomes f32: any finite length.
+        if let Some(v) = cam.up.iter().find(|v| !v.is_finite()) {
+            return Err(check.fail("camera.up", v, "must be a finite number"));
+        }
         check.finite("background", &self.background)?;
         for (field, v) in [
             ("camera.fov_y", cam.fov_y),
@@ -223,7 +358,7 @@ impl SceneFile {
             ("camera.aperture", cam.aperture),
             ("camera.near", cam.near),
         ] {
-            check.finite(field, &[v])?;
+            check.coordinates(field, &[v])?;
         }
         check.finite("camera.shutter", &cam.shutter)?;
         if !(cam.fov_y > 0.0 && cam.fov_y < 180.0) {
@@ -255,8 +390,8 @@ impl SceneFile {
         }
         view_basis(&check, "camera", cam.position, cam.look_at, cam.up)?;
         if let Some(m) = &cam.motion {
-            check.finite("camera.motion.position", &m.position)?;
-            check.finite("camera.motion.look_at", &m.look_at)?;
+            check.coordinates("camera.motion.position", &m.position)?;
+            check.coordinates("camera.motion.look_at", &m.look_at)?;
             view_basis(&check, "camera.motion", m.position, m.look_at, cam.up)?;
         }
         for (i, obj) in self.objects.iter().enumerate() {
@@ -288,7 +423,7 @@ impl ObjectSpec {
                 uvs,
             } => {
                 for (j, p) in positions.iter().enumerate() {
-                    check.finite(&format!("{at}.shape.positions[{j}]"), p)?;
+                    check.coordinates(&format!("{at}.shape.positions[{j}]"), p)?;
                 }
                 if let Some(uvs) = uvs {
                     if uvs.len() != positions.len() {
@@ -324,16 +459,22 @@ impl ObjectSpec {
             MaterialSpec::Checker { a, b, cells } => {
                 colour(check, &format!("{at}.material.a"), a)?;
                 colour(check, &format!("{at}.material.b"), b)?;
-                if *cells == 0 {
-                    return Err(check.fail(&format!("{at}.material.cells"), cells, "must be ≥ 1"));
+                if *cells == 0 || *cells > MAX_CHECKER_CELLS {
+                    return Err(check.fail(
+                        &format!("{at}.material.cells"),
+                        cells,
+                        &format!(
+                            "must be in 1..={MAX_CHECKER_CELLS} (cell parity is computed in i32)"
+                        ),
+                    ));
                 }
             }
         }
         for (name, t) in [("open", Some(&self.open)), ("close", self.close.as_ref())] {
             if let Some(t) = t {
-                check.finite(&format!("{at}.{name}.translate"), &t.translate)?;
+                check.coordinates(&format!("{at}.{name}.translate"), &t.translate)?;
                 check.finite(&format!("{at}.{name}.rotate"), &t.rotate)?;
-                check.finite(&format!("{at}.{name}.scale"), &t.scale)?;
+                check.coordinates(&format!("{at}.{name}.scale"), &t.scale)?;
             }
         }
         Ok(())
@@ -341,7 +482,7 @@ impl ObjectSpec {
 }
 
 fn positive_size(check: &Checker, field: &str, size: &[f64; 2]) -> Result<()> {
-    check.finite(field, size)?;
+    check.coordinates(field, size)?;
     if size[0] <= 0.0 || size[1] <= 0.0 {
         return Err(check.fail(field, format!("{size:?}"), "both must be > 0"));
     }
@@ -350,8 +491,14 @@ fn positive_size(check: &Checker, field: &str, size: &[f64; 2]) -> Result<()> {
 
 fn colour(check: &Checker, field: &str, c: &[f64; 3]) -> Result<()> {
     check.finite(field, c)?;
-    if c.iter().any(|&v| v < 0.0) {
-        return Err(check.fail(field, format!("{c:?}"), "components must be ≥ 0"));
+    if c.iter().any(|&v| !(0.0..=MAX_COLOUR).contains(&v)) {
+        return Err(check.fail(
+            field,
+            format!("{c:?}"),
+            &format!(
+                "components must be in [0, {MAX_COLOUR:e}] (f32 sums of 65536 samples stay finite)"
+            ),
+        ));
     }
     Ok(())
 }

@@ -599,7 +599,8 @@ fn discrepancy_section(r: &mut Report) -> Vec<(u32, f64)> {
             };
             let mut d = [0.0; 4];
             for (k, slot) in d.iter_mut().enumerate() {
-                let values = tile_discrepancies(&source, spp, k as u32 + 1, DISCREPANCY_TILES);
+                let values =
+                    tile_discrepancies(&source, spp, k as u32 + 1, DISCREPANCY_TILES, &NoProgress);
                 *slot = values
                     .iter()
                     .map(|v| match *v {

@@ -212,6 +212,18 @@ impl Study {
                 format!("{crop} is not one of the spp levels"),
             ));
         }
+        // 4×4-pixel tiles of the largest level must stay measurable.
+        let discrepancy_cap = (crate::analysis::discrepancy::MAX_POINTS_PER_TILE / 16) as u32;
+        if file.report.discrepancy_max_spp > discrepancy_cap {
+            return Err(fail(
+                "report.discrepancy_max_spp",
+                format!(
+                    "{}: at most {discrepancy_cap} (4×4-pixel tiles of {} points each)",
+                    file.report.discrepancy_max_spp,
+                    crate::analysis::discrepancy::MAX_POINTS_PER_TILE
+                ),
+            ));
+        }
         if file.width == Some(0) {
             return Err(fail("width", "0: must be at least 1 pixel".into()));
         }
