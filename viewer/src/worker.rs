@@ -204,9 +204,26 @@ impl Worker {
             render_ms += start.elapsed().as_secs_f64() * 1e3;
             let snapshot = frame.snapshot()?;
             let s = &snapshot.stats;
+            let effects = match (s.effects.motion, s.effects.defocus) {
+                (true, true) => "motion + defocus",
+                (true, false) => "motion",
+                (false, true) => "defocus",
+                (false, false) => "static, in focus",
+            };
             let summary = format!(
-                "{} {}×{} {} on {} ({}), STE {:.3}",
-                s.scene, s.width, s.height, s.sampler, s.backend, s.adapter, s.ste
+                "{} {}×{} ({effects}{}) {} on {} ({}), STE {:.3}",
+                s.scene,
+                s.width,
+                s.height,
+                if request.force_effects {
+                    ", every effect simulated"
+                } else {
+                    ""
+                },
+                s.sampler,
+                s.backend,
+                s.adapter,
+                s.ste
             );
             let image = Image::new(snapshot.width, snapshot.height, snapshot.pixels);
             let status = frame.status();
