@@ -971,6 +971,10 @@ fn findings(r: &mut Report, discrepancy: Vec<(u32, f64)>) {
             study.scenes.len()
         ));
     }
+    let measured = study.report.discrepancy_max_spp;
+    if measured > 0 && measured < high {
+        caveats.push(format!("tile discrepancies are measured for spp ≤ {measured} only (the exact 5-D measure is costly), so their correlation rests on those levels"));
+    }
     if !caveats.is_empty() {
         let text = format!(
             "Where these results can differ from the study's: {}.",
