@@ -202,6 +202,11 @@ pub fn check_outputs(inputs: &[&Path], outputs: &[&Path]) -> Result<()> {
 
 /// Removes temporary siblings `.NAME.tmp-PID` of `name` in `dir` left by processes that no
 /// longer run (killed while writing). Only where /proc tells which processes run.
+/// Whether process `pid` runs (Linux `/proc`; elsewhere every process counts as alive).
+pub fn process_alive(pid: u32) -> bool {
+    !Path::new("/proc/self").exists() || Path::new(&format!("/proc/{pid}")).exists()
+}
+
 fn remove_stale_temps(dir: &Path, name: &str) {
     if !Path::new("/proc/self").exists() {
         return;
@@ -215,18 +220,14 @@ fn remove_stale_temps(dir: &Path, name: &str) {
         let Some(pid) = file.to_str().and_then(|f| f.strip_prefix(&prefix)) else {
             continue;
         };
-        let alive = pid
-            .parse::<u32>()
-            .is_ok_and(|p| Path::new(&format!("/proc/{p}")).exists());
-        if !alive && entry.file_type().is_ok_and(|t| t.is_file()) {
+        if !pid.parse::<u32>().is_ok_and(process_alive)
+            && entry.file_type().is_ok_and(|t| t.is_file())
+        {
             let _ = std::fs::remove_file(entry.path());
         }
     }
 }
 
-/// Writes `path` atomically: `write` fills a temporary sibling, which is then renamed. A
-/// symlink is written through (its target replaced, the link kept); a target that is not a
-/// regular file is refused; stale temporary siblings of killed runs are removed first.
 /// The temporary file a write to `name` in `dir` goes through.
 fn temp_sibling(dir: &Path, name: &str) -> PathBuf {
     dir.join(format!(".{name}.tmp-{}", std::process::id()))
@@ -249,6 +250,9 @@ fn probe_folder(path: &Path, dir: &Path, tmp: &Path) -> Result<()> {
     })
 }
 
+/// Writes `path` atomically: `write` fills a temporary sibling, which is then renamed. A
+/// symlink is written through (its target replaced, the link kept); a target that is not a
+/// regular file is refused; stale temporary siblings of killed runs are removed first.
 pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let target = output_target(path)?;
     let dir = existing_folder(path, &target)?;

@@ -302,4 +302,44 @@ fn bad_study_files_and_folders_give_one_clear_error() {
         .output()
         .expect("run");
     assert!(String::from_utf8_lossy(&out.stderr).contains("not a study folder"));
+
+    // A folder another live process is running in is refused; a lock left by a dead one is
+    // taken over.
+    let locked = tmp.path().join("locked");
+    let run = |dir: &Path, extra: &[&str]| {
+        strata()
+            .arg("study")
+            .arg(&file)
+            .arg("-o")
+            .arg(dir)
+            .args(["--backend", "cpu"])
+            .args(extra)
+            .output()
+            .expect("run")
+    };
+    let out = run(&locked, &["--stop-after-runs", "0"]);
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::write(locked.join(".lock"), std::process::id().to_string()).expect("lock");
+    let out = run(&locked, &["--resume"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("a study is already running in this folder"),
+        "{stderr}"
+    );
+    std::fs::write(locked.join(".lock"), "4294967295").expect("stale lock");
+    let out = run(&locked, &["--resume"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        !locked.join(".lock").exists(),
+        "the lock goes with the process"
+    );
 }

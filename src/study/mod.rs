@@ -146,6 +146,7 @@ pub fn run_study(
         shard: options.shard,
     };
     prepare_folder(dir, &manifest, options.resume)?;
+    let _lock = FolderLock::acquire(dir)?;
     let mut all = runs::runs(study, backend);
     if let Some(shard) = options.shard {
         all = runs::shard_runs(study, all, shard);
@@ -243,6 +244,55 @@ pub fn run_study(
     })
 }
 
+/// `DIR/.lock`, held while a study runs in a folder: a second process on the same folder
+/// (a requeued cluster task while the first still runs) would duplicate rows. A lock left
+/// by a killed process (its PID gone) is taken over.
+struct FolderLock(PathBuf);
+
+impl FolderLock {
+    fn acquire(dir: &Path) -> Result<Self> {
+        let path = dir.join(".lock");
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut file) => {
+                    use std::io::Write;
+                    let _ = write!(file, "{}", std::process::id());
+                    return Ok(Self(path));
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                    match holder.trim().parse::<u32>() {
+                        Ok(pid) if image_io::process_alive(pid) => {
+                            return Err(Error::bad_input(format!(
+                                "{}: a study is already running in this folder (process {pid}); wait for it or stop it",
+                                dir.display()
+                            )));
+                        }
+                        _ => {
+                            let _ = std::fs::remove_file(&path);
+                        }
+                    }
+                }
+                Err(e) => return Err(Error::io(&path, e)),
+            }
+        }
+        Err(Error::bad_input(format!(
+            "{}: cannot take the folder's lock",
+            dir.display()
+        )))
+    }
+}
+
+impl Drop for FolderLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
 /// Creates `dir` or checks it holds this study (and may be continued).
 fn prepare_folder(dir: &Path, manifest: &Manifest, resume: bool) -> Result<()> {
     if dir.exists() && !dir.is_dir() {
@@ -319,8 +369,11 @@ fn measure(
     let mut metrics = BTreeMap::new();
     for name in &study.metrics {
         let metric = Metric::parse_list(name)?[0];
-        let value = metric.evaluate(&reference.image, &image, &csf)?;
-        if value.is_finite() {
+        // A metric that does not apply (MS-SSIM below 32×32) or is not finite is left out
+        // of the row, as the CSV's empty cell says.
+        if let Ok(value) = metric.evaluate(&reference.image, &image, &csf)
+            && value.is_finite()
+        {
             metrics.insert(name.clone(), value);
         }
     }

@@ -36,7 +36,7 @@ pub struct Row {
     /// Luminance FRMSE per band (σ ½ … 16), so weights can be refitted from the results.
     pub mono_bands: [f64; BANDS],
     /// The study's other metrics by name; a metric that is not finite (PSNR of an exact
-    /// image) is left out.
+    /// image) or does not apply (MS-SSIM below 32×32 pixels) is left out.
     pub metrics: BTreeMap<String, f64>,
     pub sample_tests: u64,
     pub hits: u64,
