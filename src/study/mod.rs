@@ -555,6 +555,11 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<(usize, usize)> {
         for folder in [reference::FOLDER, CROPS] {
             copy_missing_files(&dir.join(folder), &out.join(folder))?;
         }
+        let cache = dir.join(report::DISCREPANCY_CACHE);
+        if cache.is_file() && !out.join(report::DISCREPANCY_CACHE).exists() {
+            std::fs::copy(&cache, out.join(report::DISCREPANCY_CACHE))
+                .map_err(|e| Error::io(&cache, e))?;
+        }
     }
     let missing = order.len() - merged.len();
     if missing == 0 {

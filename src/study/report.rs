@@ -262,7 +262,7 @@ pub fn write(dir: &Path, manifest: &Manifest, rows: &[Row]) -> Result<()> {
     time_to_quality_section(&mut r, &references);
     rankings(&mut r);
     ratio_and_correlations(&mut r);
-    let discrepancy = discrepancy_section(&mut r);
+    let discrepancy = discrepancy_section(&mut r, dir);
     dither_section(&mut r, &references);
     crops(&mut r, dir);
     weight_fit(&mut r);
@@ -572,7 +572,7 @@ fn ratio_and_correlations(r: &mut Report) {
 
 /// Fig. 6.5: per tile width, Spearman's ρ between tile star discrepancy and mean normalised
 /// BPMSE over (sampler, spp) points; returns (tile, ρ) for the findings.
-fn discrepancy_section(r: &mut Report) -> Vec<(u32, f64)> {
+fn discrepancy_section(r: &mut Report, dir: &Path) -> Vec<(u32, f64)> {
     let max_spp = r.manifest.study.report.discrepancy_max_spp;
     let levels: Vec<u32> = r
         .spp_levels()
@@ -588,12 +588,18 @@ fn discrepancy_section(r: &mut Report) -> Vec<(u32, f64)> {
     ));
     let normalised = r.normalised();
     let seed = r.manifest.study.seeds[0];
+    let mut cache = DiscrepancyCache::load(dir);
     let mut points: Vec<(String, u32, [f64; 4])> = Vec::new();
     for s in r.samplers().to_vec() {
         let Ok(kind) = s.parse::<SamplerKind>() else {
             continue;
         };
         for &spp in &levels {
+            let key = format!("{s} {spp} spp seed {seed}");
+            if let Some(&d) = cache.values.get(&key) {
+                points.push((s.clone(), spp, d));
+                continue;
+            }
             let Ok(source) = SampleSource::new(kind, spp, seed, &NoProgress) else {
                 continue;
             };
@@ -610,9 +616,12 @@ fn discrepancy_section(r: &mut Report) -> Vec<(u32, f64)> {
                     .sum::<f64>()
                     / values.len() as f64;
             }
+            cache.values.insert(key, d);
+            cache.changed = true;
             points.push((s.clone(), spp, d));
         }
     }
+    cache.save(dir);
     let quality: Vec<f64> = points
         .iter()
         .map(|(s, spp, _)| {
@@ -673,6 +682,46 @@ fn discrepancy_section(r: &mut Report) -> Vec<(u32, f64)> {
         ),
     );
     rho
+}
+
+/// `DIR/discrepancy.json`: tile discrepancies already measured, by sampler, spp and seed, so
+/// writing a report again (or after a merge) does not measure them again. Data from disk: a
+/// file of another strata version or with a value outside [0, 1] is ignored.
+#[derive(Default, serde::Serialize, serde::Deserialize)]
+struct DiscrepancyCache {
+    version: String,
+    values: BTreeMap<String, [f64; 4]>,
+    #[serde(skip)]
+    changed: bool,
+}
+
+pub const DISCREPANCY_CACHE: &str = "discrepancy.json";
+
+impl DiscrepancyCache {
+    fn load(dir: &Path) -> Self {
+        std::fs::read_to_string(dir.join(DISCREPANCY_CACHE))
+            .ok()
+            .and_then(|text| serde_json::from_str::<Self>(&text).ok())
+            .filter(|c| {
+                c.version == env!("CARGO_PKG_VERSION")
+                    && c.values.values().flatten().all(|v| (0.0..=1.0).contains(v))
+            })
+            .unwrap_or_default()
+    }
+
+    /// Writes the cache if it grew; a cache that cannot be written is skipped.
+    fn save(mut self, dir: &Path) {
+        if !self.changed {
+            return;
+        }
+        self.version = env!("CARGO_PKG_VERSION").into();
+        if let Ok(json) = serde_json::to_string_pretty(&self) {
+            let path = dir.join(DISCREPANCY_CACHE);
+            let _ = write_atomically(&path, |tmp| {
+                std::fs::write(tmp, json).map_err(|e| Error::io(tmp, e))
+            });
+        }
+    }
 }
 
 fn dither_section(r: &mut Report, references: &[Option<reference::Reference>]) {
