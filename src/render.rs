@@ -18,6 +18,16 @@ pub enum Backend {
     Cpu,
 }
 
+impl Backend {
+    /// `gpu` or `cpu`, as on the command line and in the stats.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Gpu => "gpu",
+            Backend::Cpu => "cpu",
+        }
+    }
+}
+
 impl std::str::FromStr for Backend {
     type Err = crate::Error;
 
@@ -350,8 +360,8 @@ impl Renderer {
     /// `gpu` or `cpu`, as in the stats.
     pub fn backend_name(&self) -> &'static str {
         match self {
-            Renderer::Gpu(_) => "gpu",
-            Renderer::Cpu => "cpu",
+            Renderer::Gpu(_) => Backend::Gpu.name(),
+            Renderer::Cpu => Backend::Cpu.name(),
         }
     }
 

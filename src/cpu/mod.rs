@@ -183,7 +183,7 @@ impl CpuFrame {
         let samples = cam.width as u64 * cam.height as u64 * spp_done as u64;
         let complete = self.chunks_done == self.chunks();
         let stats = RenderStats {
-            backend: "cpu".into(),
+            backend: crate::Backend::Cpu.name().into(),
             adapter: format!("rayon, {} threads", rayon::current_num_threads()),
             samples,
             sample_tests: samples * self.frame.triangles.len() as u64,

@@ -304,7 +304,7 @@ impl GpuFrame<'_> {
             cp.remove();
         }
         let stats = RenderStats {
-            backend: "gpu".into(),
+            backend: crate::Backend::Gpu.name().into(),
             adapter: self.gpu.adapter_name().into(),
             samples: self.plan.pixels * spp_done as u64,
             sample_tests: finished.tests,

@@ -1,7 +1,7 @@
 //! The current sampler's samples in a 2×2-pixel tile, in three 2-D projections (x–y, t–u,
 //! u–v): the sampling lab's figure, live.
 
-use eframe::egui::{self, Color32, Rect, Sense, Stroke, pos2, vec2};
+use eframe::egui::{self, Color32, Sense, Stroke, pos2, vec2};
 
 use strata::NoProgress;
 use strata::sampling::{SampleSource, SamplerKind};
@@ -56,7 +56,6 @@ pub fn show(ui: &mut egui::Ui, settings: &Settings) {
                     for s in &samples {
                         painter.circle_filled(at(s), 1.2, Color32::LIGHT_BLUE);
                     }
-                    let _ = Rect::NOTHING;
                 });
             }
         });

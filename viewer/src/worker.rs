@@ -270,7 +270,7 @@ impl Worker {
                 &w.to_le_bytes(),
                 &h.to_le_bytes(),
                 &request.reference_spp.to_le_bytes(),
-                backend_name(request.backend).as_bytes(),
+                request.backend.name().as_bytes(),
             ])
         );
         let path = self
@@ -322,13 +322,6 @@ impl Worker {
             cached: false,
         });
         Ok(Ok(image))
-    }
-}
-
-fn backend_name(backend: Backend) -> &'static str {
-    match backend {
-        Backend::Gpu => "gpu",
-        Backend::Cpu => "cpu",
     }
 }
 
