@@ -54,6 +54,9 @@ enum Command {
     Discrepancy(lab::DiscrepancyArgs),
     /// Periodogram, radial power and anisotropy of a 2-D projection.
     Spectrum(lab::SpectrumArgs),
+    /// Reference quality (study Table 6.1): each scene's reference with two seeds and the
+    /// PSNR between them, next to the study's values. Resumable; references are cached in -o.
+    ReferenceQuality(ReferenceQualityArgs),
     /// Run a study: scenes × samplers × spp × seeds, each render compared with its scene's
     /// reference by every metric, timed, with a report (`study merge`, `study report` too).
     Study(study_cli::StudyArgs),
@@ -117,6 +120,91 @@ struct ReferenceArgs {
     spp: u32,
 }
 
+#[derive(clap::Args)]
+struct ReferenceQualityArgs {
+    /// Scene files; default: the study's scenes in scenes/ (files named NN-…).
+    scenes: Vec<PathBuf>,
+    #[arg(long, default_value_t = 16384)]
+    spp: u32,
+    /// Render every scene this wide (aspect kept); default: the scene's own size.
+    #[arg(long)]
+    width: Option<u32>,
+    #[arg(long, num_args = 2, default_values_t = [0, 1])]
+    seeds: Vec<u32>,
+    /// gpu (Vulkan through wgpu) or cpu (the reference rasterizer).
+    #[arg(long, default_value = "gpu")]
+    backend: String,
+    /// Vulkan adapter name (substring); also $STRATA_ADAPTER.
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Folder for the references and reference-quality.csv / .md.
+    #[arg(short, long)]
+    output: PathBuf,
+}
+
+fn reference_quality(args: ReferenceQualityArgs) -> Result<()> {
+    use strata::study::quality;
+    let mut paths = args.scenes.clone();
+    if paths.is_empty() {
+        paths = std::fs::read_dir("scenes")
+            .context("cannot read the scene folder scenes/; name the scene files")?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.extension().is_some_and(|e| e == "toml")
+                    && p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
+                        n.split('-')
+                            .next()
+                            .is_some_and(|k| k.parse::<u32>().is_ok())
+                    })
+            })
+            .collect();
+        paths.sort();
+    }
+    let scenes = paths
+        .iter()
+        .map(|p| Scene::load(p).map_err(Into::into))
+        .collect::<Result<Vec<Scene>>>()?;
+    if args.output.exists() && !args.output.is_dir() {
+        anyhow::bail!("-o {}: exists and is not a folder", args.output.display());
+    }
+    let backend: Backend = args.backend.parse()?;
+    let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
+    let progress = TerminalProgress::new();
+    let mut rows = Vec::new();
+    for scene in &scenes {
+        let size = args.width.map(|w| {
+            let [sw, sh] = scene.resolution();
+            [
+                w,
+                ((w as f64 * sh as f64 / sw as f64).round() as u32).max(1),
+            ]
+        });
+        let batch = quality::Batch {
+            size,
+            spp: args.spp,
+            seeds: [args.seeds[0], args.seeds[1]],
+        };
+        let q = quality::measure(&mut renderer, scene, batch, &args.output, &progress)?;
+        eprintln!(
+            "{}: PSNR {:.2} dB between seeds {} and {}{}",
+            q.scene,
+            q.psnr,
+            args.seeds[0],
+            args.seeds[1],
+            q.study_psnr
+                .map_or(String::new(), |v| format!(" (study: {v:.2} dB)"))
+        );
+        rows.push(q);
+        // The table grows scene by scene, so a stopped batch still has what it measured.
+        quality::write_table(&args.output, &rows)?;
+    }
+    eprintln!(
+        "table: {}",
+        args.output.join("reference-quality.md").display()
+    );
+    Ok(())
+}
+
 /// Exit status of a render stopped by `--stop-after-chunks` or a study by
 /// `--stop-after-runs` (resumable, not a failure).
 const EXIT_INTERRUPTED: u8 = 3;
@@ -159,6 +247,7 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::ReferenceQuality(args) => reference_quality(args),
         Command::Study(args) => match study_cli::run(args)? {
             study_cli::Finished::Complete => Ok(()),
             study_cli::Finished::Stopped => Err(StudyStopped.into()),

@@ -9,6 +9,7 @@
 //! Runs can be split over machines with [`Shard`]s and the folders joined with [`merge`].
 
 mod figures;
+pub mod quality;
 pub mod reference;
 pub mod report;
 pub mod results;
