@@ -62,6 +62,28 @@ enum Command {
     Study(study_cli::StudyArgs),
 }
 
+/// Where a command renders: `--backend` and `--adapter`, shared by every rendering command.
+#[derive(clap::Args)]
+pub struct DeviceArgs {
+    /// gpu (Vulkan through wgpu) or cpu (the reference rasterizer).
+    #[arg(long, default_value = "gpu")]
+    backend: String,
+    /// Vulkan adapter name (substring); also $STRATA_ADAPTER.
+    #[arg(long)]
+    adapter: Option<String>,
+}
+
+impl DeviceArgs {
+    pub fn backend(&self) -> Result<Backend> {
+        Ok(self.backend.parse()?)
+    }
+
+    /// The renderer on the chosen backend and adapter.
+    pub fn renderer(&self) -> Result<Renderer> {
+        Ok(Renderer::new(self.backend()?, self.adapter.as_deref())?)
+    }
+}
+
 /// What `render` and `reference` share: the scene, the frame and the outputs.
 #[derive(clap::Args)]
 struct FrameArgs {
@@ -74,12 +96,8 @@ struct FrameArgs {
     width: Option<u32>,
     #[arg(long, requires = "width")]
     height: Option<u32>,
-    /// gpu (Vulkan through wgpu) or cpu (the reference rasterizer).
-    #[arg(long, default_value = "gpu")]
-    backend: String,
-    /// Vulkan adapter name (substring); also $STRATA_ADAPTER.
-    #[arg(long)]
-    adapter: Option<String>,
+    #[command(flatten)]
+    device: DeviceArgs,
     /// Output EXR (linear RGB, f32).
     #[arg(short, long)]
     output: PathBuf,
@@ -131,12 +149,8 @@ struct ReferenceQualityArgs {
     width: Option<u32>,
     #[arg(long, num_args = 2, default_values_t = [0, 1])]
     seeds: Vec<u32>,
-    /// gpu (Vulkan through wgpu) or cpu (the reference rasterizer).
-    #[arg(long, default_value = "gpu")]
-    backend: String,
-    /// Vulkan adapter name (substring); also $STRATA_ADAPTER.
-    #[arg(long)]
-    adapter: Option<String>,
+    #[command(flatten)]
+    device: DeviceArgs,
     /// Folder for the references and reference-quality.csv / .md.
     #[arg(short, long)]
     output: PathBuf,
@@ -167,18 +181,11 @@ fn reference_quality(args: ReferenceQualityArgs) -> Result<()> {
     if args.output.exists() && !args.output.is_dir() {
         anyhow::bail!("-o {}: exists and is not a folder", args.output.display());
     }
-    let backend: Backend = args.backend.parse()?;
-    let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
+    let mut renderer = args.device.renderer()?;
     let progress = TerminalProgress::new();
     let mut rows = Vec::new();
     for scene in &scenes {
-        let size = args.width.map(|w| {
-            let [sw, sh] = scene.resolution();
-            [
-                w,
-                ((w as f64 * sh as f64 / sw as f64).round() as u32).max(1),
-            ]
-        });
+        let size = args.width.map(|w| scene.size_at_width(w));
         let batch = quality::Batch {
             size,
             spp: args.spp,
@@ -350,7 +357,8 @@ fn render(
     }: RenderArgs,
 ) -> Result<()> {
     let sampler: SamplerKind = sampler.parse()?;
-    let backend: Backend = args.backend.parse()?;
+    // Parsed first, so a bad --backend is named before anything else is checked.
+    let backend = args.device.backend()?;
     if args.stop_after_chunks.is_some() && backend == Backend::Cpu {
         anyhow::bail!(
             "--stop-after-chunks: only GPU renders keep a checkpoint to resume from; the CPU oracle renders in one go"
@@ -377,7 +385,7 @@ fn render(
     settings.stop_after_chunks = args.stop_after_chunks;
     settings.force_effects = args.force_effects;
     settings.size = args.width.zip(args.height).map(|(w, h)| [w, h]);
-    let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
+    let mut renderer = args.device.renderer()?;
     let image = renderer.render(&scene, &settings, &TerminalProgress::new())?;
     image_io::write_exr(&args.output, image.width, image.height, &image.pixels)?;
     if let Some(png) = &args.png {

@@ -6,7 +6,6 @@ use anyhow::{Context, Result, bail};
 
 use crate::progress_bar::StudyProgress;
 use strata::study::{self, Shard, Study, StudyOptions};
-use strata::{Backend, Renderer};
 
 #[derive(clap::Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
@@ -26,12 +25,8 @@ pub struct StudyArgs {
     /// `strata study merge`.
     #[arg(long)]
     shard: Option<String>,
-    /// gpu (Vulkan through wgpu) or cpu (the reference rasterizer).
-    #[arg(long, default_value = "gpu")]
-    backend: String,
-    /// Vulkan adapter name (substring); also $STRATA_ADAPTER.
-    #[arg(long)]
-    adapter: Option<String>,
+    #[command(flatten)]
+    device: crate::DeviceArgs,
     /// Stop after N new runs (exit status 3; --resume continues).
     #[arg(long)]
     stop_after_runs: Option<usize>,
@@ -93,8 +88,7 @@ fn run_study(args: StudyArgs) -> Result<Finished> {
     };
     let study = Study::load(&file)?;
     let shard: Option<Shard> = args.shard.as_deref().map(str::parse).transpose()?;
-    let backend: Backend = args.backend.parse()?;
-    let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
+    let mut renderer = args.device.renderer()?;
     let options = StudyOptions {
         shard,
         resume: args.resume,

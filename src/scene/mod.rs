@@ -56,6 +56,15 @@ impl Scene {
         self.file.camera.resolution
     }
 
+    /// The image size `width` pixels wide with the scene's aspect ratio (height ≥ 1).
+    pub fn size_at_width(&self, width: u32) -> [u32; 2] {
+        let [w, h] = self.resolution();
+        [
+            width,
+            ((width as f64 * h as f64 / w as f64).round() as u32).max(1),
+        ]
+    }
+
     /// Camera-space triangles at shutter open and close for an image of `width` × `height`
     /// (the scene's own resolution when `None`). The vertical field of view is kept.
     pub fn geometry(&self, size: Option<[u32; 2]>) -> Result<FrameGeometry> {

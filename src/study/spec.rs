@@ -271,14 +271,9 @@ impl Study {
             let bytes = std::fs::read(&path)
                 .map_err(|e| fail("scenes", format!("{}: {e}", path.display())))?;
             let scene = Scene::load(&path)?;
-            let [w, h] = scene.resolution();
-            let size = match file.width {
-                None => [w, h],
-                Some(width) => {
-                    let height = (width as f64 * h as f64 / w as f64).round().max(1.0) as u32;
-                    [width, height]
-                }
-            };
+            let size = file
+                .width
+                .map_or(scene.resolution(), |w| scene.size_at_width(w));
             if size[0] as u64 * size[1] as u64 > MAX_PIXELS {
                 return Err(fail(
                     "width",

@@ -169,13 +169,7 @@ impl Worker {
         inbox: &Receiver<Command>,
     ) -> anyhow::Result<Option<Stop>> {
         let scene = Scene::load(&request.scene)?;
-        let size = request.width.map(|w| {
-            let [sw, sh] = scene.resolution();
-            [
-                w,
-                ((w as f64 * sh as f64 / sw as f64).round() as u32).max(1),
-            ]
-        });
+        let size = request.width.map(|w| scene.size_at_width(w));
         let reference = match self.reference(request, &scene, size, inbox)? {
             Ok(image) => image,
             Err(stop) => return Ok(Some(stop)),
