@@ -15,6 +15,24 @@ const FLAG_CROSSES_NEAR: u32 = 8u;
 const MATERIAL_SOLID: u32 = 0u;
 const MATERIAL_GRADIENT: u32 = 1u;
 const MATERIAL_CHECKER: u32 = 2u;
+const MATERIAL_TEXTURE: u32 = 3u;
+
+// Material.alpha_mode
+const ALPHA_OPAQUE: u32 = 0u;
+const ALPHA_MASK: u32 = 1u;
+const ALPHA_BLEND: u32 = 2u;
+
+// TextureRef.filter_mode and the two wrap fields of TextureRef.wrap
+const FILTER_NEAREST: u32 = 0u;
+const FILTER_BILINEAR: u32 = 1u;
+const FILTER_TRILINEAR: u32 = 2u;
+const WRAP_REPEAT: u32 = 0u;
+const WRAP_CLAMP: u32 = 1u;
+const WRAP_MIRROR: u32 = 2u;
+
+// Triangle.flags
+const TRIANGLE_COVERAGE: u32 = 1u;
+const TRIANGLE_TEXTURE_COVERAGE: u32 = 2u;
 
 struct Frame {
     width: u32,
@@ -44,16 +62,38 @@ struct Triangle {
     close: array<vec4<f32>, 3>,
     uv: array<vec2<f32>, 3>,
     material: u32,
-    _pad: u32,
+    flags: u32,
+}
+
+struct TextureRef {
+    first_level: u32,
+    levels: u32,
+    filter_mode: u32,
+    wrap: u32,
+    scale: vec2<f32>,
+    _pad: vec2<u32>,
 }
 
 struct Material {
     kind: u32,
     cells: u32,
     axis: u32,
-    _pad: u32,
+    alpha_mode: u32,
+    // rgb: colour or tint; w: coverage.
     a: vec4<f32>,
     b: vec4<f32>,
+    texture: TextureRef,
+    cutoff: f32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+struct TextureLevel {
+    offset: u32,
+    width: u32,
+    height: u32,
+    opaque: u32,
 }
 
 struct Sample {

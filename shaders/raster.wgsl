@@ -30,6 +30,10 @@ override PERMUTE_AXES: bool = false;
 // final in the raster itself, which shades them and skips the hit state and the shade pass,
 // so a simple frame costs what one multisampling pass costs.
 override FUSED_SHADE: bool = false;
+// Some triangle's coverage decides its visibility (alpha mask, stochastic transparency),
+// and some material reads a texture (material.wgsl).
+override TRANSPARENCY: bool = true;
+override TEXTURES: bool = true;
 // Groups of four samples a batch holds, 1 … 4 (from the chunk's samples per pixel): the
 // groups a chunk cannot fill are compiled out, so 4 spp costs a quarter of 16.
 override GROUPS: u32 = 4u;
@@ -68,6 +72,8 @@ struct SampleRay {
     raster: vec2<f32>,
     // Lens point on the unit disk (zero without defocus), for the per-sample bounds.
     lens: vec2<f32>,
+    // Transparency dimension.
+    alpha: f32,
 }
 
 // `table_base` is the first table entry of this pixel's tile position (table samplers).
@@ -118,6 +124,7 @@ fn sample_ray(px: u32, py: u32, s: Sample) -> SampleRay {
     }
     ray.t = s.t;
     ray.raster = vec2<f32>(rx, ry);
+    ray.alpha = s.alpha;
     return ray;
 }
 
@@ -142,37 +149,6 @@ fn load_corners(id: u32) -> Corners {
         v.close2 = triangles[id].close[2];
     }
     return v;
-}
-
-// Colour of triangle `id` at barycentrics (1 − b.x − b.y, b.x, b.y), as the hit state keeps
-// them.
-fn shade(id: u32, b: vec2<f32>) -> vec3<f32> {
-    let bary = vec3<f32>(1.0 - b.x - b.y, b.x, b.y);
-    // Field by field: on a CPU Vulkan every load is a per-lane gather.
-    let uv0 = triangles[id].uv[0];
-    let uv1 = triangles[id].uv[1];
-    let uv2 = triangles[id].uv[2];
-    let m = materials[triangles[id].material];
-    let u = bary.x * uv0.x + bary.y * uv1.x + bary.z * uv2.x;
-    let v = bary.x * uv0.y + bary.y * uv1.y + bary.z * uv2.y;
-    if m.kind == MATERIAL_GRADIENT {
-        var w = v;
-        if m.axis == 0u {
-            w = u;
-        }
-        w = clamp(w, 0.0, 1.0);
-        return vec3<f32>(m.a.x + (m.b.x - m.a.x) * w, m.a.y + (m.b.y - m.a.y) * w,
-                         m.a.z + (m.b.z - m.a.z) * w);
-    }
-    if m.kind == MATERIAL_CHECKER {
-        let cells = f32(m.cells);
-        let parity = (i32(floor(u * cells)) + i32(floor(v * cells))) & 1;
-        if parity == 0 {
-            return m.a.xyz;
-        }
-        return m.b.xyz;
-    }
-    return m.a.xyz;
 }
 
 struct PixelSlot {
@@ -213,6 +189,7 @@ struct Rays4 {
     ry: vec4<f32>,
     lx: vec4<f32>,
     ly: vec4<f32>,
+    alpha: vec4<f32>,
     // Components that hold one of the chunk's samples (the last group may be partial).
     live: vec4<bool>,
 }
@@ -257,6 +234,7 @@ fn rays4(slot: PixelSlot, first: u32, count: u32) -> Rays4 {
     r.ry = vec4<f32>(a.raster.y, b.raster.y, c.raster.y, d.raster.y);
     r.lx = vec4<f32>(a.lens.x, b.lens.x, c.lens.x, d.lens.x);
     r.ly = vec4<f32>(a.lens.y, b.lens.y, c.lens.y, d.lens.y);
+    r.alpha = vec4<f32>(a.alpha, b.alpha, c.alpha, d.alpha);
     r.live = first + vec4<u32>(0u, 1u, 2u, 3u) < vec4<u32>(count);
     return r;
 }
@@ -336,10 +314,40 @@ fn inside4(e: vec4<f32>, dx: vec4<f32>, dy: vec4<f32>, positive: vec4<bool>) -> 
     return select(neg, pos, positive);
 }
 
-// The watertight ray–triangle test for four samples: tests triangle `id` and keeps the
-// nearer hits in `best` (equal depth goes to the lower id); returns how many of the live
-// samples hit it. The CPU oracle decides the same question its own way, in f64.
-fn test4(v: Corners, r: Rays4, moving: bool, id: u32, best: ptr<function, Best4>) -> u32 {
+// The ray of component k of four samples, for a texture's level of detail.
+fn lens_ray4(r: Rays4, k: u32) -> LensRay {
+    return lens_ray(vec2<f32>(r.ox[k], r.oy[k]), vec2<f32>(r.rx[k], r.ry[k]), r.t[k]);
+}
+
+// Which of four samples that hit triangle `local` (global `id`) at barycentrics (b1, b2)
+// its coverage keeps: the material constant, or its texture's alpha at each hit.
+fn covers4(local: u32, id: u32, flags: u32, r: Rays4, b1: vec4<f32>, b2: vec4<f32>,
+           valid: vec4<bool>) -> vec4<bool> {
+    let m = materials[triangles[local].material];
+    var c = vec4<f32>(m.a.w);
+    if TEXTURES && (flags & TRIANGLE_TEXTURE_COVERAGE) != 0u {
+        if valid.x {
+            c.x = surface(local, vec2<f32>(b1.x, b2.x), lens_ray4(r, 0u)).w;
+        }
+        if valid.y {
+            c.y = surface(local, vec2<f32>(b1.y, b2.y), lens_ray4(r, 1u)).w;
+        }
+        if valid.z {
+            c.z = surface(local, vec2<f32>(b1.z, b2.z), lens_ray4(r, 2u)).w;
+        }
+        if valid.w {
+            c.w = surface(local, vec2<f32>(b1.w, b2.w), lens_ray4(r, 3u)).w;
+        }
+    }
+    return keeps4(m.alpha_mode, m.cutoff, c, thresholds4(r.alpha, id));
+}
+
+// The watertight ray–triangle test for four samples: tests triangle `local` (global `id`,
+// `flags` its Triangle.flags) and keeps the nearer hits in `best` (equal depth goes to the
+// lower id), counting only hits its coverage keeps; returns how many of the live samples
+// hit it geometrically. The CPU oracle decides the same question its own way, in f64.
+fn test4(v: Corners, r: Rays4, moving: bool, local: u32, id: u32, flags: u32,
+         best: ptr<function, Best4>) -> u32 {
     let pa = vertex4(v.open0, v.close0, r.t, moving);
     let pb = vertex4(v.open1, v.close1, r.t, moving);
     let pc = vertex4(v.open2, v.close2, r.t, moving);
@@ -363,12 +371,18 @@ fn test4(v: Corners, r: Rays4, moving: bool, id: u32, best: ptr<function, Best4>
     let z_hi = max(pa.z, max(pb.z, pc.z));
     let depth = clamp((e0 * a.z + e1 * b.z + e2 * c.z) / det, z_lo, z_hi);
     let valid = r.live & inside & (depth > vec4<f32>(frame.near));
+    let b1 = e1 / det;
+    let b2 = e2 / det;
+    var kept = valid;
+    if TRANSPARENCY && (flags & TRIANGLE_COVERAGE) != 0u {
+        kept = valid & covers4(local, id, flags, r, b1, b2, valid);
+    }
     let ids = vec4<u32>(id);
-    let closer = valid & ((depth < (*best).depth) | ((depth == (*best).depth) & (ids < (*best).id)));
+    let closer = kept & ((depth < (*best).depth) | ((depth == (*best).depth) & (ids < (*best).id)));
     (*best).depth = select((*best).depth, depth, closer);
     (*best).id = select((*best).id, ids, closer);
-    (*best).b1 = select((*best).b1, e1 / det, closer);
-    (*best).b2 = select((*best).b2, e2 / det, closer);
+    (*best).b1 = select((*best).b1, b1, closer);
+    (*best).b2 = select((*best).b2, b2, closer);
     return dot(select(vec4<u32>(0u), vec4<u32>(1u), valid), vec4<u32>(1u));
 }
 
@@ -425,14 +439,14 @@ fn store_best(state: u32, r: Rays4, best: Best4) {
 }
 
 // The colour of one sample's winner (the background without one); records its id.
-fn shade_one(slot: PixelSlot, index: u32, id: u32, b1: f32, b2: f32) -> vec3<f32> {
+fn shade_one(slot: PixelSlot, index: u32, id: u32, b1: f32, b2: f32, ray: LensRay) -> vec3<f32> {
     if RECORD_IDS {
         sample_ids[slot.pixel * frame.spp + frame.sample_offset + index] = id;
     }
     if id == NO_HIT {
         return frame.background.xyz;
     }
-    return shade(id, vec2<f32>(b1, b2));
+    return surface(id, vec2<f32>(b1, b2), ray).xyz;
 }
 
 // Adds the colours of four samples' winners to `sum`, one by one in sample order (the order
@@ -440,16 +454,20 @@ fn shade_one(slot: PixelSlot, index: u32, id: u32, b1: f32, b2: f32) -> vec3<f32
 fn shade_best(sum: vec3<f32>, slot: PixelSlot, first: u32, r: Rays4, best: Best4) -> vec3<f32> {
     var total = sum;
     if r.live.x {
-        total += shade_one(slot, first, best.id.x, best.b1.x, best.b2.x);
+        total += shade_one(slot, first, best.id.x, best.b1.x, best.b2.x,
+                           lens_ray4(r, 0u));
     }
     if r.live.y {
-        total += shade_one(slot, first + 1u, best.id.y, best.b1.y, best.b2.y);
+        total += shade_one(slot, first + 1u, best.id.y, best.b1.y, best.b2.y,
+                           lens_ray4(r, 1u));
     }
     if r.live.z {
-        total += shade_one(slot, first + 2u, best.id.z, best.b1.z, best.b2.z);
+        total += shade_one(slot, first + 2u, best.id.z, best.b1.z, best.b2.z,
+                           lens_ray4(r, 2u));
     }
     if r.live.w {
-        total += shade_one(slot, first + 3u, best.id.w, best.b1.w, best.b2.w);
+        total += shade_one(slot, first + 3u, best.id.w, best.b1.w, best.b2.w,
+                           lens_ray4(r, 3u));
     }
     return total;
 }
@@ -493,6 +511,10 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
         let local = tile_lists[j];
         let id = work.id_base + local;
         let moving = (setups[local].flags & FLAG_MOVING) != 0u;
+        var flags = 0u;
+        if TRANSPARENCY {
+            flags = triangles[local].flags;
+        }
         let corners = load_corners(local);
         if SAMPLE_BOUNDS {
             let slabs = setups[local].slabs;
@@ -516,37 +538,37 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
                 var r = r0;
                 r.live = pass0;
                 tests += live_count(r);
-                found += test4(corners, r, moving, id, &b0);
+                found += test4(corners, r, moving, local, id, flags, &b0);
             }
             if any(pass1) {
                 var r = r1;
                 r.live = pass1;
                 tests += live_count(r);
-                found += test4(corners, r, moving, id, &b1);
+                found += test4(corners, r, moving, local, id, flags, &b1);
             }
             if any(pass2) {
                 var r = r2;
                 r.live = pass2;
                 tests += live_count(r);
-                found += test4(corners, r, moving, id, &b2);
+                found += test4(corners, r, moving, local, id, flags, &b2);
             }
             if any(pass3) {
                 var r = r3;
                 r.live = pass3;
                 tests += live_count(r);
-                found += test4(corners, r, moving, id, &b3);
+                found += test4(corners, r, moving, local, id, flags, &b3);
             }
         } else {
             tests += live;
-            found += test4(corners, r0, moving, id, &b0);
+            found += test4(corners, r0, moving, local, id, flags, &b0);
             if GROUPS > 1u {
-                found += test4(corners, r1, moving, id, &b1);
+                found += test4(corners, r1, moving, local, id, flags, &b1);
             }
             if GROUPS > 2u {
-                found += test4(corners, r2, moving, id, &b2);
+                found += test4(corners, r2, moving, local, id, flags, &b2);
             }
             if GROUPS > 3u {
-                found += test4(corners, r3, moving, id, &b3);
+                found += test4(corners, r3, moving, local, id, flags, &b3);
             }
         }
     }
@@ -601,7 +623,15 @@ fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
                 sum += frame.background.xyz;
             }
         } else if id >= work.id_base && id - work.id_base < work.id_count {
-            sum += shade(id - work.id_base, bitcast<vec2<f32>>(hit_barycentrics[at]));
+            // Only a texture's level of detail needs the sample's ray again.
+            var ray = LensRay(vec3<f32>(0.0), vec3<f32>(0.0, 0.0, 1.0), 0.0);
+            if TEXTURES {
+                let s = sample_ray(slot.px, slot.py,
+                                   sample_at(slot.px, slot.py, slot.table_base,
+                                             frame.sample_offset + k));
+                ray = lens_ray(s.origin, s.raster, s.t);
+            }
+            sum += surface(id - work.id_base, bitcast<vec2<f32>>(hit_barycentrics[at]), ray).xyz;
         }
         if RECORD_IDS && work.id_base == 0u {
             sample_ids[slot.pixel * frame.spp + frame.sample_offset + k] = id;

@@ -293,6 +293,12 @@ const MAX_EXR_PIXELS_PER_BYTE: u64 = 1024;
 /// Reads an RGB(A) EXR as linear RGB. The size in the header is checked against
 /// [`MAX_IMAGE_PIXELS`] and the file's length before anything is allocated.
 pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
+    let (w, h, pixels) = read_exr_rgba(path)?;
+    Ok((w, h, pixels.into_iter().map(|[r, g, b, _]| [r, g, b]).collect()))
+}
+
+/// [`read_exr`] with the alpha channel (1 where the file has none).
+pub fn read_exr_rgba(path: &Path) -> Result<(u32, u32, Vec<[f32; 4]>)> {
     use exr::prelude::read_first_rgba_layer_from_file;
     let bad = |why: String| Error::bad_input(format!("{}: cannot read EXR: {why}", path.display()));
     let file_bytes = std::fs::metadata(path)
@@ -316,11 +322,11 @@ pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
         |resolution, _| {
             (
                 resolution.width(),
-                vec![[0.0f32; 3]; resolution.width() * resolution.height()],
+                vec![[0.0f32; 4]; resolution.width() * resolution.height()],
             )
         },
-        |(width, pixels), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
-            pixels[pos.y() * *width + pos.x()] = [r, g, b];
+        |(width, pixels), pos, (r, g, b, a): (f32, f32, f32, f32)| {
+            pixels[pos.y() * *width + pos.x()] = [r, g, b, a];
         },
     )
     .map_err(|e| {

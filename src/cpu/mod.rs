@@ -3,6 +3,7 @@
 //! see `raster`), brute force over every triangle with no bounds and no binning, so a GPU bug
 //! in setup, binning or the f32 test shows up as a difference. Also `--backend cpu`.
 
+pub mod material;
 pub mod raster;
 
 use std::time::Instant;
@@ -15,7 +16,8 @@ use crate::render::{RenderImage, RenderStats, Timings};
 use crate::sampling::SampleSource;
 use crate::scene::FrameGeometry;
 
-use raster::{sample_ray, shade, visible};
+use material::{keeps, surface};
+use raster::{Candidate, sample_ray, visible};
 
 /// `RenderImage::sample_flags` bit: f32 arithmetic within the error bound may see another
 /// triangle (or none) at this sample — near an edge, a depth tie or the near plane.
@@ -124,11 +126,18 @@ impl CpuFrame {
                     for s in samples.clone() {
                         let sample = source.sample(px, py, s);
                         let ray = sample_ray(&cam, px, py, &sample, defocus);
-                        let seen = visible(&frame.triangles, moving, &ray, near, &mut scratch);
+                        let coverage = |id: u32, c: &Candidate| {
+                            let s = surface(frame, &frame.triangles[id as usize], c, &ray);
+                            keeps(frame, id, &s, ray.alpha)
+                        };
+                        let seen =
+                            visible(&frame.triangles, moving, &ray, near, &coverage, &mut scratch);
                         hits += seen.hits as u64;
                         let (rgb, shading_ambiguous) = match &seen.hit {
                             Some(hit) => {
-                                shade(&frame.triangles[seen.id as usize], hit, &frame.materials)
+                                let tri = &frame.triangles[seen.id as usize];
+                                let s = surface(frame, tri, hit, &ray);
+                                (s.rgb, s.colour_ambiguous)
                             }
                             None => (frame.background.map(f64::from), false),
                         };

@@ -14,7 +14,7 @@
 //! disagreements. `Visibility::ambiguous` marks them.
 
 use crate::sampling::Sample;
-use crate::scene::{CameraParams, MATERIAL_CHECKER, MATERIAL_GRADIENT, Material, Triangle};
+use crate::scene::{CameraParams, TRIANGLE_COVERAGE, Triangle};
 
 /// No triangle was hit.
 pub const NO_HIT: u32 = u32::MAX;
@@ -54,6 +54,8 @@ pub struct Ray {
     pub origin: V3,
     pub dir: V3,
     pub t: f64,
+    /// The sample's transparency dimension.
+    pub alpha: f32,
 }
 
 /// The thin-lens ray of sample `s` of pixel (px, py) (study §2.3): the film point
@@ -82,6 +84,7 @@ pub fn sample_ray(cam: &CameraParams, px: u32, py: u32, s: &Sample, defocus: boo
         origin,
         dir,
         t: s.t as f64,
+        alpha: s.alpha,
     }
 }
 
@@ -236,24 +239,36 @@ pub struct Visibility {
     pub ambiguous: bool,
 }
 
-/// The nearest triangle along `ray`, by brute force; equal depth goes to the lower id.
+/// Whether a triangle's coverage keeps a sample at a candidate hit, and whether f32 surely
+/// decides the same: `(kept, certain)`.
+pub type Coverage<'a> = dyn Fn(u32, &Candidate) -> (bool, bool) + 'a;
+
+/// The nearest triangle along `ray` whose coverage keeps the sample (`keeps`, asked only for
+/// triangles flagged `TRIANGLE_COVERAGE`), by brute force; equal depth goes to the lower id.
 /// `others` is scratch space, reused across calls to save an allocation per sample.
 pub fn visible(
     triangles: &[Triangle],
     moving: &[bool],
     ray: &Ray,
     near: f64,
+    keeps: &Coverage,
     others: &mut Vec<(u32, Candidate)>,
 ) -> Visibility {
     let mut best: Option<(u32, Candidate)> = None;
     others.clear();
     let mut hits = 0;
     for (id, tri) in triangles.iter().enumerate() {
-        let Some(c) = intersect(tri, ray, moving[id], near) else {
+        let Some(mut c) = intersect(tri, ray, moving[id], near) else {
             continue;
         };
         let id = id as u32;
+        // Geometric hits, as the GPU counts them (before coverage).
         hits += c.hit as u32;
+        if tri.flags & TRIANGLE_COVERAGE != 0 && (c.hit || !c.certain) {
+            let (kept, certain) = keeps(id, &c);
+            c.hit &= kept;
+            c.certain &= certain;
+        }
         let nearer = |b: &Option<(u32, Candidate)>| match b {
             None => true,
             Some((bid, bc)) => c.depth < bc.depth || (c.depth == bc.depth && id < *bid),
@@ -289,49 +304,5 @@ pub fn visible(
         hit: best.map(|b| b.1),
         hits,
         ambiguous,
-    }
-}
-
-/// Colour at a hit, and whether f32 barycentrics could land in another checker cell or move
-/// a gradient's colour by more than 10⁻⁶.
-pub fn shade(tri: &Triangle, hit: &Candidate, materials: &[Material]) -> ([f64; 3], bool) {
-    let m = &materials[tri.material as usize];
-    let b = hit.bary;
-    let interpolate = |k: usize| -> (f64, f64) {
-        let value: f64 = (0..3).map(|i| b[i] * tri.uv[i][k] as f64).sum();
-        let error: f64 = (0..3)
-            .map(|i| hit.bary_error[i] * (tri.uv[i][k] as f64).abs())
-            .sum::<f64>()
-            + F32_ERROR * value.abs();
-        (value, error)
-    };
-    let (u, du) = interpolate(0);
-    let (v, dv) = interpolate(1);
-    let rgb = |c: [f32; 4]| [c[0] as f64, c[1] as f64, c[2] as f64];
-    match m.kind {
-        MATERIAL_GRADIENT => {
-            let (w, dw) = if m.axis == 0 { (u, du) } else { (v, dv) };
-            let w = w.clamp(0.0, 1.0);
-            let (a, z) = (rgb(m.a), rgb(m.b));
-            // Flag the sample when f32 barycentrics may move its colour visibly (grazing
-            // views, huge lenses): more than 10⁻⁶ per channel.
-            let span = (0..3).map(|i| (z[i] - a[i]).abs()).fold(0.0, f64::max);
-            (
-                [0, 1, 2].map(|i| a[i] + (z[i] - a[i]) * w),
-                dw * span > 1e-6,
-            )
-        }
-        MATERIAL_CHECKER => {
-            let cells = m.cells as f64;
-            let near_line = |x: f64, dx: f64| {
-                let s = x * cells;
-                (s - s.round()).abs() <= dx * cells + F32_ERROR * s.abs()
-            };
-            let parity = ((u * cells).floor() as i64 + (v * cells).floor() as i64) & 1;
-            let colour = if parity == 0 { rgb(m.a) } else { rgb(m.b) };
-            (colour, near_line(u, du) || near_line(v, dv))
-        }
-        // MATERIAL_SOLID.
-        _ => (rgb(m.a), false),
     }
 }

@@ -31,6 +31,8 @@ fn render_key(uniform: &FrameUniform, frame: &FrameGeometry, source: &SampleSour
         bytemuck::bytes_of(uniform),
         bytemuck::cast_slice(&frame.triangles),
         bytemuck::cast_slice(&frame.materials),
+        bytemuck::cast_slice(&frame.textures.levels),
+        bytemuck::cast_slice(&frame.textures.texels),
         bytemuck::cast_slice(table),
         &kind.to_le_bytes(),
     ])

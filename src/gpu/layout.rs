@@ -116,6 +116,8 @@ pub mod bindings {
             (9, "pixel_counts"),
             (10, "sample_ids"),
             (12, "hit_barycentrics"),
+            (13, "texture_levels"),
+            (14, "texels"),
         ],
     };
     pub const SHADE: Bindings = Bindings {
@@ -124,10 +126,13 @@ pub mod bindings {
             (0, "frame"),
             (1, "triangles"),
             (5, "materials"),
+            (6, "samples"),
             (7, "hit_depth_ids"),
             (8, "pixel_sums"),
             (10, "sample_ids"),
             (12, "hit_barycentrics"),
+            (13, "texture_levels"),
+            (14, "texels"),
         ],
     };
     pub const DUMP_SAMPLES: Bindings = Bindings {
@@ -197,7 +202,7 @@ mod tests {
     use super::*;
     use crate::gpu::shaders;
     use crate::sampling::Sample;
-    use crate::scene::{Material, Triangle};
+    use crate::scene::{Material, TextureLevel, TextureRef, Triangle};
 
     /// Size and member offsets of a struct declared in `shaders/common.wgsl`, by naga.
     fn wgsl_struct(name: &str) -> (u32, Vec<(String, u32)>) {
@@ -246,12 +251,22 @@ mod tests {
         check(
             "Triangle",
             size_of::<Triangle>(),
-            offsets!(Triangle: open, close, uv, material),
+            offsets!(Triangle: open, close, uv, material, flags),
         );
         check(
             "Material",
             size_of::<Material>(),
-            offsets!(Material: kind, cells, axis, a, b),
+            offsets!(Material: kind, cells, axis, alpha_mode, a, b, texture, cutoff),
+        );
+        check(
+            "TextureRef",
+            size_of::<TextureRef>(),
+            offsets!(TextureRef: first_level, levels, filter_mode, wrap, scale),
+        );
+        check(
+            "TextureLevel",
+            size_of::<TextureLevel>(),
+            offsets!(TextureLevel: offset, width, height, opaque),
         );
         check(
             "Sample",

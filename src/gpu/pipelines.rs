@@ -61,21 +61,20 @@ impl RasterVariant {
     /// what specialisation is measured against. Same samples, same results.
     pub fn unspecialised(self) -> Self {
         Self {
-            effects: Effects {
-                motion: true,
-                defocus: true,
-            },
+            effects: Effects::ALL,
             permute_axes: true,
             fused_shade: false,
             ..self
         }
     }
 
-    fn constants(&self) -> [(&'static str, f64); 8] {
+    fn constants(&self) -> [(&'static str, f64); 10] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
             ("DEFOCUS", flag(self.effects.defocus)),
+            ("TRANSPARENCY", flag(self.effects.transparency)),
+            ("TEXTURES", flag(self.effects.textures)),
             ("HASH_SAMPLER", self.hash_sampler as f64),
             ("RECORD_IDS", flag(self.record_ids)),
             ("SAMPLE_BOUNDS", flag(self.sample_bounds)),

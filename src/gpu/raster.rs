@@ -17,6 +17,9 @@ use super::plan::{FramePlan, HIT_STATE_BYTES};
 pub struct SharedBuffers {
     pub frame: wgpu::Buffer,
     pub materials: wgpu::Buffer,
+    /// The frame's textures: mip levels and texels (material.wgsl).
+    pub texture_levels: wgpu::Buffer,
+    pub texels: wgpu::Buffer,
     pub samples: wgpu::Buffer,
     /// Nearest hit per chunk sample: (depth, id), and barycentrics.
     pub hit_depth_ids: wgpu::Buffer,
@@ -63,6 +66,18 @@ impl SharedBuffers {
                 "materials",
                 "materials",
                 &frame.materials,
+                Zeroable::zeroed(),
+            )?,
+            texture_levels: device.storage(
+                "texture levels",
+                "levels",
+                &frame.textures.levels,
+                Zeroable::zeroed(),
+            )?,
+            texels: device.storage(
+                "texels",
+                "texels",
+                &frame.textures.texels,
                 Zeroable::zeroed(),
             )?,
             samples: device.storage(
@@ -179,10 +194,13 @@ impl ChunkWork {
                             &s.frame,
                             &batch.triangles,
                             &s.materials,
+                            &s.samples,
                             &s.hit_depth_ids,
                             &s.pixel_sums,
                             &s.sample_ids,
                             &s.hit_barycentrics,
+                            &s.texture_levels,
+                            &s.texels,
                         ],
                     )
                 })
@@ -216,6 +234,8 @@ impl ChunkWork {
                         &s.pixel_counts,
                         &s.sample_ids,
                         &s.hit_barycentrics,
+                        &s.texture_levels,
+                        &s.texels,
                     ],
                 )
             })

@@ -3,7 +3,11 @@
 pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
 pub const SETUP: &str = include_str!("../../shaders/setup.wgsl");
 pub const BIN: &str = include_str!("../../shaders/bin.wgsl");
-pub const RASTER: &str = include_str!("../../shaders/raster.wgsl");
+/// The raster stage with the material code it shades with.
+pub const RASTER: &str = concat!(
+    include_str!("../../shaders/material.wgsl"),
+    include_str!("../../shaders/raster.wgsl")
+);
 pub const RESOLVE: &str = include_str!("../../shaders/resolve.wgsl");
 
 /// The stages by name, as the shader files and the stats call them.

@@ -64,8 +64,20 @@ pub struct ObjectSpec {
     #[serde(default)]
     pub name: String,
     pub shape: ShapeSpec,
+    /// The material of a quad, grid or inline mesh; a glTF shape brings its own materials
+    /// and must not name one.
     #[serde(default)]
-    pub material: MaterialSpec,
+    pub material: Option<MaterialSpec>,
+    /// Multiplies the coverage of every material of the object (1: as the material says).
+    #[serde(default = "default_opacity")]
+    pub opacity: f64,
+    /// How coverage decides visibility. Default: a glTF material's own mode; otherwise
+    /// `blend` (stochastic transparency) when `opacity` < 1, else `opaque`.
+    #[serde(default)]
+    pub alpha_mode: Option<AlphaModeSpec>,
+    /// Threshold of `alpha_mode = "mask"` (default: the glTF material's, else 0.5).
+    #[serde(default)]
+    pub alpha_cutoff: Option<f64>,
     /// Transform at animation time 0 (shutter open with the default shutter).
     #[serde(default)]
     pub open: TransformSpec,
@@ -90,17 +102,18 @@ pub enum ShapeSpec {
         #[serde(default)]
         uvs: Option<Vec<[f64; 2]>>,
     },
+    /// The meshes of a glTF 2.0 file (`.gltf` or `.glb`, path relative to the scene file)
+    /// with their node transforms and materials, placed by the object's transforms.
+    Gltf { path: String },
 }
 
-impl ShapeSpec {
-    /// Triangles the shape tessellates into.
-    pub fn triangle_count(&self) -> u64 {
-        match self {
-            ShapeSpec::Quad { .. } => 2,
-            ShapeSpec::Grid { divisions, .. } => 2 * divisions[0] as u64 * divisions[1] as u64,
-            ShapeSpec::Mesh { indices, .. } => indices.len() as u64,
-        }
-    }
+/// How a material's coverage decides visibility (glTF's `alphaMode`).
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum AlphaModeSpec {
+    Opaque,
+    Mask,
+    Blend,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -122,6 +135,51 @@ pub enum MaterialSpec {
         b: [f64; 3],
         cells: u32,
     },
+    /// An image (PNG or OpenEXR, path relative to the scene file) times `tint`, filtered.
+    Texture {
+        image: String,
+        #[serde(default = "default_tint")]
+        tint: [f64; 3],
+        /// How the PNG's values map to linear RGB: "srgb" (default for PNG) or "linear"
+        /// (EXR is always linear). Alpha is always linear.
+        #[serde(default)]
+        color_space: Option<ColorSpace>,
+        #[serde(default)]
+        filter: FilterSpec,
+        #[serde(default)]
+        wrap: WrapSpec,
+        /// Texture coordinates are uv times this (tiling).
+        #[serde(default = "default_uv_scale")]
+        scale: [f64; 2],
+    },
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Hash)]
+#[serde(rename_all = "lowercase")]
+pub enum ColorSpace {
+    Srgb,
+    Linear,
+}
+
+/// Texture filtering: the nearest texel of level 0, bilinear on level 0, or trilinear
+/// between the two mip levels around the sample's level of detail.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum FilterSpec {
+    Nearest,
+    Bilinear,
+    #[default]
+    Trilinear,
+}
+
+/// What texture coordinates outside [0, 1) see.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum WrapSpec {
+    #[default]
+    Repeat,
+    Clamp,
+    Mirror,
 }
 
 impl Default for MaterialSpec {
@@ -175,6 +233,15 @@ fn default_near() -> f64 {
 fn default_scale() -> [f64; 3] {
     [1.0; 3]
 }
+fn default_opacity() -> f64 {
+    1.0
+}
+fn default_tint() -> [f64; 3] {
+    [1.0; 3]
+}
+fn default_uv_scale() -> [f64; 2] {
+    [1.0; 2]
+}
 
 /// Resolution limit: keeps every per-pixel buffer index inside u32.
 pub const MAX_RESOLUTION: u32 = 16384;
@@ -201,7 +268,7 @@ pub const MAX_CHECKER_CELLS: u32 = 1 << 24;
 
 /// Fixed-size arrays and their lengths: serde reads the first N elements of a longer TOML
 /// array and ignores the rest, so `resolution = [32, 24, 3]` must be refused here.
-const ARRAY_LENGTHS: [(&str, usize); 21] = [
+const ARRAY_LENGTHS: [(&str, usize); 23] = [
     ("camera.position", 3),
     ("camera.look_at", 3),
     ("camera.up", 3),
@@ -220,6 +287,8 @@ const ARRAY_LENGTHS: [(&str, usize); 21] = [
     ("material.to", 3),
     ("material.a", 3),
     ("material.b", 3),
+    ("material.tint", 3),
+    ("material.scale", 2),
     ("open.translate", 3),
     ("open.rotate", 3),
     ("open.scale", 3),
@@ -447,8 +516,44 @@ impl ObjectSpec {
                     }
                 }
             }
+            ShapeSpec::Gltf { path } => {
+                if self.material.is_some() {
+                    return Err(check.fail(
+                        &format!("{at}.material"),
+                        "…",
+                        &format!("a glTF shape ({path}) brings its own materials; use opacity and alpha_mode to change their coverage"),
+                    ));
+                }
+            }
         }
-        match &self.material {
+        if !(0.0..=1.0).contains(&self.opacity) {
+            return Err(check.fail(&format!("{at}.opacity"), show(self.opacity), "must be in [0, 1]"));
+        }
+        if let Some(c) = self.alpha_cutoff
+            && !(0.0..=1.0).contains(&c)
+        {
+            return Err(check.fail(&format!("{at}.alpha_cutoff"), show(c), "must be in [0, 1]"));
+        }
+        if self.alpha_cutoff.is_some() && self.alpha_mode != Some(AlphaModeSpec::Mask) {
+            return Err(check.fail(
+                &format!("{at}.alpha_cutoff"),
+                show(self.alpha_cutoff.unwrap_or_default()),
+                "applies only with alpha_mode = \"mask\"",
+            ));
+        }
+        let Some(material) = &self.material else {
+            return self.validate_transforms(check, at);
+        };
+        match material {
+            MaterialSpec::Texture {
+                image, tint, scale, ..
+            } => {
+                if image.is_empty() {
+                    return Err(check.fail(&format!("{at}.material.image"), "\"\"", "names no file"));
+                }
+                colour(check, &format!("{at}.material.tint"), tint)?;
+                check.coordinates(&format!("{at}.material.scale"), scale)?;
+            }
             MaterialSpec::Solid { color } => {
                 colour(check, &format!("{at}.material.color"), color)?;
             }
@@ -470,6 +575,10 @@ impl ObjectSpec {
                 }
             }
         }
+        self.validate_transforms(check, at)
+    }
+
+    fn validate_transforms(&self, check: &Checker, at: &str) -> Result<()> {
         for (name, t) in [("open", Some(&self.open)), ("close", self.close.as_ref())] {
             if let Some(t) = t {
                 check.coordinates(&format!("{at}.{name}.translate"), &t.translate)?;

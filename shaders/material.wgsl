@@ -1,0 +1,181 @@
+// material: what a hit looks like (colour) and how much of it is there (coverage), for the
+// raster and shade entry points; the oracle's own version is src/cpu/material.rs (f64).
+// Textures are filtered here by hand from two flat tables (so every device filters alike,
+// and the binding count stays two however many textures a scene has).
+
+// Mip levels of every texture, and their linear RGBA texels row by row.
+@group(0) @binding(13) var<storage, read> texture_levels: array<TextureLevel>;
+@group(0) @binding(14) var<storage, read> texels: array<vec4<f32>>;
+
+// A sample's ray before any axis permutation: origin on the lens (z = 0), direction with
+// z = 1, and its time.
+struct LensRay {
+    origin: vec3<f32>,
+    dir: vec3<f32>,
+    t: f32,
+}
+
+fn lens_ray(origin: vec2<f32>, raster: vec2<f32>, t: f32) -> LensRay {
+    let film = (raster - vec2<f32>(frame.half_width, frame.half_height)) * frame.film_per_pixel;
+    var dir = film;
+    if DEFOCUS {
+        dir = film - origin / frame.focal_distance;
+    }
+    return LensRay(vec3<f32>(origin, 0.0), vec3<f32>(dir, 1.0), t);
+}
+
+fn wrap_texel(i: i32, n: i32, mode: u32) -> i32 {
+    if mode == WRAP_CLAMP {
+        return clamp(i, 0, n - 1);
+    }
+    if mode == WRAP_MIRROR {
+        let m = ((i % (2 * n)) + 2 * n) % (2 * n);
+        return select(2 * n - 1 - m, m, m < n);
+    }
+    return ((i % n) + n) % n;
+}
+
+fn texel_at(level: TextureLevel, x: i32, y: i32, wrap: u32) -> vec4<f32> {
+    let w = i32(level.width);
+    let h = i32(level.height);
+    let tx = wrap_texel(x, w, wrap & 15u);
+    let ty = wrap_texel(y, h, (wrap >> 4u) & 15u);
+    return texels[level.offset + u32(ty) * level.width + u32(tx)];
+}
+
+// Bilinear between the four texel centres around st (texture coordinates, texel units
+// of this level are st · size).
+fn bilinear(level: TextureLevel, st: vec2<f32>, wrap: u32) -> vec4<f32> {
+    let p = st * vec2<f32>(f32(level.width), f32(level.height)) - 0.5;
+    let base = floor(p);
+    let f = p - base;
+    let x = i32(base.x);
+    let y = i32(base.y);
+    let top = mix(texel_at(level, x, y, wrap), texel_at(level, x + 1, y, wrap), f.x);
+    let bottom = mix(texel_at(level, x, y + 1, wrap), texel_at(level, x + 1, y + 1, wrap), f.x);
+    return mix(top, bottom, f.y);
+}
+
+// The texture at st with level of detail `lod` (log2 of the footprint in level-0 texels).
+fn sample_texture(tex: TextureRef, st: vec2<f32>, lod: f32) -> vec4<f32> {
+    let level0 = texture_levels[tex.first_level];
+    if tex.filter_mode == FILTER_NEAREST {
+        let p = floor(st * vec2<f32>(f32(level0.width), f32(level0.height)));
+        return texel_at(level0, i32(p.x), i32(p.y), tex.wrap);
+    }
+    if tex.filter_mode == FILTER_BILINEAR {
+        return bilinear(level0, st, tex.wrap);
+    }
+    let l = clamp(lod, 0.0, f32(tex.levels - 1u));
+    let l0 = u32(floor(l));
+    let l1 = min(l0 + 1u, tex.levels - 1u);
+    let a = bilinear(texture_levels[tex.first_level + l0], st, tex.wrap);
+    let b = bilinear(texture_levels[tex.first_level + l1], st, tex.wrap);
+    return mix(a, b, l - f32(l0));
+}
+
+// A triangle's vertices at time t (camera space).
+struct Vertices {
+    p0: vec3<f32>,
+    p1: vec3<f32>,
+    p2: vec3<f32>,
+}
+
+fn vertices_at(local: u32, t: f32) -> Vertices {
+    let a0 = triangles[local].open[0].xyz;
+    let a1 = triangles[local].open[1].xyz;
+    let a2 = triangles[local].open[2].xyz;
+    if !MOTION {
+        return Vertices(a0, a1, a2);
+    }
+    let b0 = triangles[local].close[0].xyz;
+    let b1 = triangles[local].close[1].xyz;
+    let b2 = triangles[local].close[2].xyz;
+    return Vertices(a0 + t * (b0 - a0), a1 + t * (b1 - a1), a2 + t * (b2 - a2));
+}
+
+// Level of detail at a hit: log2 of the texture footprint of one pixel, from the analytic
+// derivatives of the barycentrics with respect to the raster position for rays from the
+// same lens point at the same time. With c_i = (p_j − o) × (p_k − o) and C = Σ c_i,
+// b_i = D·c_i / D·C, and dD/dx = (film_per_pixel, 0, 0), so
+// ∂b_i/∂x = film_per_pixel · (c_i.x − b_i C.x) / D·C (and y alike).
+fn texture_lod(local: u32, tex: TextureRef, bary: vec3<f32>, ray: LensRay) -> f32 {
+    let v = vertices_at(local, ray.t);
+    let r0 = v.p0 - ray.origin;
+    let r1 = v.p1 - ray.origin;
+    let r2 = v.p2 - ray.origin;
+    let c0 = cross(r1, r2);
+    let c1 = cross(r2, r0);
+    let c2 = cross(r0, r1);
+    let c = c0 + c1 + c2;
+    let scale = frame.film_per_pixel / dot(ray.dir, c);
+    let dbx = (vec3<f32>(c0.x, c1.x, c2.x) - bary * c.x) * scale;
+    let dby = (vec3<f32>(c0.y, c1.y, c2.y) - bary * c.y) * scale;
+    let uv0 = triangles[local].uv[0];
+    let uv1 = triangles[local].uv[1];
+    let uv2 = triangles[local].uv[2];
+    let size = vec2<f32>(f32(texture_levels[tex.first_level].width),
+                         f32(texture_levels[tex.first_level].height)) * tex.scale;
+    let dx = (dbx.x * uv0 + dbx.y * uv1 + dbx.z * uv2) * size;
+    let dy = (dby.x * uv0 + dby.y * uv1 + dby.z * uv2) * size;
+    return log2(max(max(length(dx), length(dy)), 1e-30));
+}
+
+// Colour (rgb) and coverage (w) of triangle `local` at barycentrics (1 − b.x − b.y, b.x,
+// b.y) seen by `ray` (the ray matters only for a texture's level of detail).
+fn surface(local: u32, b: vec2<f32>, ray: LensRay) -> vec4<f32> {
+    let bary = vec3<f32>(1.0 - b.x - b.y, b.x, b.y);
+    // Field by field: on a CPU Vulkan every load is a per-lane gather.
+    let uv0 = triangles[local].uv[0];
+    let uv1 = triangles[local].uv[1];
+    let uv2 = triangles[local].uv[2];
+    let m = materials[triangles[local].material];
+    let u = bary.x * uv0.x + bary.y * uv1.x + bary.z * uv2.x;
+    let v = bary.x * uv0.y + bary.y * uv1.y + bary.z * uv2.y;
+    if TEXTURES && m.kind == MATERIAL_TEXTURE {
+        var lod = 0.0;
+        if m.texture.filter_mode == FILTER_TRILINEAR {
+            lod = texture_lod(local, m.texture, bary, ray);
+        }
+        let texel = sample_texture(m.texture, vec2<f32>(u, v) * m.texture.scale, lod);
+        return vec4<f32>(m.a.xyz * texel.xyz, m.a.w * texel.w);
+    }
+    if m.kind == MATERIAL_GRADIENT {
+        var w = v;
+        if m.axis == 0u {
+            w = u;
+        }
+        w = clamp(w, 0.0, 1.0);
+        return vec4<f32>(m.a.x + (m.b.x - m.a.x) * w, m.a.y + (m.b.y - m.a.y) * w,
+                         m.a.z + (m.b.z - m.a.z) * w, m.a.w);
+    }
+    if m.kind == MATERIAL_CHECKER {
+        let cells = f32(m.cells);
+        let parity = (i32(floor(u * cells)) + i32(floor(v * cells))) & 1;
+        if parity == 0 {
+            return m.a;
+        }
+        return vec4<f32>(m.b.xyz, m.a.w);
+    }
+    return m.a;
+}
+
+// Stochastic-transparency thresholds of four samples against triangle `id`: the sample's
+// transparency dimension XOR-scrambled with the triangle id (study §6.2), so overlapping
+// layers draw independent thresholds. Exact integer work on 24-bit values: the oracle
+// gets the same bits.
+fn thresholds4(alpha: vec4<f32>, id: u32) -> vec4<f32> {
+    let bits = vec4<u32>(alpha * 16777216.0) ^ vec4<u32>(hash_u32(id) >> 8u);
+    return vec4<f32>(bits) * (1.0 / 16777216.0);
+}
+
+// Whether coverage `c` keeps a sample with threshold `thr` under the material's mode.
+fn keeps4(mode: u32, cutoff: f32, c: vec4<f32>, thr: vec4<f32>) -> vec4<bool> {
+    if mode == ALPHA_MASK {
+        return c >= vec4<f32>(cutoff);
+    }
+    if mode == ALPHA_BLEND {
+        return thr < c;
+    }
+    return vec4<bool>(true);
+}
