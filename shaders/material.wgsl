@@ -160,22 +160,68 @@ fn surface(local: u32, b: vec2<f32>, ray: LensRay) -> vec4<f32> {
     return m.a;
 }
 
-// Stochastic-transparency thresholds of four samples against triangle `id`: the sample's
-// transparency dimension XOR-scrambled with the triangle id (study §6.2), so overlapping
-// layers draw independent thresholds. Exact integer work on 24-bit values: the oracle
-// gets the same bits.
-fn thresholds4(alpha: vec4<f32>, id: u32) -> vec4<f32> {
-    let bits = vec4<u32>(alpha * 16777216.0) ^ vec4<u32>(hash_u32(id) >> 8u);
-    return vec4<f32>(bits) * (1.0 / 16777216.0);
+// Kensler's hash-based permutation of [0, 2^m) ("Correlated Multi-Jittered Sampling", 2013,
+// the power-of-two case, which needs no cycle walking): every step is a bijection of the
+// low m bits. `mask` = 2^m − 1.
+fn permute4(index: vec4<u32>, mask: u32, p: u32) -> vec4<u32> {
+    let w = vec4<u32>(mask);
+    var i = index;
+    i ^= vec4<u32>(p);
+    i *= 0xe170893du;
+    i ^= vec4<u32>(p >> 16u);
+    i ^= (i & w) >> vec4<u32>(4u);
+    i ^= vec4<u32>(p >> 8u);
+    i *= 0x0929eb3fu;
+    i ^= vec4<u32>(p >> 23u);
+    i ^= (i & w) >> vec4<u32>(1u);
+    i *= 1u | (p >> 27u);
+    i *= 0x6935fa69u;
+    i ^= (i & w) >> vec4<u32>(11u);
+    i *= 0x74dcb303u;
+    i ^= (i & w) >> vec4<u32>(2u);
+    i *= 0x9e501cc3u;
+    i ^= (i & w) >> vec4<u32>(2u);
+    i *= 0xc860a3dfu;
+    i &= w;
+    i ^= i >> vec4<u32>(5u);
+    return (i + vec4<u32>(p)) & w;
 }
 
-// Whether coverage `c` keeps a sample with threshold `thr` under the material's mode.
+// Strata of the thresholds: spp rounded up to a power of two.
+fn threshold_strata() -> u32 {
+    if frame.spp <= 1u {
+        return 1u;
+    }
+    return 1u << (32u - countLeadingZeros(frame.spp - 1u));
+}
+
+// Stochastic-transparency thresholds of four samples (global indices `index`) against
+// triangle `id`: stratum π(index) of `threshold_strata()`, π a permutation seeded by the
+// triangle id and the pixel, jittered within the stratum by the sample's own transparency
+// dimension. Each layer's thresholds are stratified, and two overlapping layers pair their
+// strata like a Latin hypercube, so the image converges to ordered alpha compositing. (The
+// study, §6.2, XORs the sampler's value with the polygon id: that ties two layers'
+// thresholds to each other and biases their product.) Returned in units of
+// 1/(256·strata), exact in f32 (below 2^24); the oracle computes the same integers
+// (src/cpu/material.rs `threshold`).
+fn thresholds4(alpha: vec4<f32>, index: vec4<u32>, id: u32, pixel_seed: u32) -> vec4<f32> {
+    let stratum = permute4(index, threshold_strata() - 1u, hash_u32(id ^ pixel_seed));
+    return vec4<f32>((stratum << vec4<u32>(8u)) | vec4<u32>(alpha * 256.0));
+}
+
+// The seed that pixel (px, py) scrambles its thresholds with.
+fn transparency_seed(px: u32, py: u32) -> u32 {
+    return hash_u32(px ^ hash_u32(py ^ 0x2c1b3c6du));
+}
+
+// Whether coverage `c` keeps a sample with threshold `thr` (units of 1/(256·strata)) under
+// the material's mode; the product c·256·strata is rounded once, as the oracle rounds it.
 fn keeps4(mode: u32, cutoff: f32, c: vec4<f32>, thr: vec4<f32>) -> vec4<bool> {
     if mode == ALPHA_MASK {
         return c >= vec4<f32>(cutoff);
     }
     if mode == ALPHA_BLEND {
-        return thr < c;
+        return thr < c * f32(threshold_strata() * 256u);
     }
     return vec4<bool>(true);
 }

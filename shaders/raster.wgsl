@@ -190,6 +190,8 @@ struct Rays4 {
     lx: vec4<f32>,
     ly: vec4<f32>,
     alpha: vec4<f32>,
+    // Global sample indices.
+    index: vec4<u32>,
     // Components that hold one of the chunk's samples (the last group may be partial).
     live: vec4<bool>,
 }
@@ -235,6 +237,7 @@ fn rays4(slot: PixelSlot, first: u32, count: u32) -> Rays4 {
     r.lx = vec4<f32>(a.lens.x, b.lens.x, c.lens.x, d.lens.x);
     r.ly = vec4<f32>(a.lens.y, b.lens.y, c.lens.y, d.lens.y);
     r.alpha = vec4<f32>(a.alpha, b.alpha, c.alpha, d.alpha);
+    r.index = base + vec4<u32>(0u, 1u, 2u, 3u);
     r.live = first + vec4<u32>(0u, 1u, 2u, 3u) < vec4<u32>(count);
     return r;
 }
@@ -314,6 +317,9 @@ fn inside4(e: vec4<f32>, dx: vec4<f32>, dy: vec4<f32>, positive: vec4<bool>) -> 
     return select(neg, pos, positive);
 }
 
+// This invocation's pixel's transparency seed (set once by `raster`).
+var<private> pixel_seed: u32;
+
 // The ray of component k of four samples, for a texture's level of detail.
 fn lens_ray4(r: Rays4, k: u32) -> LensRay {
     return lens_ray(vec2<f32>(r.ox[k], r.oy[k]), vec2<f32>(r.rx[k], r.ry[k]), r.t[k]);
@@ -339,7 +345,7 @@ fn covers4(local: u32, id: u32, flags: u32, r: Rays4, b1: vec4<f32>, b2: vec4<f3
             c.w = surface(local, vec2<f32>(b1.w, b2.w), lens_ray4(r, 3u)).w;
         }
     }
-    return keeps4(m.alpha_mode, m.cutoff, c, thresholds4(r.alpha, id));
+    return keeps4(m.alpha_mode, m.cutoff, c, thresholds4(r.alpha, r.index, id, pixel_seed));
 }
 
 // The watertight ray–triangle test for four samples: tests triangle `local` (global `id`,
@@ -478,6 +484,9 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     let first = wg.z * BATCH;
     if !slot.valid || first >= frame.chunk_spp {
         return;
+    }
+    if TRANSPARENCY {
+        pixel_seed = transparency_seed(slot.px, slot.py);
     }
     let count = frame.chunk_spp;
     // This dispatch's slice of the tile's list.

@@ -294,7 +294,11 @@ const MAX_EXR_PIXELS_PER_BYTE: u64 = 1024;
 /// [`MAX_IMAGE_PIXELS`] and the file's length before anything is allocated.
 pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
     let (w, h, pixels) = read_exr_rgba(path)?;
-    Ok((w, h, pixels.into_iter().map(|[r, g, b, _]| [r, g, b]).collect()))
+    Ok((
+        w,
+        h,
+        pixels.into_iter().map(|[r, g, b, _]| [r, g, b]).collect(),
+    ))
 }
 
 /// [`read_exr`] with the alpha channel (1 where the file has none).

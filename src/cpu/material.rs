@@ -26,15 +26,59 @@ pub struct Surface {
     pub coverage_error: f64,
 }
 
-/// The stochastic-transparency threshold of a sample with transparency dimension `alpha`
-/// against triangle `id`: its 24 bits XOR the top 24 bits of the id's hash (study §6.2).
-pub fn threshold(alpha: f32, id: u32) -> f64 {
-    let bits = ((alpha as f64 * 16_777_216.0) as u32) ^ (hash_u32(id) >> 8);
-    bits as f64 / 16_777_216.0
+/// Kensler's permutation of [0, 2^m) (`mask` = 2^m − 1) seeded by `p` (material.wgsl
+/// `permute4`).
+fn permute(index: u32, mask: u32, p: u32) -> u32 {
+    let mut i = index ^ p;
+    i = i.wrapping_mul(0xe170893d);
+    i ^= p >> 16;
+    i ^= (i & mask) >> 4;
+    i ^= p >> 8;
+    i = i.wrapping_mul(0x0929eb3f);
+    i ^= p >> 23;
+    i ^= (i & mask) >> 1;
+    i = i.wrapping_mul(1 | (p >> 27));
+    i = i.wrapping_mul(0x6935fa69);
+    i ^= (i & mask) >> 11;
+    i = i.wrapping_mul(0x74dcb303);
+    i ^= (i & mask) >> 2;
+    i = i.wrapping_mul(0x9e501cc3);
+    i ^= (i & mask) >> 2;
+    i = i.wrapping_mul(0xc860a3df);
+    i &= mask;
+    i ^= i >> 5;
+    i.wrapping_add(p) & mask
 }
 
-/// Whether triangle `id`'s coverage keeps a sample, and whether f32 surely agrees.
-pub fn keeps(frame: &FrameGeometry, id: u32, s: &Surface, alpha: f32) -> (bool, bool) {
+/// Strata of the transparency thresholds: spp rounded up to a power of two.
+pub fn threshold_strata(spp: u32) -> u32 {
+    spp.max(1).next_power_of_two()
+}
+
+/// The stochastic-transparency threshold of sample `index` of pixel `pixel` with
+/// transparency dimension `alpha` against triangle `id`, in units of 1/(256·strata):
+/// stratum π(index) of a permutation seeded by the id and the pixel, jittered by the top 8
+/// bits of `alpha`. Each layer's thresholds are stratified; two layers pair their strata
+/// like a Latin hypercube, so overlapping layers converge to ordered compositing (the
+/// study's XOR with the id ties them together; see material.wgsl).
+pub fn threshold(alpha: f32, index: u32, spp: u32, id: u32, pixel: [u32; 2]) -> u32 {
+    let pixel_seed = hash_u32(pixel[0] ^ hash_u32(pixel[1] ^ 0x2c1b3c6d));
+    let stratum = permute(index, threshold_strata(spp) - 1, hash_u32(id ^ pixel_seed));
+    (stratum << 8) | (alpha * 256.0) as u32
+}
+
+/// Which sample of which render a coverage decision is for.
+#[derive(Debug, Clone, Copy)]
+pub struct SampleAt {
+    pub pixel: [u32; 2],
+    pub index: u32,
+    pub spp: u32,
+    /// The sample's transparency dimension.
+    pub alpha: f32,
+}
+
+/// Whether triangle `id`'s coverage keeps sample `at`, and whether f32 surely agrees.
+pub fn keeps(frame: &FrameGeometry, id: u32, s: &Surface, at: &SampleAt) -> (bool, bool) {
     let m = &frame.materials[frame.triangles[id as usize].material as usize];
     let e = s.coverage_error;
     match m.alpha_mode {
@@ -43,9 +87,20 @@ pub fn keeps(frame: &FrameGeometry, id: u32, s: &Surface, alpha: f32) -> (bool, 
             (s.coverage >= cutoff, (s.coverage - cutoff).abs() > e)
         }
         ALPHA_BLEND => {
-            let thr = threshold(alpha, id);
-            // Exactly equal values compare equally on both (e = 0: constant coverage).
-            (thr < s.coverage, e == 0.0 || (thr - s.coverage).abs() > e)
+            let thr = threshold(at.alpha, at.index, at.spp, id, at.pixel) as f64;
+            let strata = threshold_strata(at.spp);
+            let scale = strata as f64 * 256.0;
+            // The GPU rounds coverage × scale once to f32; with a constant coverage (e = 0)
+            // both compare the same f32 product.
+            let product = (s.coverage as f32 * (strata * 256) as f32) as f64;
+            if e == 0.0 {
+                (thr < product, true)
+            } else {
+                (
+                    thr < s.coverage * scale,
+                    (thr - s.coverage * scale).abs() > e * scale,
+                )
+            }
         }
         _ => (true, true),
     }
@@ -155,7 +210,13 @@ pub fn sample_texture(frame: &FrameGeometry, tex: &TextureRef, st: [f64; 2], lod
 
 /// The level of detail of a texture at a hit: log2 of the larger of the two footprint
 /// lengths in level-0 texels.
-pub fn texture_lod(frame: &FrameGeometry, tri: &Triangle, tex: &TextureRef, ray: &Ray, bary: V3) -> f64 {
+pub fn texture_lod(
+    frame: &FrameGeometry,
+    tri: &Triangle,
+    tex: &TextureRef,
+    ray: &Ray,
+    bary: V3,
+) -> f64 {
     let level0 = &frame.textures.levels[tex.first_level as usize];
     let size = [
         level0.width as f64 * tex.scale[0] as f64,
@@ -196,7 +257,10 @@ pub fn surface(frame: &FrameGeometry, tri: &Triangle, hit: &Candidate, ray: &Ray
             // Flag the sample when f32 barycentrics may move its colour visibly (grazing
             // views, huge lenses): more than 10⁻⁶ per channel.
             let span = (0..3).map(|i| (z[i] - a[i]).abs()).fold(0.0, f64::max);
-            plain([0, 1, 2].map(|i| a[i] + (z[i] - a[i]) * w), dw * span > 1e-6)
+            plain(
+                [0, 1, 2].map(|i| a[i] + (z[i] - a[i]) * w),
+                dw * span > 1e-6,
+            )
         }
         MATERIAL_CHECKER => {
             let cells = m.cells as f64;
@@ -223,10 +287,14 @@ pub fn surface(frame: &FrameGeometry, tri: &Triangle, hit: &Candidate, ray: &Ray
             // Texels the f32 coordinates may be off by; a nearest lookup within that of a
             // texel edge may read the neighbour, and filtered values move by at most their
             // neighbours' difference per texel (≤ 1 for alpha), plus the lod's f32 error.
-            let (es, et) = ((du * sx + F32_ERROR * st[0].abs()) * w, (dv * sy + F32_ERROR * st[1].abs()) * h);
+            let (es, et) = (
+                (du * sx + F32_ERROR * st[0].abs()) * w,
+                (dv * sy + F32_ERROR * st[1].abs()) * h,
+            );
             let near_edge = |x: f64, e: f64| (x - x.round()).abs() <= e;
             let nearest = tex.filter_mode == FILTER_NEAREST;
-            let colour_ambiguous = nearest && (near_edge(st[0] * w, es) || near_edge(st[1] * h, et));
+            let colour_ambiguous =
+                nearest && (near_edge(st[0] * w, es) || near_edge(st[1] * h, et));
             let coverage_error = if nearest {
                 if colour_ambiguous { 1.0 } else { 0.0 }
             } else {

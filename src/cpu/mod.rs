@@ -16,7 +16,7 @@ use crate::render::{RenderImage, RenderStats, Timings};
 use crate::sampling::SampleSource;
 use crate::scene::FrameGeometry;
 
-use material::{keeps, surface};
+use material::{SampleAt, keeps, surface};
 use raster::{Candidate, sample_ray, visible};
 
 /// `RenderImage::sample_flags` bit: f32 arithmetic within the error bound may see another
@@ -112,6 +112,7 @@ impl CpuFrame {
         let defocus = frame.effects.defocus;
         let near = cam.near as f64;
         let record_ids = self.record_ids;
+        let spp = self.spp;
         let (source, moving) = (&self.source, &self.moving);
         let rows: Vec<Row> = (0..h)
             .into_par_iter()
@@ -126,12 +127,29 @@ impl CpuFrame {
                     for s in samples.clone() {
                         let sample = source.sample(px, py, s);
                         let ray = sample_ray(&cam, px, py, &sample, defocus);
+                        let s_index = s;
                         let coverage = |id: u32, c: &Candidate| {
                             let s = surface(frame, &frame.triangles[id as usize], c, &ray);
-                            keeps(frame, id, &s, ray.alpha)
+                            keeps(
+                                frame,
+                                id,
+                                &s,
+                                &SampleAt {
+                                    pixel: [px, py],
+                                    index: s_index,
+                                    spp,
+                                    alpha: ray.alpha,
+                                },
+                            )
                         };
-                        let seen =
-                            visible(&frame.triangles, moving, &ray, near, &coverage, &mut scratch);
+                        let seen = visible(
+                            &frame.triangles,
+                            moving,
+                            &ray,
+                            near,
+                            &coverage,
+                            &mut scratch,
+                        );
                         hits += seen.hits as u64;
                         let (rgb, shading_ambiguous) = match &seen.hit {
                             Some(hit) => {

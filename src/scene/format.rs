@@ -527,7 +527,11 @@ impl ObjectSpec {
             }
         }
         if !(0.0..=1.0).contains(&self.opacity) {
-            return Err(check.fail(&format!("{at}.opacity"), show(self.opacity), "must be in [0, 1]"));
+            return Err(check.fail(
+                &format!("{at}.opacity"),
+                show(self.opacity),
+                "must be in [0, 1]",
+            ));
         }
         if let Some(c) = self.alpha_cutoff
             && !(0.0..=1.0).contains(&c)
@@ -549,7 +553,11 @@ impl ObjectSpec {
                 image, tint, scale, ..
             } => {
                 if image.is_empty() {
-                    return Err(check.fail(&format!("{at}.material.image"), "\"\"", "names no file"));
+                    return Err(check.fail(
+                        &format!("{at}.material.image"),
+                        "\"\"",
+                        "names no file",
+                    ));
                 }
                 colour(check, &format!("{at}.material.tint"), tint)?;
                 check.coordinates(&format!("{at}.material.scale"), scale)?;

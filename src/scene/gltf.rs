@@ -72,10 +72,9 @@ pub fn load(path: &Path, textures: &mut TextureSet) -> Result<Vec<GltfPart>> {
         .buffers()
         .map(|buffer| {
             let data = match buffer.source() {
-                gltf::buffer::Source::Bin => gltf
-                    .blob
-                    .clone()
-                    .ok_or_else(|| bad("buffer 0 refers to a GLB binary chunk the file lacks".into()))?,
+                gltf::buffer::Source::Bin => gltf.blob.clone().ok_or_else(|| {
+                    bad("buffer 0 refers to a GLB binary chunk the file lacks".into())
+                })?,
                 gltf::buffer::Source::Uri(uri) => read_uri(&name, dir, uri)?,
             };
             if (data.len() as u64) < buffer.length() as u64 {
@@ -103,16 +102,27 @@ pub fn load(path: &Path, textures: &mut TextureSet) -> Result<Vec<GltfPart>> {
         if visits > gltf.nodes().len() {
             return Err(bad("its node hierarchy has a cycle".into()));
         }
-        let node_name = node.name().map_or(format!("node {}", node.index()), |n| format!("node '{n}'"));
+        let node_name = node
+            .name()
+            .map_or(format!("node {}", node.index()), |n| format!("node '{n}'"));
         if node.skin().is_some() {
-            return Err(bad(format!("{node_name} is skinned; skins are not supported")));
+            return Err(bad(format!(
+                "{node_name} is skinned; skins are not supported"
+            )));
         }
-        let matrix = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
+        let matrix =
+            DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
         let transform = parent * matrix;
         if let Some(mesh) = node.mesh() {
             for primitive in mesh.primitives() {
-                let what = format!("{node_name}, mesh {} primitive {}", mesh.index(), primitive.index());
-                parts.push(primitive_part(&name, &what, &primitive, &buffers, transform, dir, textures)?);
+                let what = format!(
+                    "{node_name}, mesh {} primitive {}",
+                    mesh.index(),
+                    primitive.index()
+                );
+                parts.push(primitive_part(
+                    &name, &what, &primitive, &buffers, transform, dir, textures,
+                )?);
             }
         }
         stack.extend(node.children().map(|c| (c, transform)));
@@ -152,21 +162,32 @@ fn primitive_part(
         )));
     }
     let uvs: Vec<DVec2> = match reader.read_tex_coords(0) {
-        Some(t) => t.into_f32().map(|[u, v]| DVec2::new(u as f64, v as f64)).collect(),
+        Some(t) => t
+            .into_f32()
+            .map(|[u, v]| DVec2::new(u as f64, v as f64))
+            .collect(),
         None => vec![DVec2::ZERO; positions.len()],
     };
     if uvs.len() != positions.len() || uvs.iter().any(|uv| !uv.is_finite()) {
-        return Err(bad("its TEXCOORD_0 does not give one finite uv per vertex".into()));
+        return Err(bad(
+            "its TEXCOORD_0 does not give one finite uv per vertex".into()
+        ));
     }
     let flat: Vec<u32> = match reader.read_indices() {
         Some(i) => i.into_u32().collect(),
         None => (0..positions.len() as u32).collect(),
     };
-    if flat.len() % 3 != 0 {
-        return Err(bad(format!("has {} indices, not a multiple of 3", flat.len())));
+    if !flat.len().is_multiple_of(3) {
+        return Err(bad(format!(
+            "has {} indices, not a multiple of 3",
+            flat.len()
+        )));
     }
     if let Some(&k) = flat.iter().find(|&&k| k as usize >= positions.len()) {
-        return Err(bad(format!("index {k} is past its {} vertices", positions.len())));
+        return Err(bad(format!(
+            "index {k} is past its {} vertices",
+            positions.len()
+        )));
     }
     let indices = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     Ok(GltfPart {
@@ -199,7 +220,10 @@ fn material(
             if let Some(t) = info.texture_transform()
                 && (t.offset() != [0.0, 0.0] || t.rotation() != 0.0 || t.scale() != [1.0, 1.0])
             {
-                return Err(bad("its base-colour texture has a KHR_texture_transform, which is not supported".into()));
+                return Err(bad(
+                    "its base-colour texture has a KHR_texture_transform, which is not supported"
+                        .into(),
+                ));
             }
             let texture = info.texture();
             let image = texture.source();
@@ -210,13 +234,20 @@ fn material(
                 }
                 gltf::image::Source::View { view, mime_type } => {
                     if mime_type != "image/png" {
-                        return Err(bad(format!("embeds a {mime_type} image; textures must be PNG")));
+                        return Err(bad(format!(
+                            "embeds a {mime_type} image; textures must be PNG"
+                        )));
                     }
                     let data = buffers
                         .get(view.buffer().index())
                         .and_then(|b| b.get(view.offset()..view.offset() + view.length()))
-                        .ok_or_else(|| bad(format!("image {} lies outside its buffer", image.index())))?;
-                    (Path::new(file).join(format!("#image{}", image.index())), Some(data))
+                        .ok_or_else(|| {
+                            bad(format!("image {} lies outside its buffer", image.index()))
+                        })?;
+                    (
+                        Path::new(file).join(format!("#image{}", image.index())),
+                        Some(data),
+                    )
                 }
             };
             let key = TextureKey {
@@ -224,7 +255,9 @@ fn material(
                 space: ColorSpace::Srgb,
             };
             let load = || match bytes {
-                Some(data) => texture::decode_png(data, ColorSpace::Srgb, &key.source.display().to_string()),
+                Some(data) => {
+                    texture::decode_png(data, ColorSpace::Srgb, &key.source.display().to_string())
+                }
                 None => texture::load_image(&key.source, Some(ColorSpace::Srgb)),
             };
             let (first_level, levels) = textures.add(key.clone(), load)?;
@@ -261,7 +294,9 @@ fn material(
 }
 
 fn read_capped(path: &Path) -> Result<Vec<u8>> {
-    let len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
+    let len = std::fs::metadata(path)
+        .map_err(|e| Error::io(path, e))?
+        .len();
     if len > MAX_GLTF_BYTES {
         return Err(Error::Limits(format!(
             "{}: {len} bytes, more than the {MAX_GLTF_BYTES} a glTF file may have",

@@ -6,15 +6,15 @@ pub mod gltf;
 pub mod texture;
 
 pub use format::{
-    AlphaModeSpec, CameraMotion, CameraSpec, ColorSpace, FilterSpec, GradientAxis,
-    MAX_GRID_CELLS, MAX_RESOLUTION, MAX_SCENE_TRIANGLES, MaterialSpec, ObjectSpec, SceneFile,
-    ShapeSpec, TransformSpec, WrapSpec,
+    AlphaModeSpec, CameraMotion, CameraSpec, ColorSpace, FilterSpec, GradientAxis, MAX_GRID_CELLS,
+    MAX_RESOLUTION, MAX_SCENE_TRIANGLES, MaterialSpec, ObjectSpec, SceneFile, ShapeSpec,
+    TransformSpec, WrapSpec,
 };
 pub use geometry::{
-    ALPHA_BLEND, ALPHA_MASK, ALPHA_OPAQUE, CameraParams, Effects, FILTER_BILINEAR,
-    FILTER_NEAREST, FILTER_TRILINEAR, FrameGeometry, MATERIAL_CHECKER, MATERIAL_GRADIENT,
-    MATERIAL_SOLID, MATERIAL_TEXTURE, Material, TRIANGLE_COVERAGE, TRIANGLE_TEXTURE_COVERAGE,
-    TextureLevel, TextureRef, Textures, Triangle, WRAP_CLAMP, WRAP_MIRROR, WRAP_REPEAT,
+    ALPHA_BLEND, ALPHA_MASK, ALPHA_OPAQUE, CameraParams, Effects, FILTER_BILINEAR, FILTER_NEAREST,
+    FILTER_TRILINEAR, FrameGeometry, MATERIAL_CHECKER, MATERIAL_GRADIENT, MATERIAL_SOLID,
+    MATERIAL_TEXTURE, Material, TRIANGLE_COVERAGE, TRIANGLE_TEXTURE_COVERAGE, TextureLevel,
+    TextureRef, Textures, Triangle, WRAP_CLAMP, WRAP_MIRROR, WRAP_REPEAT,
 };
 
 use std::path::{Path, PathBuf};
@@ -158,34 +158,34 @@ impl Scene {
                 }
             };
             for (material_value, (positions, uvs, indices)) in parts {
-            let material = materials.len() as u32;
-            let flags = triangle_flags(&material_value, &self.assets.textures);
-            materials.push(material_value);
-            for &tri in indices {
-                // Camera-space position at animation time t, linear between the keys.
-                let corner = |k: usize, t: f64| {
-                    let p0 = to_start.transform_point3(positions[tri[k] as usize]);
-                    let p1 = to_end.transform_point3(positions[tri[k] as usize]);
-                    let p = if t == 0.0 {
-                        p0
-                    } else if t == 1.0 {
-                        p1
-                    } else {
-                        p0.lerp(p1, t)
+                let material = materials.len() as u32;
+                let flags = triangle_flags(&material_value, &self.assets.textures);
+                materials.push(material_value);
+                for &tri in indices {
+                    // Camera-space position at animation time t, linear between the keys.
+                    let corner = |k: usize, t: f64| {
+                        let p0 = to_start.transform_point3(positions[tri[k] as usize]);
+                        let p1 = to_end.transform_point3(positions[tri[k] as usize]);
+                        let p = if t == 0.0 {
+                            p0
+                        } else if t == 1.0 {
+                            p1
+                        } else {
+                            p0.lerp(p1, t)
+                        };
+                        [p.x as f32, p.y as f32, p.z as f32, 1.0]
                     };
-                    [p.x as f32, p.y as f32, p.z as f32, 1.0]
-                };
-                triangles.push(Triangle {
-                    open: [0, 1, 2].map(|k| corner(k, t0)),
-                    close: [0, 1, 2].map(|k| corner(k, t1)),
-                    uv: [0, 1, 2].map(|k| {
-                        let uv = uvs[tri[k] as usize];
-                        [uv.x as f32, uv.y as f32]
-                    }),
-                    material,
-                    flags,
-                });
-            }
+                    triangles.push(Triangle {
+                        open: [0, 1, 2].map(|k| corner(k, t0)),
+                        close: [0, 1, 2].map(|k| corner(k, t1)),
+                        uv: [0, 1, 2].map(|k| {
+                            let uv = uvs[tri[k] as usize];
+                            [uv.x as f32, uv.y as f32]
+                        }),
+                        material,
+                        flags,
+                    });
+                }
             }
         }
         let bg = self.file.background.map(|c| c as f32);
@@ -301,21 +301,14 @@ fn gltf_material(g: &gltf::GltfMaterial) -> Material {
 
 /// The object's coverage settings over the material's: opacity multiplies, an explicit
 /// alpha mode and cutoff win over the material's own (`own`, from glTF).
-fn with_coverage(
-    mut m: Material,
-    obj: &ObjectSpec,
-    own: Option<(AlphaModeSpec, f64)>,
-) -> Material {
+fn with_coverage(mut m: Material, obj: &ObjectSpec, own: Option<(AlphaModeSpec, f64)>) -> Material {
     m.a[3] *= obj.opacity as f32;
     let default_mode = if obj.opacity < 1.0 {
         AlphaModeSpec::Blend
     } else {
         AlphaModeSpec::Opaque
     };
-    let mode = obj
-        .alpha_mode
-        .or(own.map(|o| o.0))
-        .unwrap_or(default_mode);
+    let mode = obj.alpha_mode.or(own.map(|o| o.0)).unwrap_or(default_mode);
     m.alpha_mode = match mode {
         AlphaModeSpec::Opaque => ALPHA_OPAQUE,
         AlphaModeSpec::Mask => ALPHA_MASK,
@@ -329,8 +322,8 @@ fn with_coverage(
 /// (opaque, or a constant coverage that keeps every sample), a constant test, or a
 /// texture lookup.
 fn triangle_flags(m: &Material, textures: &Textures) -> u32 {
-    let textured_alpha = m.kind == MATERIAL_TEXTURE
-        && textures.levels[m.texture.first_level as usize].opaque == 0;
+    let textured_alpha =
+        m.kind == MATERIAL_TEXTURE && textures.levels[m.texture.first_level as usize].opaque == 0;
     let keeps_all = !textured_alpha
         && match m.alpha_mode {
             ALPHA_MASK => m.a[3] >= m.cutoff,
@@ -371,7 +364,9 @@ fn load_assets(file: &SceneFile, dir: &Path, shown: &str) -> Result<Assets> {
             other => other,
         };
         let parts = match &obj.shape {
-            ShapeSpec::Gltf { path } => gltf::load(&dir.join(path), &mut textures).map_err(in_scene)?,
+            ShapeSpec::Gltf { path } => {
+                gltf::load(&dir.join(path), &mut textures).map_err(in_scene)?
+            }
             _ => Vec::new(),
         };
         let levels = match &obj.material {

@@ -40,7 +40,12 @@ impl TextureImage {
         for y in 0..h {
             for x in 0..w {
                 let (sx, sy) = (x * 2, y * 2);
-                let block = [at(sx, sy), at(sx + dx, sy), at(sx, sy + dy), at(sx + dx, sy + dy)];
+                let block = [
+                    at(sx, sy),
+                    at(sx + dx, sy),
+                    at(sx, sy + dy),
+                    at(sx + dx, sy + dy),
+                ];
                 texels.push(std::array::from_fn(|c| {
                     (block.iter().map(|t| t[c] as f64).sum::<f64>() * 0.25) as f32
                 }));
@@ -73,13 +78,26 @@ pub fn load_image(path: &Path, space: Option<ColorSpace>) -> Result<TextureImage
     }
     if image_io::is_exr(path) {
         if space == Some(ColorSpace::Srgb) {
-            return Err(bad("an EXR texture is linear; it cannot be color_space = \"srgb\"".into()));
+            return Err(bad(
+                "an EXR texture is linear; it cannot be color_space = \"srgb\"".into(),
+            ));
         }
         let (width, height, texels) = image_io::read_exr_rgba(path)?;
-        return checked(path, TextureImage { width, height, texels });
+        return checked(
+            path,
+            TextureImage {
+                width,
+                height,
+                texels,
+            },
+        );
     }
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    decode_png(&bytes, space.unwrap_or(ColorSpace::Srgb), &path.display().to_string())
+    decode_png(
+        &bytes,
+        space.unwrap_or(ColorSpace::Srgb),
+        &path.display().to_string(),
+    )
 }
 
 /// Decodes PNG bytes (a file, or an image embedded in a glTF buffer) named `what` in errors.
@@ -114,7 +132,14 @@ pub fn decode_png(bytes: &[u8], space: ColorSpace, what: &str) -> Result<Texture
         .pixels()
         .map(|p| [colour(p.0[0]), colour(p.0[1]), colour(p.0[2]), p.0[3]])
         .collect();
-    checked(Path::new(what), TextureImage { width, height, texels })
+    checked(
+        Path::new(what),
+        TextureImage {
+            width,
+            height,
+            texels,
+        },
+    )
 }
 
 fn checked(path: &Path, image: TextureImage) -> Result<TextureImage> {
@@ -128,7 +153,11 @@ fn checked(path: &Path, image: TextureImage) -> Result<TextureImage> {
             image.width, image.height
         )));
     }
-    if let Some(i) = image.texels.iter().position(|t| t.iter().any(|v| !v.is_finite())) {
+    if let Some(i) = image
+        .texels
+        .iter()
+        .position(|t| t.iter().any(|v| !v.is_finite()))
+    {
         return Err(bad(format!(
             "texel ({}, {}) is {:?}: textures must hold finite values",
             i as u32 % image.width,
@@ -226,8 +255,11 @@ mod tests {
                 texels: vec![[0.5; 4]; 16],
             })
         };
-        assert_eq!(set.add(key.clone(), image).unwrap(), (0, 3));
-        assert_eq!(set.add(key, || panic!("loaded twice")).unwrap(), (0, 3));
+        assert_eq!(set.add(key.clone(), image).expect("added"), (0, 3));
+        assert_eq!(
+            set.add(key, || panic!("loaded twice")).expect("known"),
+            (0, 3)
+        );
         assert_eq!(set.tables.texels.len(), 16 + 4 + 1);
         let huge = TextureKey {
             source: "huge.png".into(),
@@ -241,7 +273,7 @@ mod tests {
                     texels: vec![[0.0; 4]; 4096 * 4096],
                 })
             })
-            .unwrap_err();
+            .expect_err("over the cap");
         assert!(err.to_string().contains("huge.png"), "{err}");
     }
 }
