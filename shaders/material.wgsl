@@ -195,6 +195,124 @@ fn threshold_strata() -> u32 {
     return 1u << (32u - countLeadingZeros(frame.spp - 1u));
 }
 
+// The raster's coverage lookups: four hits at once, vectorised, with the triangle's data
+// loaded once (on a CPU Vulkan every load is a per-lane gather, and every branch runs).
+
+fn wrap_texel4(i: vec4<i32>, n: vec4<i32>, mode: u32) -> vec4<i32> {
+    if mode == WRAP_CLAMP {
+        return clamp(i, vec4<i32>(0), n - 1);
+    }
+    if mode == WRAP_MIRROR {
+        let m = ((i % (2 * n)) + 2 * n) % (2 * n);
+        return select(2 * n - 1 - m, m, m < n);
+    }
+    return ((i % n) + n) % n;
+}
+
+// Alpha of texel (x, y) of four levels (one per sample).
+fn texel_alpha4(offset: vec4<u32>, size: vec4<i32>, height: vec4<i32>, x: vec4<i32>,
+                y: vec4<i32>, wrap: u32) -> vec4<f32> {
+    let tx = vec4<u32>(wrap_texel4(x, size, wrap & 15u));
+    let ty = vec4<u32>(wrap_texel4(y, height, (wrap >> 4u) & 15u));
+    let at = offset + ty * vec4<u32>(size) + tx;
+    return vec4<f32>(texels[at.x].w, texels[at.y].w, texels[at.z].w, texels[at.w].w);
+}
+
+// Bilinear alpha of four samples at (s, t), each on its own level `level`.
+fn bilinear_alpha4(level: vec4<u32>, s: vec4<f32>, t: vec4<f32>, wrap: u32) -> vec4<f32> {
+    let l0 = texture_levels[level.x];
+    let l1 = texture_levels[level.y];
+    let l2 = texture_levels[level.z];
+    let l3 = texture_levels[level.w];
+    let offset = vec4<u32>(l0.offset, l1.offset, l2.offset, l3.offset);
+    let w = vec4<u32>(l0.width, l1.width, l2.width, l3.width);
+    let h = vec4<u32>(l0.height, l1.height, l2.height, l3.height);
+    let px = s * vec4<f32>(w) - 0.5;
+    let py = t * vec4<f32>(h) - 0.5;
+    let bx = floor(px);
+    let by = floor(py);
+    let fx = px - bx;
+    let fy = py - by;
+    let x = vec4<i32>(bx);
+    let y = vec4<i32>(by);
+    let wi = vec4<i32>(w);
+    let hi = vec4<i32>(h);
+    let one = vec4<i32>(1);
+    let top = mix(texel_alpha4(offset, wi, hi, x, y, wrap),
+                  texel_alpha4(offset, wi, hi, x + one, y, wrap), fx);
+    let bottom = mix(texel_alpha4(offset, wi, hi, x, y + one, wrap),
+                     texel_alpha4(offset, wi, hi, x + one, y + one, wrap), fx);
+    return mix(top, bottom, fy);
+}
+
+// Coverage of four hits on triangle `local` (material `m`, a texture) at barycentrics
+// (b1, b2): the vertices (x, y, z per vertex, at each sample's time) and the rays' origins
+// (ox, oy) and direction (dx, dy, 1) give the level of detail as `texture_lod` does.
+fn texture_coverage4(local: u32, m: Material, b1: vec4<f32>, b2: vec4<f32>,
+                     ax: vec4<f32>, ay: vec4<f32>, az: vec4<f32>,
+                     bx: vec4<f32>, by: vec4<f32>, bz: vec4<f32>,
+                     cx: vec4<f32>, cy: vec4<f32>, cz: vec4<f32>,
+                     ox: vec4<f32>, oy: vec4<f32>, dx: vec4<f32>, dy: vec4<f32>) -> vec4<f32> {
+    let b0 = 1.0 - b1 - b2;
+    let uv0 = triangles[local].uv[0];
+    let uv1 = triangles[local].uv[1];
+    let uv2 = triangles[local].uv[2];
+    let tex = m.texture;
+    let s = (b0 * uv0.x + b1 * uv1.x + b2 * uv2.x) * tex.scale.x;
+    let t = (b0 * uv0.y + b1 * uv1.y + b2 * uv2.y) * tex.scale.y;
+    let first = vec4<u32>(tex.first_level);
+    if tex.filter_mode == FILTER_NEAREST {
+        let l = texture_levels[tex.first_level];
+        let x = vec4<i32>(floor(s * f32(l.width)));
+        let y = vec4<i32>(floor(t * f32(l.height)));
+        return m.a.w * texel_alpha4(vec4<u32>(l.offset), vec4<i32>(i32(l.width)),
+                                    vec4<i32>(i32(l.height)), x, y, tex.wrap);
+    }
+    if tex.filter_mode == FILTER_BILINEAR {
+        return m.a.w * bilinear_alpha4(first, s, t, tex.wrap);
+    }
+    // c_i = (p_j − o) × (p_k − o); the lens origin has z = 0.
+    let r0x = ax - ox;
+    let r0y = ay - oy;
+    let r1x = bx - ox;
+    let r1y = by - oy;
+    let r2x = cx - ox;
+    let r2y = cy - oy;
+    let c0x = r1y * cz - bz * r2y;
+    let c0y = bz * r2x - r1x * cz;
+    let c0z = r1x * r2y - r1y * r2x;
+    let c1x = r2y * az - cz * r0y;
+    let c1y = cz * r0x - r2x * az;
+    let c1z = r2x * r0y - r2y * r0x;
+    let c2x = r0y * bz - az * r1y;
+    let c2y = az * r1x - r0x * bz;
+    let c2z = r0x * r1y - r0y * r1x;
+    let sx = c0x + c1x + c2x;
+    let sy = c0y + c1y + c2y;
+    let sz = c0z + c1z + c2z;
+    let scale = frame.film_per_pixel / (dx * sx + dy * sy + sz);
+    let d0x = (c0x - b0 * sx) * scale;
+    let d1x = (c1x - b1 * sx) * scale;
+    let d2x = (c2x - b2 * sx) * scale;
+    let d0y = (c0y - b0 * sy) * scale;
+    let d1y = (c1y - b1 * sy) * scale;
+    let d2y = (c2y - b2 * sy) * scale;
+    let level0 = texture_levels[tex.first_level];
+    let size = vec2<f32>(f32(level0.width), f32(level0.height)) * tex.scale;
+    let dsx = (d0x * uv0.x + d1x * uv1.x + d2x * uv2.x) * size.x;
+    let dtx = (d0x * uv0.y + d1x * uv1.y + d2x * uv2.y) * size.y;
+    let dsy = (d0y * uv0.x + d1y * uv1.x + d2y * uv2.x) * size.x;
+    let dty = (d0y * uv0.y + d1y * uv1.y + d2y * uv2.y) * size.y;
+    let footprint = max(sqrt(dsx * dsx + dtx * dtx), sqrt(dsy * dsy + dty * dty));
+    let lod = clamp(log2(max(footprint, vec4<f32>(1e-30))), vec4<f32>(0.0),
+                    vec4<f32>(f32(tex.levels - 1u)));
+    let l0 = vec4<u32>(floor(lod));
+    let l1 = min(l0 + 1u, vec4<u32>(tex.levels - 1u));
+    let a = bilinear_alpha4(first + l0, s, t, tex.wrap);
+    let b = bilinear_alpha4(first + l1, s, t, tex.wrap);
+    return m.a.w * mix(a, b, lod - vec4<f32>(l0));
+}
+
 // Stochastic-transparency thresholds of four samples (global indices `index`) against
 // triangle `id`: stratum π(index) of `threshold_strata()`, π a permutation seeded by the
 // triangle id and the pixel, jittered within the stratum by the sample's own transparency

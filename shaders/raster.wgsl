@@ -326,24 +326,24 @@ fn lens_ray4(r: Rays4, k: u32) -> LensRay {
 }
 
 // Which of four samples that hit triangle `local` (global `id`) at barycentrics (b1, b2)
-// its coverage keeps: the material constant, or its texture's alpha at each hit.
+// its coverage keeps: the material constant, or its texture's alpha at each hit (vertices
+// pa, pb, pc at each sample's time).
 fn covers4(local: u32, id: u32, flags: u32, r: Rays4, b1: vec4<f32>, b2: vec4<f32>,
-           valid: vec4<bool>) -> vec4<bool> {
+           pa: P4, pb: P4, pc: P4) -> vec4<bool> {
     let m = materials[triangles[local].material];
     var c = vec4<f32>(m.a.w);
     if TEXTURES && (flags & TRIANGLE_TEXTURE_COVERAGE) != 0u {
-        if valid.x {
-            c.x = surface(local, vec2<f32>(b1.x, b2.x), lens_ray4(r, 0u)).w;
+        // Each ray's direction before any axis permutation (lens_ray, four at once).
+        let fx = (r.rx - frame.half_width) * frame.film_per_pixel;
+        let fy = (r.ry - frame.half_height) * frame.film_per_pixel;
+        var dx = fx;
+        var dy = fy;
+        if DEFOCUS {
+            dx = fx - r.ox / frame.focal_distance;
+            dy = fy - r.oy / frame.focal_distance;
         }
-        if valid.y {
-            c.y = surface(local, vec2<f32>(b1.y, b2.y), lens_ray4(r, 1u)).w;
-        }
-        if valid.z {
-            c.z = surface(local, vec2<f32>(b1.z, b2.z), lens_ray4(r, 2u)).w;
-        }
-        if valid.w {
-            c.w = surface(local, vec2<f32>(b1.w, b2.w), lens_ray4(r, 3u)).w;
-        }
+        c = texture_coverage4(local, m, b1, b2, pa.x, pa.y, pa.z, pb.x, pb.y, pb.z,
+                              pc.x, pc.y, pc.z, r.ox, r.oy, dx, dy);
     }
     return keeps4(m.alpha_mode, m.cutoff, c, thresholds4(r.alpha, r.index, id, pixel_seed));
 }
@@ -381,7 +381,7 @@ fn test4(v: Corners, r: Rays4, moving: bool, local: u32, id: u32, flags: u32,
     let b2 = e2 / det;
     var kept = valid;
     if TRANSPARENCY && (flags & TRIANGLE_COVERAGE) != 0u {
-        kept = valid & covers4(local, id, flags, r, b1, b2, valid);
+        kept = valid & covers4(local, id, flags, r, b1, b2, pa, pb, pc);
     }
     let ids = vec4<u32>(id);
     let closer = kept & ((depth < (*best).depth) | ((depth == (*best).depth) & (ids < (*best).id)));

@@ -309,8 +309,8 @@ fn list_scenes(dir: &Path) -> Result<()> {
         .collect();
     paths.sort();
     println!(
-        "{:<32} {:>11} {:>9} {:>7} {:>8}  description",
-        "scene", "resolution", "triangles", "motion", "defocus"
+        "{:<32} {:>11} {:>9} {:>7} {:>8} {:>6} {:>8}  description",
+        "scene", "resolution", "triangles", "motion", "defocus", "alpha", "textures"
     );
     let mut invalid = 0;
     for path in &paths {
@@ -329,13 +329,17 @@ fn list_scenes(dir: &Path) -> Result<()> {
             }
         };
         let [w, h] = scene.resolution();
+        let yes = |b: bool| if b { "yes" } else { "no" };
+        let effects = frame.effects;
         println!(
-            "{:<32} {:>11} {:>9} {:>7} {:>8}  {}",
+            "{:<32} {:>11} {:>9} {:>7} {:>8} {:>6} {:>8}  {}",
             scene.name,
             format!("{w}×{h}"),
             frame.triangles.len(),
-            if frame.effects.motion { "yes" } else { "no" },
-            if frame.effects.defocus { "yes" } else { "no" },
+            yes(effects.motion),
+            yes(effects.defocus),
+            yes(effects.transparency),
+            yes(effects.textures),
             scene.file.description
         );
     }

@@ -284,27 +284,54 @@ pub fn surface(frame: &FrameGeometry, tri: &Triangle, hit: &Candidate, ray: &Ray
             let texel = sample_texture(frame, tex, st, lod);
             let level0 = &frame.textures.levels[tex.first_level as usize];
             let (w, h) = (level0.width as f64, level0.height as f64);
-            // Texels the f32 coordinates may be off by; a nearest lookup within that of a
-            // texel edge may read the neighbour, and filtered values move by at most their
-            // neighbours' difference per texel (≤ 1 for alpha), plus the lod's f32 error.
-            let (es, et) = (
-                (du * sx + F32_ERROR * st[0].abs()) * w,
-                (dv * sy + F32_ERROR * st[1].abs()) * h,
-            );
-            let near_edge = |x: f64, e: f64| (x - x.round()).abs() <= e;
+            // How far the GPU's f32 texture coordinates (and level of detail) may be off:
+            // the uv bound, and 10⁻⁴ of the footprint (log2: 1.5·10⁻⁴ levels).
+            let ds = du * sx + F32_ERROR * st[0].abs();
+            let dt = dv * sy + F32_ERROR * st[1].abs();
             let nearest = tex.filter_mode == FILTER_NEAREST;
-            let colour_ambiguous =
-                nearest && (near_edge(st[0] * w, es) || near_edge(st[1] * h, et));
-            let coverage_error = if nearest {
-                if colour_ambiguous { 1.0 } else { 0.0 }
+            let near_edge = |x: f64, e: f64| (x - x.round()).abs() <= e;
+            let (colour_spread, alpha_spread) = if nearest {
+                // A nearest lookup within that of a texel edge may read the neighbour.
+                let at_edge = near_edge(st[0] * w, ds * w) || near_edge(st[1] * h, dt * h);
+                let all = if at_edge { f64::INFINITY } else { 0.0 };
+                (all, all)
             } else {
-                es + et + 1e-4 * (1.0 + lod.abs())
-            } * opacity;
+                // Filtered values are continuous: their spread over the corners of that box
+                // bounds the error (exact for bilinear pieces, conservative enough across).
+                let dl = if tex.filter_mode == FILTER_BILINEAR {
+                    0.0
+                } else {
+                    1.5e-4
+                };
+                let mut spread = [0.0f64; 4];
+                for (ks, kt, kl) in [
+                    (-1.0, -1.0, -1.0),
+                    (1.0, -1.0, 1.0),
+                    (-1.0, 1.0, 1.0),
+                    (1.0, 1.0, -1.0),
+                ] {
+                    let other = sample_texture(
+                        frame,
+                        tex,
+                        [st[0] + ks * ds, st[1] + kt * dt],
+                        lod + kl * dl,
+                    );
+                    for c in 0..4 {
+                        spread[c] = spread[c].max((other[c] - texel[c]).abs());
+                    }
+                }
+                let tint = (0..3).map(|c| m.a[c] as f64).fold(0.0, f64::max);
+                let colour = (0..3).map(|c| spread[c]).fold(0.0, f64::max) * tint;
+                // f32 rounding of the filter weights themselves.
+                let rounding = 8.0 * F32_ERROR * texel.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
+                (colour + rounding, spread[3] + rounding)
+            };
             Surface {
                 rgb: [0, 1, 2].map(|c| m.a[c] as f64 * texel[c]),
                 coverage: opacity * texel[3],
-                colour_ambiguous,
-                coverage_error,
+                // Flagged when f32 may move the colour by more than 10⁻⁵.
+                colour_ambiguous: colour_spread > 1e-5,
+                coverage_error: alpha_spread * opacity,
             }
         }
         // MATERIAL_SOLID.

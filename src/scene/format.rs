@@ -84,6 +84,17 @@ pub struct ObjectSpec {
     /// Transform at animation time 1; absent means the object does not move.
     #[serde(default)]
     pub close: Option<TransformSpec>,
+    /// Copies of the object, copy k moved by k × `offset` in the scene (stacks of layers,
+    /// rows of trees).
+    #[serde(default)]
+    pub repeat: Option<RepeatSpec>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RepeatSpec {
+    pub count: u32,
+    pub offset: [f64; 3],
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -268,7 +279,7 @@ pub const MAX_CHECKER_CELLS: u32 = 1 << 24;
 
 /// Fixed-size arrays and their lengths: serde reads the first N elements of a longer TOML
 /// array and ignores the rest, so `resolution = [32, 24, 3]` must be refused here.
-const ARRAY_LENGTHS: [(&str, usize); 23] = [
+const ARRAY_LENGTHS: [(&str, usize); 24] = [
     ("camera.position", 3),
     ("camera.look_at", 3),
     ("camera.up", 3),
@@ -292,6 +303,7 @@ const ARRAY_LENGTHS: [(&str, usize); 23] = [
     ("open.translate", 3),
     ("open.rotate", 3),
     ("open.scale", 3),
+    ("repeat.offset", 3),
 ];
 
 /// Refuses a fixed-size array written with the wrong number of elements, naming it.
@@ -587,6 +599,24 @@ impl ObjectSpec {
     }
 
     fn validate_transforms(&self, check: &Checker, at: &str) -> Result<()> {
+        if let Some(r) = &self.repeat {
+            if r.count == 0 || r.count as u64 > MAX_SCENE_TRIANGLES {
+                return Err(check.fail(
+                    &format!("{at}.repeat.count"),
+                    r.count,
+                    &format!("must be in 1..={MAX_SCENE_TRIANGLES}"),
+                ));
+            }
+            check.coordinates(&format!("{at}.repeat.offset"), &r.offset)?;
+            let reach = r.offset.iter().fold(0.0f64, |m, v| m.max(v.abs())) * r.count as f64;
+            if reach > MAX_COORDINATE {
+                return Err(check.fail(
+                    &format!("{at}.repeat"),
+                    format!("{} × {:?}", r.count, r.offset),
+                    &format!("the last copy would be moved {reach:e}, beyond ±{MAX_COORDINATE:e}"),
+                ));
+            }
+        }
         for (name, t) in [("open", Some(&self.open)), ("close", self.close.as_ref())] {
             if let Some(t) = t {
                 check.coordinates(&format!("{at}.{name}.translate"), &t.translate)?;

@@ -134,9 +134,11 @@ impl Scene {
         for (i, obj) in self.file.objects.iter().enumerate() {
             let model_open = transform_of(&obj.open);
             let model_close = obj.close.as_ref().map_or(model_open, transform_of);
-            let to_start = view_open * model_open;
-            let to_end = view_close * model_close;
             let [t0, t1] = cam.shutter;
+            let (copies, step) = obj
+                .repeat
+                .as_ref()
+                .map_or((1, DVec3::ZERO), |r| (r.count, DVec3::from(r.offset)));
             let own_mesh;
             type Mesh<'a> = (&'a [DVec3], &'a [DVec2], &'a [[u32; 3]]);
             let parts: Vec<(Material, Mesh)> = match &obj.shape {
@@ -161,30 +163,35 @@ impl Scene {
                 let material = materials.len() as u32;
                 let flags = triangle_flags(&material_value, &self.assets.textures);
                 materials.push(material_value);
-                for &tri in indices {
-                    // Camera-space position at animation time t, linear between the keys.
-                    let corner = |k: usize, t: f64| {
-                        let p0 = to_start.transform_point3(positions[tri[k] as usize]);
-                        let p1 = to_end.transform_point3(positions[tri[k] as usize]);
-                        let p = if t == 0.0 {
-                            p0
-                        } else if t == 1.0 {
-                            p1
-                        } else {
-                            p0.lerp(p1, t)
+                for copy in 0..copies {
+                    let shift = DMat4::from_translation(step * copy as f64);
+                    let to_start = view_open * shift * model_open;
+                    let to_end = view_close * shift * model_close;
+                    for &tri in indices {
+                        // Camera-space position at animation time t, linear between the keys.
+                        let corner = |k: usize, t: f64| {
+                            let p0 = to_start.transform_point3(positions[tri[k] as usize]);
+                            let p1 = to_end.transform_point3(positions[tri[k] as usize]);
+                            let p = if t == 0.0 {
+                                p0
+                            } else if t == 1.0 {
+                                p1
+                            } else {
+                                p0.lerp(p1, t)
+                            };
+                            [p.x as f32, p.y as f32, p.z as f32, 1.0]
                         };
-                        [p.x as f32, p.y as f32, p.z as f32, 1.0]
-                    };
-                    triangles.push(Triangle {
-                        open: [0, 1, 2].map(|k| corner(k, t0)),
-                        close: [0, 1, 2].map(|k| corner(k, t1)),
-                        uv: [0, 1, 2].map(|k| {
-                            let uv = uvs[tri[k] as usize];
-                            [uv.x as f32, uv.y as f32]
-                        }),
-                        material,
-                        flags,
-                    });
+                        triangles.push(Triangle {
+                            open: [0, 1, 2].map(|k| corner(k, t0)),
+                            close: [0, 1, 2].map(|k| corner(k, t1)),
+                            uv: [0, 1, 2].map(|k| {
+                                let uv = uvs[tri[k] as usize];
+                                [uv.x as f32, uv.y as f32]
+                            }),
+                            material,
+                            flags,
+                        });
+                    }
                 }
             }
         }
@@ -343,13 +350,16 @@ fn triangle_count(file: &SceneFile, assets: &Assets) -> u64 {
     file.objects
         .iter()
         .zip(&assets.parts)
-        .map(|(o, parts)| match &o.shape {
-            ShapeSpec::Quad { .. } => 2,
-            ShapeSpec::Grid { divisions, .. } => 2 * divisions[0] as u64 * divisions[1] as u64,
-            ShapeSpec::Mesh { indices, .. } => indices.len() as u64,
-            ShapeSpec::Gltf { .. } => parts.iter().map(|p| p.indices.len() as u64).sum(),
+        .map(|(o, parts)| {
+            let one: u64 = match &o.shape {
+                ShapeSpec::Quad { .. } => 2,
+                ShapeSpec::Grid { divisions, .. } => 2 * divisions[0] as u64 * divisions[1] as u64,
+                ShapeSpec::Mesh { indices, .. } => indices.len() as u64,
+                ShapeSpec::Gltf { .. } => parts.iter().map(|p| p.indices.len() as u64).sum(),
+            };
+            one.saturating_mul(o.repeat.as_ref().map_or(1, |r| r.count as u64))
         })
-        .sum()
+        .fold(0, u64::saturating_add)
 }
 
 /// Loads the glTF files and textures `file` names, relative to `dir`; `shown` names the
