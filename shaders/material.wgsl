@@ -245,31 +245,60 @@ fn bilinear_alpha4(level: vec4<u32>, s: vec4<f32>, t: vec4<f32>, wrap: u32) -> v
     return mix(top, bottom, fy);
 }
 
-// Coverage of four hits on triangle `local` (material `m`, a texture) at barycentrics
-// (b1, b2): the vertices (x, y, z per vertex, at each sample's time) and the rays' origins
-// (ox, oy) and direction (dx, dy, 1) give the level of detail as `texture_lod` does.
-fn texture_coverage4(local: u32, m: Material, b1: vec4<f32>, b2: vec4<f32>,
+// A triangle's coverage as the raster needs it, loaded once per list entry (field by field:
+// each load is a gather on a CPU Vulkan).
+struct Cover {
+    mode: u32,
+    cutoff: f32,
+    opacity: f32,
+    tex: TextureRef,
+    uv0: vec2<f32>,
+    uv1: vec2<f32>,
+    uv2: vec2<f32>,
+    level0: TextureLevel,
+}
+
+fn load_cover(local: u32) -> Cover {
+    let mi = triangles[local].material;
+    var c: Cover;
+    c.mode = materials[mi].alpha_mode;
+    c.cutoff = materials[mi].cutoff;
+    c.opacity = materials[mi].a.w;
+    if TEXTURES {
+        c.tex = materials[mi].texture;
+        c.uv0 = triangles[local].uv[0];
+        c.uv1 = triangles[local].uv[1];
+        c.uv2 = triangles[local].uv[2];
+        c.level0 = texture_levels[c.tex.first_level];
+    }
+    return c;
+}
+
+// Coverage of four hits on a textured triangle (its `Cover`) at barycentrics (b1, b2): the
+// vertices (x, y, z per vertex, at each sample's time) and the rays' origins (ox, oy) and
+// direction (dx, dy, 1) give the level of detail as `texture_lod` does.
+fn texture_coverage4(cov: Cover, b1: vec4<f32>, b2: vec4<f32>,
                      ax: vec4<f32>, ay: vec4<f32>, az: vec4<f32>,
                      bx: vec4<f32>, by: vec4<f32>, bz: vec4<f32>,
                      cx: vec4<f32>, cy: vec4<f32>, cz: vec4<f32>,
                      ox: vec4<f32>, oy: vec4<f32>, dx: vec4<f32>, dy: vec4<f32>) -> vec4<f32> {
     let b0 = 1.0 - b1 - b2;
-    let uv0 = triangles[local].uv[0];
-    let uv1 = triangles[local].uv[1];
-    let uv2 = triangles[local].uv[2];
-    let tex = m.texture;
+    let uv0 = cov.uv0;
+    let uv1 = cov.uv1;
+    let uv2 = cov.uv2;
+    let tex = cov.tex;
     let s = (b0 * uv0.x + b1 * uv1.x + b2 * uv2.x) * tex.scale.x;
     let t = (b0 * uv0.y + b1 * uv1.y + b2 * uv2.y) * tex.scale.y;
     let first = vec4<u32>(tex.first_level);
     if tex.filter_mode == FILTER_NEAREST {
-        let l = texture_levels[tex.first_level];
+        let l = cov.level0;
         let x = vec4<i32>(floor(s * f32(l.width)));
         let y = vec4<i32>(floor(t * f32(l.height)));
-        return m.a.w * texel_alpha4(vec4<u32>(l.offset), vec4<i32>(i32(l.width)),
-                                    vec4<i32>(i32(l.height)), x, y, tex.wrap);
+        return cov.opacity * texel_alpha4(vec4<u32>(l.offset), vec4<i32>(i32(l.width)),
+                                          vec4<i32>(i32(l.height)), x, y, tex.wrap);
     }
     if tex.filter_mode == FILTER_BILINEAR {
-        return m.a.w * bilinear_alpha4(first, s, t, tex.wrap);
+        return cov.opacity * bilinear_alpha4(first, s, t, tex.wrap);
     }
     // c_i = (p_j − o) × (p_k − o); the lens origin has z = 0.
     let r0x = ax - ox;
@@ -297,8 +326,7 @@ fn texture_coverage4(local: u32, m: Material, b1: vec4<f32>, b2: vec4<f32>,
     let d0y = (c0y - b0 * sy) * scale;
     let d1y = (c1y - b1 * sy) * scale;
     let d2y = (c2y - b2 * sy) * scale;
-    let level0 = texture_levels[tex.first_level];
-    let size = vec2<f32>(f32(level0.width), f32(level0.height)) * tex.scale;
+    let size = vec2<f32>(f32(cov.level0.width), f32(cov.level0.height)) * tex.scale;
     let dsx = (d0x * uv0.x + d1x * uv1.x + d2x * uv2.x) * size.x;
     let dtx = (d0x * uv0.y + d1x * uv1.y + d2x * uv2.y) * size.y;
     let dsy = (d0y * uv0.x + d1y * uv1.x + d2y * uv2.x) * size.x;
@@ -310,7 +338,7 @@ fn texture_coverage4(local: u32, m: Material, b1: vec4<f32>, b2: vec4<f32>,
     let l1 = min(l0 + 1u, vec4<u32>(tex.levels - 1u));
     let a = bilinear_alpha4(first + l0, s, t, tex.wrap);
     let b = bilinear_alpha4(first + l1, s, t, tex.wrap);
-    return m.a.w * mix(a, b, lod - vec4<f32>(l0));
+    return cov.opacity * mix(a, b, lod - vec4<f32>(l0));
 }
 
 // Stochastic-transparency thresholds of four samples (global indices `index`) against

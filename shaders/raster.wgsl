@@ -325,13 +325,12 @@ fn lens_ray4(r: Rays4, k: u32) -> LensRay {
     return lens_ray(vec2<f32>(r.ox[k], r.oy[k]), vec2<f32>(r.rx[k], r.ry[k]), r.t[k]);
 }
 
-// Which of four samples that hit triangle `local` (global `id`) at barycentrics (b1, b2)
-// its coverage keeps: the material constant, or its texture's alpha at each hit (vertices
-// pa, pb, pc at each sample's time).
-fn covers4(local: u32, id: u32, flags: u32, r: Rays4, b1: vec4<f32>, b2: vec4<f32>,
+// Which of four samples that hit a triangle (global `id`, coverage `cov`) at barycentrics
+// (b1, b2) its coverage keeps: the material constant, or its texture's alpha at each hit
+// (vertices pa, pb, pc at each sample's time).
+fn covers4(cov: Cover, id: u32, flags: u32, r: Rays4, b1: vec4<f32>, b2: vec4<f32>,
            pa: P4, pb: P4, pc: P4) -> vec4<bool> {
-    let m = materials[triangles[local].material];
-    var c = vec4<f32>(m.a.w);
+    var c = vec4<f32>(cov.opacity);
     if TEXTURES && (flags & TRIANGLE_TEXTURE_COVERAGE) != 0u {
         // Each ray's direction before any axis permutation (lens_ray, four at once).
         let fx = (r.rx - frame.half_width) * frame.film_per_pixel;
@@ -342,17 +341,17 @@ fn covers4(local: u32, id: u32, flags: u32, r: Rays4, b1: vec4<f32>, b2: vec4<f3
             dx = fx - r.ox / frame.focal_distance;
             dy = fy - r.oy / frame.focal_distance;
         }
-        c = texture_coverage4(local, m, b1, b2, pa.x, pa.y, pa.z, pb.x, pb.y, pb.z,
+        c = texture_coverage4(cov, b1, b2, pa.x, pa.y, pa.z, pb.x, pb.y, pb.z,
                               pc.x, pc.y, pc.z, r.ox, r.oy, dx, dy);
     }
-    return keeps4(m.alpha_mode, m.cutoff, c, thresholds4(r.alpha, r.index, id, pixel_seed));
+    return keeps4(cov.mode, cov.cutoff, c, thresholds4(r.alpha, r.index, id, pixel_seed));
 }
 
 // The watertight ray–triangle test for four samples: tests triangle `local` (global `id`,
 // `flags` its Triangle.flags) and keeps the nearer hits in `best` (equal depth goes to the
 // lower id), counting only hits its coverage keeps; returns how many of the live samples
 // hit it geometrically. The CPU oracle decides the same question its own way, in f64.
-fn test4(v: Corners, r: Rays4, moving: bool, local: u32, id: u32, flags: u32,
+fn test4(v: Corners, r: Rays4, moving: bool, cov: Cover, id: u32, flags: u32,
          best: ptr<function, Best4>) -> u32 {
     let pa = vertex4(v.open0, v.close0, r.t, moving);
     let pb = vertex4(v.open1, v.close1, r.t, moving);
@@ -381,7 +380,7 @@ fn test4(v: Corners, r: Rays4, moving: bool, local: u32, id: u32, flags: u32,
     let b2 = e2 / det;
     var kept = valid;
     if TRANSPARENCY && (flags & TRIANGLE_COVERAGE) != 0u {
-        kept = valid & covers4(local, id, flags, r, b1, b2, pa, pb, pc);
+        kept = valid & covers4(cov, id, flags, r, b1, b2, pa, pb, pc);
     }
     let ids = vec4<u32>(id);
     let closer = kept & ((depth < (*best).depth) | ((depth == (*best).depth) & (ids < (*best).id)));
@@ -521,8 +520,12 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
         let id = work.id_base + local;
         let moving = (setups[local].flags & FLAG_MOVING) != 0u;
         var flags = 0u;
+        var cov: Cover;
         if TRANSPARENCY {
             flags = triangles[local].flags;
+            if (flags & TRIANGLE_COVERAGE) != 0u {
+                cov = load_cover(local);
+            }
         }
         let corners = load_corners(local);
         if SAMPLE_BOUNDS {
@@ -547,37 +550,37 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
                 var r = r0;
                 r.live = pass0;
                 tests += live_count(r);
-                found += test4(corners, r, moving, local, id, flags, &b0);
+                found += test4(corners, r, moving, cov, id, flags, &b0);
             }
             if any(pass1) {
                 var r = r1;
                 r.live = pass1;
                 tests += live_count(r);
-                found += test4(corners, r, moving, local, id, flags, &b1);
+                found += test4(corners, r, moving, cov, id, flags, &b1);
             }
             if any(pass2) {
                 var r = r2;
                 r.live = pass2;
                 tests += live_count(r);
-                found += test4(corners, r, moving, local, id, flags, &b2);
+                found += test4(corners, r, moving, cov, id, flags, &b2);
             }
             if any(pass3) {
                 var r = r3;
                 r.live = pass3;
                 tests += live_count(r);
-                found += test4(corners, r, moving, local, id, flags, &b3);
+                found += test4(corners, r, moving, cov, id, flags, &b3);
             }
         } else {
             tests += live;
-            found += test4(corners, r0, moving, local, id, flags, &b0);
+            found += test4(corners, r0, moving, cov, id, flags, &b0);
             if GROUPS > 1u {
-                found += test4(corners, r1, moving, local, id, flags, &b1);
+                found += test4(corners, r1, moving, cov, id, flags, &b1);
             }
             if GROUPS > 2u {
-                found += test4(corners, r2, moving, local, id, flags, &b2);
+                found += test4(corners, r2, moving, cov, id, flags, &b2);
             }
             if GROUPS > 3u {
-                found += test4(corners, r3, moving, local, id, flags, &b3);
+                found += test4(corners, r3, moving, cov, id, flags, &b3);
             }
         }
     }
