@@ -169,7 +169,14 @@ fn trilinear_lod_picks_the_level_of_the_footprint() {
     let pixels: Vec<u8> = (0..tw * th)
         .flat_map(|i| {
             let (x, y) = (i % tw, i / tw);
-            [(x * 4) as u8, (y * 4) as u8, ((x ^ y) & 1) as u8 * 255, 255]
+            // Red: stripes 4 texels wide (level 2 keeps them, level 3 averages them to ½);
+            // green: a ramp; blue: a one-texel checker (½ from level 1 on).
+            [
+                ((x / 4) & 1) as u8 * 255,
+                (y * 4) as u8,
+                ((x ^ y) & 1) as u8 * 255,
+                255,
+            ]
         })
         .collect();
     image::save_buffer(&texture, &pixels, tw, th, image::ExtendedColorType::Rgba8)
@@ -194,7 +201,6 @@ material = {{ type = "texture", image = "{}", filter = "trilinear", color_space 
     );
     let scene = Scene::from_toml("lod", &text).expect("scene");
     let frame = scene.geometry(None).expect("geometry");
-    let tri = &frame.triangles[0];
     let m = frame.materials[0];
     let centre = Sample {
         x: 0.5,
@@ -224,11 +230,24 @@ material = {{ type = "texture", image = "{}", filter = "trilinear", color_space 
         );
         assert!((lod - 2.0).abs() < 1e-3, "pixel ({px}, {py}): lod {lod}");
     }
-    // At lod 2 the filter reads level 2 only: its texels are 4×4 means of level 0.
-    let level2 = sample_texture(&frame, &m.texture, [0.5, 0.5], 2.0);
-    let level2_again = sample_texture(&frame, &m.texture, [0.5, 0.5], 2.0 + 1e-12);
-    assert!((level2[0] - level2_again[0]).abs() < 1e-9);
-    let _ = tri;
+    // At lod 2 the filter reads level 2 only (16×16 texels, each a 4×4 mean of level 0):
+    // at a level-2 texel centre the red stripes are intact; at lod 2.5 it mixes in level 3,
+    // where they average to ½; the one-texel blue checker is ½ from level 1 on.
+    let centre_of_texel_5 = [5.5 / 16.0, 0.5];
+    let at = |lod: f64| sample_texture(&frame, &m.texture, centre_of_texel_5, lod);
+    assert!((at(2.0)[0] - 1.0).abs() < 1e-6, "lod 2 red {}", at(2.0)[0]);
+    assert!(
+        (at(2.5)[0] - 0.75).abs() < 1e-6,
+        "lod 2.5 red {}",
+        at(2.5)[0]
+    );
+    assert!((at(3.0)[0] - 0.5).abs() < 1e-6, "lod 3 red {}", at(3.0)[0]);
+    assert!((at(2.0)[2] - 0.5).abs() < 1e-6, "lod 2 blue {}", at(2.0)[2]);
+    let texel_centre_0 = sample_texture(&frame, &m.texture, [1.5 / 64.0, 0.5 / 64.0], 0.0);
+    assert!(
+        (texel_centre_0[2] - 1.0).abs() < 1e-6,
+        "lod 0 reads texel (1, 0) alone"
+    );
     // And the GPU filters like the oracle (colours; no visibility question here).
     let s = settings(SamplerKind::Stratified, 4, [64, 48]);
     let gpu = render_gpu(&scene, &s);

@@ -161,14 +161,18 @@ fn readback_is_independent_of_the_chunk_count() {
     }
 }
 
-/// `force_effects` compiles motion, defocus and the axis permutation in and the raster's own
-/// shading out: the same image from the general pipeline, on scenes that use none or some.
+/// `force_effects` compiles motion, defocus, transparency, textures, every material kind and
+/// filter and the axis permutation in and the raster's own shading out: the same image from
+/// the general pipeline, on scenes that use none or some.
 #[test]
 fn forcing_every_effect_gives_the_same_image() {
     for name in [
         "static-checker",
         "03-billboard-defocus",
         "01-billboard-motion",
+        "transparent-layers",
+        "13-horizon-checker-texture",
+        "20-car-defocus",
     ] {
         let scene = scene(name);
         let s = settings(SamplerKind::Stratified, 16, [32, 24]);

@@ -14,7 +14,7 @@ use crate::scene::FrameGeometry;
 use super::binning::{Batch, prepare_batch};
 use super::device::Device;
 use super::layout::{self, FrameUniform};
-use super::pipelines::{RasterPipelines, RasterVariant, needs_axis_permutation};
+use super::pipelines::{RasterPipelines, RasterVariant, material_bits, needs_axis_permutation};
 use super::plan::{self, FramePlan};
 use super::raster::{ChunkWork, SharedBuffers};
 use super::resolve::Totals;
@@ -113,6 +113,7 @@ impl GpuRenderer {
             )));
         }
         let fused_shade = plan.fused_shade(longest as u32);
+        let (material_kinds, texture_filters) = material_bits(&frame.materials);
         let mut variant = RasterVariant {
             effects: frame.effects,
             hash_sampler,
@@ -121,6 +122,8 @@ impl GpuRenderer {
             permute_axes: needs_axis_permutation(&frame.camera, frame.effects.defocus),
             fused_shade,
             groups: plan.chunk_spp.min(plan::RASTER_BATCH).div_ceil(4),
+            material_kinds,
+            texture_filters,
         };
         if settings.force_effects {
             variant = variant.unspecialised();

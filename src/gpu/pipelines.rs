@@ -3,7 +3,11 @@
 
 use std::collections::HashMap;
 
-use crate::scene::{CameraParams, Effects};
+use crate::scene::{CameraParams, Effects, MATERIAL_TEXTURE, Material};
+
+/// Every material kind and texture filter (what `--force-effects` compiles in).
+const ALL_MATERIAL_KINDS: u32 = 0b1111;
+const ALL_TEXTURE_FILTERS: u32 = 0b111;
 
 use super::device::Device;
 use super::shaders;
@@ -54,6 +58,22 @@ pub struct RasterVariant {
     pub fused_shade: bool,
     /// Groups of four samples per raster batch (raster.wgsl `GROUPS`).
     pub groups: u32,
+    /// Bit k: the frame has a material of kind k / a texture filtered by mode k
+    /// (material.wgsl `MATERIAL_KINDS`, `TEXTURE_FILTERS`).
+    pub material_kinds: u32,
+    pub texture_filters: u32,
+}
+
+/// The material kinds and texture filters of `materials` as `RasterVariant` bit sets.
+pub fn material_bits(materials: &[Material]) -> (u32, u32) {
+    materials.iter().fold((0, 0), |(kinds, filters), m| {
+        let filter = if m.kind == MATERIAL_TEXTURE {
+            1 << m.texture.filter_mode
+        } else {
+            0
+        };
+        (kinds | 1 << m.kind, filters | filter)
+    })
 }
 
 impl RasterVariant {
@@ -64,11 +84,13 @@ impl RasterVariant {
             effects: Effects::ALL,
             permute_axes: true,
             fused_shade: false,
+            material_kinds: ALL_MATERIAL_KINDS,
+            texture_filters: ALL_TEXTURE_FILTERS,
             ..self
         }
     }
 
-    fn constants(&self) -> [(&'static str, f64); 10] {
+    fn constants(&self) -> [(&'static str, f64); 12] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
@@ -81,6 +103,8 @@ impl RasterVariant {
             ("PERMUTE_AXES", flag(self.permute_axes)),
             ("FUSED_SHADE", flag(self.fused_shade)),
             ("GROUPS", self.groups as f64),
+            ("MATERIAL_KINDS", self.material_kinds as f64),
+            ("TEXTURE_FILTERS", self.texture_filters as f64),
         ]
     }
 }
