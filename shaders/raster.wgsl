@@ -378,12 +378,13 @@ fn test4(v: Corners, r: Rays4, moving: bool, cov: Cover, id: u32, flags: u32,
     let valid = r.live & inside & (depth > vec4<f32>(frame.near));
     let b1 = e1 / det;
     let b2 = e2 / det;
-    var kept = valid;
-    if TRANSPARENCY && (flags & TRIANGLE_COVERAGE) != 0u {
-        kept = valid & covers4(cov, id, flags, r, b1, b2, pa, pb, pc);
-    }
     let ids = vec4<u32>(id);
-    let closer = kept & ((depth < (*best).depth) | ((depth == (*best).depth) & (ids < (*best).id)));
+    var closer = valid & ((depth < (*best).depth) | ((depth == (*best).depth) & (ids < (*best).id)));
+    // Coverage matters only for hits that would win, and is looked up only when one of the
+    // four would (llvmpipe skips a branch no lane of its SIMD row takes).
+    if TRANSPARENCY && (flags & TRIANGLE_COVERAGE) != 0u && any(closer) {
+        closer &= covers4(cov, id, flags, r, b1, b2, pa, pb, pc);
+    }
     (*best).depth = select((*best).depth, depth, closer);
     (*best).id = select((*best).id, ids, closer);
     (*best).b1 = select((*best).b1, b1, closer);
