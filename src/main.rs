@@ -111,8 +111,9 @@ struct FrameArgs {
     /// Every GPU render keeps that checkpoint while it runs and resumes from a matching one.
     #[arg(long)]
     stop_after_chunks: Option<u32>,
-    /// Simulate motion and defocus whatever the scene uses: the unspecialised GPU pipeline,
-    /// to measure what specialisation saves (same image).
+    /// Simulate every effect whatever the scene uses (motion, defocus, transparency,
+    /// textures, every material kind and filter): the unspecialised GPU pipeline, to measure
+    /// what specialisation saves (same image).
     #[arg(long)]
     force_effects: bool,
 }

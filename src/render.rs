@@ -73,9 +73,10 @@ pub struct RenderSettings {
     /// Stop with [`crate::Error::Interrupted`] after this many sample chunks, leaving the
     /// checkpoint (splits a long reference into several runs).
     pub stop_after_chunks: Option<u32>,
-    /// Simulate motion and defocus (and the general ray test) even where the scene has
-    /// neither: the unspecialised pipeline, to measure what specialisation saves. GPU only;
-    /// the image is the same.
+    /// Simulate every effect (motion, defocus, transparency, textures, every material kind
+    /// and filter, and the general ray test) even where the scene has none: the
+    /// unspecialised pipeline, to measure what specialisation saves. GPU only; the image is
+    /// the same.
     pub force_effects: bool,
 }
 

@@ -715,6 +715,26 @@ fn an_exr_header_claiming_a_huge_image_is_refused_before_allocating() {
             &["huge.exr", "claims 100000×100000 pixels, too many"],
         );
     }
+    // As a texture it meets the texel cap first, before any decoding.
+    let scene = dir.path().join("textured.toml");
+    std::fs::write(
+        &scene,
+        "[camera]\nposition = [0.0, 0.0, 5.0]\nlook_at = [0.0, 0.0, 0.0]\nfov_y = 40.0\nresolution = [8, 6]\n\n[[object]]\nshape = { type = \"quad\", size = [1.0, 1.0] }\nmaterial = { type = \"texture\", image = \"huge.exr\" }\n",
+    )
+    .expect("scene");
+    run_fails(
+        &[
+            "render".as_ref(),
+            scene.as_os_str(),
+            "-o".as_ref(),
+            dir.path().join("t.exr").as_os_str(),
+        ],
+        &[
+            "huge.exr",
+            "100000×100000 texels: a texture may have at most",
+        ],
+    );
+    assert!(!dir.path().join("t.exr").exists());
     // Under a 2 GB address-space limit: refused by the check, not killed by the allocator.
     let limited = Command::new("sh")
         .arg("-c")

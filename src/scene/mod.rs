@@ -373,7 +373,7 @@ fn load_assets(file: &SceneFile, dir: &Path, shown: &str) -> Result<Assets> {
             Error::Limits(m) => Error::Limits(format!("{shown}: object[{i}]: {m}")),
             other => other,
         };
-        let parts = match &obj.shape {
+        let parts: Vec<GltfPart> = match &obj.shape {
             ShapeSpec::Gltf { path } => {
                 gltf::load(&dir.join(path), &mut textures).map_err(in_scene)?
             }
@@ -402,6 +402,18 @@ fn load_assets(file: &SceneFile, dir: &Path, shown: &str) -> Result<Assets> {
             }
             _ => None,
         };
+        let loaded: u64 = assets
+            .parts
+            .iter()
+            .flatten()
+            .chain(&parts)
+            .map(|p| p.indices.len() as u64)
+            .sum();
+        if loaded > MAX_SCENE_TRIANGLES {
+            return Err(Error::Limits(format!(
+                "{shown}: object[{i}]: its glTF brings the scene to {loaded} triangles, more than the {MAX_SCENE_TRIANGLES} a scene may have"
+            )));
+        }
         assets.parts.push(parts);
         assets.texture_levels.push(levels);
     }

@@ -82,6 +82,20 @@ pub fn load_image(path: &Path, space: Option<ColorSpace>) -> Result<TextureImage
                 "an EXR texture is linear; it cannot be color_space = \"srgb\"".into(),
             ));
         }
+        // The header's size against the texel cap before anything is decoded.
+        let meta = exr::meta::MetaData::read_from_file(path, false)
+            .map_err(|e| bad(format!("cannot read EXR: {e}")))?;
+        if let Some(h) = meta
+            .headers
+            .iter()
+            .find(|h| h.layer_size.width() as u64 * h.layer_size.height() as u64 > MAX_TEXELS)
+        {
+            return Err(bad(format!(
+                "{}×{} texels: a texture may have at most {MAX_TEXELS}",
+                h.layer_size.width(),
+                h.layer_size.height()
+            )));
+        }
         let (width, height, texels) = image_io::read_exr_rgba(path)?;
         return checked(
             path,
