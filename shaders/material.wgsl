@@ -29,15 +29,6 @@ struct LensRay {
     t: f32,
 }
 
-fn lens_ray(origin: vec2<f32>, raster: vec2<f32>, t: f32) -> LensRay {
-    let film = (raster - vec2<f32>(frame.half_width, frame.half_height)) * frame.film_per_pixel;
-    var dir = film;
-    if DEFOCUS {
-        dir = film - origin / frame.focal_distance;
-    }
-    return LensRay(vec3<f32>(origin, 0.0), vec3<f32>(dir, 1.0), t);
-}
-
 fn wrap_texel(i: i32, n: i32, mode: u32) -> i32 {
     if mode == WRAP_CLAMP {
         return clamp(i, 0, n - 1);

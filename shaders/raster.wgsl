@@ -70,6 +70,8 @@ struct SampleRay {
     axes: vec3<u32>,
     t: f32,
     raster: vec2<f32>,
+    // Direction (x, y; z = 1) before any axis permutation, for a texture's level of detail.
+    dir: vec2<f32>,
     // Lens point on the unit disk (zero without defocus), for the per-sample bounds.
     lens: vec2<f32>,
     // Transparency dimension.
@@ -124,6 +126,7 @@ fn sample_ray(px: u32, py: u32, s: Sample) -> SampleRay {
     }
     ray.t = s.t;
     ray.raster = vec2<f32>(rx, ry);
+    ray.dir = dir;
     ray.alpha = s.alpha;
     return ray;
 }
@@ -187,6 +190,9 @@ struct Rays4 {
     t: vec4<f32>,
     rx: vec4<f32>,
     ry: vec4<f32>,
+    // Directions before any axis permutation (SampleRay.dir).
+    dx: vec4<f32>,
+    dy: vec4<f32>,
     lx: vec4<f32>,
     ly: vec4<f32>,
     alpha: vec4<f32>,
@@ -234,6 +240,8 @@ fn rays4(slot: PixelSlot, first: u32, count: u32) -> Rays4 {
     r.t = vec4<f32>(a.t, b.t, c.t, d.t);
     r.rx = vec4<f32>(a.raster.x, b.raster.x, c.raster.x, d.raster.x);
     r.ry = vec4<f32>(a.raster.y, b.raster.y, c.raster.y, d.raster.y);
+    r.dx = vec4<f32>(a.dir.x, b.dir.x, c.dir.x, d.dir.x);
+    r.dy = vec4<f32>(a.dir.y, b.dir.y, c.dir.y, d.dir.y);
     r.lx = vec4<f32>(a.lens.x, b.lens.x, c.lens.x, d.lens.x);
     r.ly = vec4<f32>(a.lens.y, b.lens.y, c.lens.y, d.lens.y);
     r.alpha = vec4<f32>(a.alpha, b.alpha, c.alpha, d.alpha);
@@ -322,7 +330,7 @@ var<private> pixel_seed: u32;
 
 // The ray of component k of four samples, for a texture's level of detail.
 fn lens_ray4(r: Rays4, k: u32) -> LensRay {
-    return lens_ray(vec2<f32>(r.ox[k], r.oy[k]), vec2<f32>(r.rx[k], r.ry[k]), r.t[k]);
+    return LensRay(vec3<f32>(r.ox[k], r.oy[k], 0.0), vec3<f32>(r.dx[k], r.dy[k], 1.0), r.t[k]);
 }
 
 // Which of four samples that hit a triangle (global `id`, coverage `cov`) at barycentrics
@@ -332,17 +340,8 @@ fn covers4(cov: Cover, id: u32, flags: u32, r: Rays4, b1: vec4<f32>, b2: vec4<f3
            pa: P4, pb: P4, pc: P4) -> vec4<bool> {
     var c = vec4<f32>(cov.opacity);
     if TEXTURES && (flags & TRIANGLE_TEXTURE_COVERAGE) != 0u {
-        // Each ray's direction before any axis permutation (lens_ray, four at once).
-        let fx = (r.rx - frame.half_width) * frame.film_per_pixel;
-        let fy = (r.ry - frame.half_height) * frame.film_per_pixel;
-        var dx = fx;
-        var dy = fy;
-        if DEFOCUS {
-            dx = fx - r.ox / frame.focal_distance;
-            dy = fy - r.oy / frame.focal_distance;
-        }
         c = texture_coverage4(cov, b1, b2, pa.x, pa.y, pa.z, pb.x, pb.y, pb.z,
-                              pc.x, pc.y, pc.z, r.ox, r.oy, dx, dy);
+                              pc.x, pc.y, pc.z, r.ox, r.oy, r.dx, r.dy);
     }
     return keeps4(cov.mode, cov.cutoff, c, thresholds4(r.alpha, r.index, id, pixel_seed));
 }
@@ -642,7 +641,7 @@ fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
                 let s = sample_ray(slot.px, slot.py,
                                    sample_at(slot.px, slot.py, slot.table_base,
                                              frame.sample_offset + k));
-                ray = lens_ray(s.origin, s.raster, s.t);
+                ray = LensRay(vec3<f32>(s.origin, 0.0), vec3<f32>(s.dir, 1.0), s.t);
             }
             sum += surface(id - work.id_base, bitcast<vec2<f32>>(hit_barycentrics[at]), ray).xyz;
         }

@@ -4,15 +4,13 @@
 //! the coverage rules (opaque, alpha mask, stochastic transparency with id-scrambled
 //! thresholds). Each result carries whether the GPU's f32 may come out differently.
 
-use super::raster::{Candidate, F32_ERROR, Ray};
+use super::raster::{Candidate, F32_ERROR, Ray, V3, cross, dot, sub, vertex};
 use crate::sampling::sobol::hash_u32;
 use crate::scene::{
     ALPHA_BLEND, ALPHA_MASK, FILTER_BILINEAR, FILTER_NEAREST, FrameGeometry, MATERIAL_CHECKER,
     MATERIAL_GRADIENT, MATERIAL_TEXTURE, TextureLevel, TextureRef, Triangle, WRAP_CLAMP,
     WRAP_MIRROR,
 };
-
-type V3 = [f64; 3];
 
 /// Colour and coverage of a hit.
 #[derive(Debug, Clone, Copy)]
@@ -106,22 +104,6 @@ pub fn keeps(frame: &FrameGeometry, id: u32, s: &Surface, at: &SampleAt) -> (boo
     }
 }
 
-fn sub(a: V3, b: V3) -> V3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: V3, b: V3) -> V3 {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn dot(a: V3, b: V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
 /// Texture-space derivatives of the hit's texture coordinates (in level-0 texels) per
 /// pixel step in x and in y, for rays from the same lens point at the same time: the
 /// barycentrics are b_i = D·c_i / D·C with c_i = (p_j − o) × (p_k − o), C = Σ c_i, and a
@@ -134,10 +116,7 @@ pub fn texel_derivatives(
     size: [f64; 2],
 ) -> ([f64; 2], [f64; 2]) {
     let t = if tri.is_moving() { ray.t } else { 0.0 };
-    let p = [0, 1, 2].map(|k| {
-        let (a, b) = (tri.open[k].map(f64::from), tri.close[k].map(f64::from));
-        sub([0, 1, 2].map(|i| a[i] + t * (b[i] - a[i])), ray.origin)
-    });
+    let p = [0, 1, 2].map(|k| sub(vertex(tri, k, t), ray.origin));
     let c = [cross(p[1], p[2]), cross(p[2], p[0]), cross(p[0], p[1])];
     let total = [0, 1, 2].map(|i| c[0][i] + c[1][i] + c[2][i]);
     let scale = frame.camera.film_per_pixel as f64 / dot(ray.dir, total);

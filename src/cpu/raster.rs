@@ -25,13 +25,13 @@ pub const NO_HIT: u32 = u32::MAX;
 /// result lies outside it.
 pub const F32_ERROR: f64 = 16.0 / 16_777_216.0;
 
-type V3 = [f64; 3];
+pub(super) type V3 = [f64; 3];
 
-fn sub(a: V3, b: V3) -> V3 {
+pub(super) fn sub(a: V3, b: V3) -> V3 {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-fn cross(a: V3, b: V3) -> V3 {
+pub(super) fn cross(a: V3, b: V3) -> V3 {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],
@@ -39,7 +39,7 @@ fn cross(a: V3, b: V3) -> V3 {
     ]
 }
 
-fn dot(a: V3, b: V3) -> f64 {
+pub(super) fn dot(a: V3, b: V3) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
@@ -88,7 +88,8 @@ pub fn sample_ray(cam: &CameraParams, px: u32, py: u32, s: &Sample, defocus: boo
     }
 }
 
-fn vertex(tri: &Triangle, k: usize, t: f64) -> V3 {
+/// Vertex k of `tri` at time t (linear between shutter open and close).
+pub(super) fn vertex(tri: &Triangle, k: usize, t: f64) -> V3 {
     let a = tri.open[k].map(f64::from);
     let b = tri.close[k].map(f64::from);
     [0, 1, 2].map(|i| a[i] + t * (b[i] - a[i]))
