@@ -3,14 +3,21 @@
 // bin_scatter writes triangle ids (local to the batch) into the per-tile lists. Reads
 // setups; writes tile lists. A triangle covering many tiles is split over workgroup y by
 // rows (`work.rows` each), so no invocation loops more than the device allows.
+//
+// With time cells (frame.time_cells = K > 1) every tile has K lists, one per equal interval
+// of the shutter, laid out tile-major: list (tile, cell) holds the triangles whose bounds
+// for that interval — its pinhole bounds grown by the circle of confusion — reach the tile.
+// raster.wgsl `raster_cells` tests each sample only against its interval's list.
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(1) @binding(0) var<uniform> work: Pass;
 @group(0) @binding(1) var<storage, read> setups: array<TriSetup>;
+@group(0) @binding(5) var<storage, read> triangles: array<Triangle>;
 // Counts in bin_count; in bin_scatter the same binding holds each tile's write cursor.
 @group(0) @binding(2) var<storage, read_write> tile_counts: array<atomic<u32>>;
-// tiles_x · tiles_y + 2 words: the offsets, the total, then the longest list (the host
-// reads back only these last two).
+// tiles_x · tiles_y · K + 3 words: the offsets, the total, the most entries of one tile's K
+// lists, and the estimate of entries with estimate_cells (the host reads back these three).
+// tile_counts has one word more, for the estimate.
 @group(0) @binding(3) var<storage, read_write> tile_offsets: array<u32>;
 @group(0) @binding(4) var<storage, read_write> tile_lists: array<u32>;
 
@@ -20,7 +27,37 @@ var<workgroup> longest: atomic<u32>;
 // Set when a sum leaves u32: the total then reads 0xffffffff and the host refuses the batch.
 var<workgroup> overflow: atomic<u32>;
 
-// The tile rows [begin, end) of this triangle that row group `group` handles.
+// Raster bounds of triangle `i` for the samples of time cell `cell` of `cells`: the pinhole
+// bounds of its interval grown by the largest circle of confusion, as setup grows the whole
+// shutter's.
+fn cell_bounds(i: u32, s: TriSetup, cell: u32, cells: u32) -> vec4<f32> {
+    if cells == 1u || (s.flags & FLAG_CROSSES_NEAR) != 0u {
+        return s.bounds;
+    }
+    let t0 = f32(cell) / f32(cells);
+    let t1 = f32(cell + 1u) / f32(cells);
+    let slab = slab_bounds(triangles[i], t0, t1);
+    let radius = max(abs(s.coc.x), abs(s.coc.y));
+    return vec4<f32>(slab.xy - radius, slab.zw + radius);
+}
+
+// The first and last tile (x0, y0, x1, y1) of triangle `i` in `cell` of `cells`; x0 > x1
+// when none.
+fn cell_tiles(i: u32, s: TriSetup, cell: u32, cells: u32) -> vec4<u32> {
+    let b = cell_bounds(i, s, cell, cells);
+    let w = f32(frame.width);
+    let h = f32(frame.height);
+    if !(b.x < w && b.y < h && b.z >= 0.0 && b.w >= 0.0) {
+        return vec4<u32>(1u, 0u, 0u, 0u);
+    }
+    let last = vec2<u32>(frame.tiles_x - 1u, frame.tiles_y - 1u);
+    let t0 = min(vec2<u32>(max(b.xy, vec2<f32>(0.0))) / TILE_SIZE, last);
+    let t1 = min(vec2<u32>(min(b.zw, vec2<f32>(w, h))) / TILE_SIZE, last);
+    // Within the whole-shutter tiles, which bound every cell.
+    return vec4<u32>(max(t0, s.tiles.xy), min(t1, s.tiles.zw));
+}
+
+// The tile rows [begin, end) of tile range `tiles` that row group `group` handles.
 fn row_range(tiles: vec4<u32>, group: u32) -> vec2<u32> {
     let first = group * work.rows;
     let begin = max(tiles.y, first);
@@ -38,29 +75,54 @@ fn bin_count(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (s.flags & FLAG_VISIBLE) == 0u {
         return;
     }
-    let rows = row_range(s.tiles, gid.y);
-    for (var ty = rows.x; ty < rows.y; ty++) {
-        for (var tx = s.tiles.x; tx <= s.tiles.z; tx++) {
-            atomicAdd(&tile_counts[ty * frame.tiles_x + tx], 1u);
+    let cells = frame.time_cells;
+    for (var cell = 0u; cell < cells; cell++) {
+        let tiles = cell_tiles(i, s, cell, cells);
+        let rows = row_range(tiles, gid.y);
+        for (var ty = rows.x; ty < rows.y; ty++) {
+            for (var tx = tiles.x; tx <= tiles.z; tx++) {
+                atomicAdd(&tile_counts[(ty * frame.tiles_x + tx) * cells + cell], 1u);
+            }
         }
+    }
+    // The entries this triangle's rows would have with estimate_cells time cells (counted
+    // after the lists; wraps past u32, which the host's second binning then refuses).
+    var estimate = 0u;
+    for (var cell = 0u; cell < frame.estimate_cells; cell++) {
+        let tiles = cell_tiles(i, s, cell, frame.estimate_cells);
+        let rows = row_range(tiles, gid.y);
+        if tiles.x <= tiles.z {
+            estimate += (rows.y - rows.x) * (tiles.z - tiles.x + 1u);
+        }
+    }
+    if estimate > 0u {
+        atomicAdd(&tile_counts[frame.tiles_x * frame.tiles_y * cells], estimate);
     }
 }
 
 @compute @workgroup_size(256)
 fn bin_scan(@builtin(local_invocation_index) lid: u32) {
-    let n = frame.tiles_x * frame.tiles_y;
-    let per = (n + SCAN_THREADS - 1u) / SCAN_THREADS;
+    let cells = frame.time_cells;
+    let tiles = frame.tiles_x * frame.tiles_y;
+    let n = tiles * cells;
+    // Each thread scans whole tiles (all K lists of each), so it sees every tile's total.
+    let per = (tiles + SCAN_THREADS - 1u) / SCAN_THREADS * cells;
     let begin = min(lid * per, n);
     let end = min(begin + per, n);
     var sum = 0u;
     var most = 0u;
+    var tile_sum = 0u;
     for (var k = begin; k < end; k++) {
         let count = atomicLoad(&tile_counts[k]);
         if sum + count < sum {
             atomicOr(&overflow, 1u);
         }
         sum += count;
-        most = max(most, count);
+        tile_sum += count;
+        if (k + 1u) % cells == 0u {
+            most = max(most, tile_sum);
+            tile_sum = 0u;
+        }
     }
     partial[lid] = sum;
     atomicMax(&longest, most);
@@ -86,6 +148,7 @@ fn bin_scan(@builtin(local_invocation_index) lid: u32) {
     if lid == SCAN_THREADS - 1u {
         tile_offsets[n] = select(partial[lid], 0xffffffffu, atomicLoad(&overflow) != 0u);
         tile_offsets[n + 1u] = atomicLoad(&longest);
+        tile_offsets[n + 2u] = atomicLoad(&tile_counts[n]);
     }
 }
 
@@ -99,11 +162,16 @@ fn bin_scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (s.flags & FLAG_VISIBLE) == 0u {
         return;
     }
-    let rows = row_range(s.tiles, gid.y);
-    for (var ty = rows.x; ty < rows.y; ty++) {
-        for (var tx = s.tiles.x; tx <= s.tiles.z; tx++) {
-            let slot = atomicAdd(&tile_counts[ty * frame.tiles_x + tx], 1u);
-            tile_lists[slot] = i;
+    let cells = frame.time_cells;
+    for (var cell = 0u; cell < cells; cell++) {
+        let tiles = cell_tiles(i, s, cell, cells);
+        let rows = row_range(tiles, gid.y);
+        for (var ty = rows.x; ty < rows.y; ty++) {
+            for (var tx = tiles.x; tx <= tiles.z; tx++) {
+                let at = (ty * frame.tiles_x + tx) * cells + cell;
+                let slot = atomicAdd(&tile_counts[at], 1u);
+                tile_lists[slot] = i;
+            }
         }
     }
 }

@@ -53,7 +53,14 @@ struct Frame {
     focal_distance: f32,
     aperture: f32,
     near: f32,
-    _pad: u32,
+    // Time cells (bin.wgsl, raster.wgsl `raster_cells`): the shutter in time_cells equal
+    // intervals; 1 for pixel batches. Binning without cells also counts the entries
+    // estimate_cells would give (0: not counted), so the host can decide without binning twice.
+    time_cells: u32,
+    estimate_cells: u32,
+    _pad1: u32,
+    _pad2: u32,
+    _pad3: u32,
     background: vec4<f32>,
 }
 

@@ -171,18 +171,18 @@ fn surface(local: u32, b: vec2<f32>, ray: LensRay) -> vec4<f32> {
 // Kensler's hash-based permutation of [0, 2^m) ("Correlated Multi-Jittered Sampling", 2013,
 // the power-of-two case, which needs no cycle walking): every step is a bijection of the
 // low m bits. `mask` = 2^m − 1.
-fn permute4(index: vec4<u32>, mask: u32, p: u32) -> vec4<u32> {
+fn permute4(index: vec4<u32>, mask: u32, p: vec4<u32>) -> vec4<u32> {
     let w = vec4<u32>(mask);
     var i = index;
-    i ^= vec4<u32>(p);
+    i ^= p;
     i *= 0xe170893du;
-    i ^= vec4<u32>(p >> 16u);
+    i ^= p >> vec4<u32>(16u);
     i ^= (i & w) >> vec4<u32>(4u);
-    i ^= vec4<u32>(p >> 8u);
+    i ^= p >> vec4<u32>(8u);
     i *= 0x0929eb3fu;
-    i ^= vec4<u32>(p >> 23u);
+    i ^= p >> vec4<u32>(23u);
     i ^= (i & w) >> vec4<u32>(1u);
-    i *= 1u | (p >> 27u);
+    i *= vec4<u32>(1u) | (p >> vec4<u32>(27u));
     i *= 0x6935fa69u;
     i ^= (i & w) >> vec4<u32>(11u);
     i *= 0x74dcb303u;
@@ -192,7 +192,7 @@ fn permute4(index: vec4<u32>, mask: u32, p: u32) -> vec4<u32> {
     i *= 0xc860a3dfu;
     i &= w;
     i ^= i >> vec4<u32>(5u);
-    return (i + vec4<u32>(p)) & w;
+    return (i + p) & w;
 }
 
 // Strata of the thresholds: spp rounded up to a power of two.
@@ -361,8 +361,20 @@ fn texture_coverage4(cov: Cover, b1: vec4<f32>, b2: vec4<f32>,
 // thresholds to each other and biases their product.) Returned in units of
 // 1/(256·strata), exact in f32 (below 2^24); the oracle computes the same integers
 // (src/cpu/material.rs `threshold`).
-fn thresholds4(alpha: vec4<f32>, index: vec4<u32>, id: u32, pixel_seed: u32) -> vec4<f32> {
-    let stratum = permute4(index, threshold_strata() - 1u, hash_u32(id ^ pixel_seed));
+// `hash_u32` of four words.
+fn hash_u32x4(input: vec4<u32>) -> vec4<u32> {
+    var x = input;
+    x ^= x >> vec4<u32>(16u);
+    x *= 0x7feb352du;
+    x ^= x >> vec4<u32>(15u);
+    x *= 0x846ca68bu;
+    x ^= x >> vec4<u32>(16u);
+    return x;
+}
+
+// Thresholds of four samples (sample indices `index`, their pixels' `seeds`) for triangle id.
+fn thresholds4(alpha: vec4<f32>, index: vec4<u32>, id: u32, seeds: vec4<u32>) -> vec4<f32> {
+    let stratum = permute4(index, threshold_strata() - 1u, hash_u32x4(vec4<u32>(id) ^ seeds));
     return vec4<f32>((stratum << vec4<u32>(8u)) | vec4<u32>(alpha * 256.0));
 }
 

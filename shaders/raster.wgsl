@@ -9,7 +9,8 @@
 // llvmpipe (lavapipe) silently ends every loop of an invocation after 65 535 iterations in
 // total, so no loop here depends on the scene: the host sizes list slices and shaded sample
 // ranges so that each invocation stays under the device's loop budget (src/gpu/plan.rs).
-// The raster loops once per list entry and nowhere else (sample generation aside).
+// The raster loops once per list entry and nowhere else (sample generation aside); the
+// time-cell sort (`order_samples`) loops over a pixel's chunk samples and the cells.
 
 // Specialisation: a scene without motion or defocus compiles to a plain multisample
 // rasterizer (no per-vertex lerp, pinhole rays). Software rasterizers such as lavapipe run
@@ -37,6 +38,9 @@ override TEXTURES: bool = true;
 // Groups of four samples a batch holds, 1 … 4 (from the chunk's samples per pixel): the
 // groups a chunk cannot fill are compiled out, so 4 spp costs a quarter of 16.
 override GROUPS: u32 = 4u;
+// Invocations of a `raster_cells` workgroup: one tile's cell holds about this many batches
+// (plan.rs), so few lanes idle.
+override CELL_LANES: u32 = 64u;
 
 // Samples per raster invocation, as four groups of four (`Rays4`): each triangle's data is
 // loaded once per batch, not once per sample (on a CPU-based Vulkan those per-lane gathers
@@ -198,6 +202,10 @@ struct Rays4 {
     alpha: vec4<f32>,
     // Global sample indices.
     index: vec4<u32>,
+    // Hit-state slots (pixel · chunk_spp + chunk sample).
+    at: vec4<u32>,
+    // Transparency seeds of the samples' pixels.
+    seed: vec4<u32>,
     // Components that hold one of the chunk's samples (the last group may be partial).
     live: vec4<bool>,
 }
@@ -216,18 +224,8 @@ struct P4 {
     z: vec4<f32>,
 }
 
-// Chunk samples [first, first + 4) of the pixel (components from `count` on are not live).
-fn rays4(slot: PixelSlot, first: u32, count: u32) -> Rays4 {
-    let base = frame.sample_offset + first;
-    let last = frame.sample_offset + max(count, 1u) - 1u;
-    let a = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base,
-                                                   min(base, last)));
-    let b = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base,
-                                                   min(base + 1u, last)));
-    let c = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base,
-                                                   min(base + 2u, last)));
-    let d = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base,
-                                                   min(base + 3u, last)));
+// Four sample rays side by side (index, at, seed and live are the caller's).
+fn pack4(a: SampleRay, b: SampleRay, c: SampleRay, d: SampleRay) -> Rays4 {
     var r: Rays4;
     r.ox = vec4<f32>(a.origin.x, b.origin.x, c.origin.x, d.origin.x);
     r.oy = vec4<f32>(a.origin.y, b.origin.y, c.origin.y, d.origin.y);
@@ -245,8 +243,27 @@ fn rays4(slot: PixelSlot, first: u32, count: u32) -> Rays4 {
     r.lx = vec4<f32>(a.lens.x, b.lens.x, c.lens.x, d.lens.x);
     r.ly = vec4<f32>(a.lens.y, b.lens.y, c.lens.y, d.lens.y);
     r.alpha = vec4<f32>(a.alpha, b.alpha, c.alpha, d.alpha);
-    r.index = base + vec4<u32>(0u, 1u, 2u, 3u);
-    r.live = first + vec4<u32>(0u, 1u, 2u, 3u) < vec4<u32>(count);
+    return r;
+}
+
+// Chunk samples [first, first + 4) of the pixel (components from `count` on are not live).
+fn rays4(slot: PixelSlot, first: u32, count: u32) -> Rays4 {
+    let base = frame.sample_offset + first;
+    let last = frame.sample_offset + max(count, 1u) - 1u;
+    let a = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base,
+                                                   min(base, last)));
+    let b = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base,
+                                                   min(base + 1u, last)));
+    let c = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base,
+                                                   min(base + 2u, last)));
+    let d = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base,
+                                                   min(base + 3u, last)));
+    var r = pack4(a, b, c, d);
+    let lanes = vec4<u32>(0u, 1u, 2u, 3u);
+    r.index = base + lanes;
+    r.at = slot.pixel * frame.chunk_spp + first + lanes;
+    r.seed = vec4<u32>(pixel_seed);
+    r.live = first + lanes < vec4<u32>(count);
     return r;
 }
 
@@ -343,7 +360,7 @@ fn covers4(cov: Cover, id: u32, flags: u32, r: Rays4, b1: vec4<f32>, b2: vec4<f3
         c = texture_coverage4(cov, b1, b2, pa.x, pa.y, pa.z, pb.x, pb.y, pb.z,
                               pc.x, pc.y, pc.z, r.ox, r.oy, r.dx, r.dy);
     }
-    return keeps4(cov.mode, cov.cutoff, c, thresholds4(r.alpha, r.index, id, pixel_seed));
+    return keeps4(cov.mode, cov.cutoff, c, thresholds4(r.alpha, r.index, id, r.seed));
 }
 
 // The watertight ray–triangle test for four samples: tests triangle `local` (global `id`,
@@ -396,8 +413,8 @@ fn hit_at(at: u32) -> vec4<u32> {
     return vec4<u32>(hit_depth_ids[at], hit_barycentrics[at]);
 }
 
-// The hit state of chunk samples [first, first + 4) at `state` (fresh or not live: no hit).
-fn load_best(state: u32, r: Rays4) -> Best4 {
+// The hit state of four samples (fresh or not live: no hit).
+fn load_best(r: Rays4) -> Best4 {
     let none = vec4<u32>(bitcast<u32>(FAR_DEPTH), NO_HIT, 0u, 0u);
     var h0 = none;
     var h1 = none;
@@ -405,16 +422,16 @@ fn load_best(state: u32, r: Rays4) -> Best4 {
     var h3 = none;
     if work.fresh == 0u {
         if r.live.x {
-            h0 = hit_at(state);
+            h0 = hit_at(r.at.x);
         }
         if r.live.y {
-            h1 = hit_at(state + 1u);
+            h1 = hit_at(r.at.y);
         }
         if r.live.z {
-            h2 = hit_at(state + 2u);
+            h2 = hit_at(r.at.z);
         }
         if r.live.w {
-            h3 = hit_at(state + 3u);
+            h3 = hit_at(r.at.w);
         }
     }
     return Best4(bitcast<vec4<f32>>(vec4<u32>(h0.x, h1.x, h2.x, h3.x)),
@@ -428,18 +445,18 @@ fn store_one(at: u32, depth: f32, id: u32, b1: f32, b2: f32) {
     hit_barycentrics[at] = bitcast<vec2<u32>>(vec2<f32>(b1, b2));
 }
 
-fn store_best(state: u32, r: Rays4, best: Best4) {
+fn store_best(r: Rays4, best: Best4) {
     if r.live.x {
-        store_one(state, best.depth.x, best.id.x, best.b1.x, best.b2.x);
+        store_one(r.at.x, best.depth.x, best.id.x, best.b1.x, best.b2.x);
     }
     if r.live.y {
-        store_one(state + 1u, best.depth.y, best.id.y, best.b1.y, best.b2.y);
+        store_one(r.at.y, best.depth.y, best.id.y, best.b1.y, best.b2.y);
     }
     if r.live.z {
-        store_one(state + 2u, best.depth.z, best.id.z, best.b1.z, best.b2.z);
+        store_one(r.at.z, best.depth.z, best.id.z, best.b1.z, best.b2.z);
     }
     if r.live.w {
-        store_one(state + 3u, best.depth.w, best.id.w, best.b1.w, best.b2.w);
+        store_one(r.at.w, best.depth.w, best.id.w, best.b1.w, best.b2.w);
     }
 }
 
@@ -477,41 +494,11 @@ fn shade_best(sum: vec3<f32>, slot: PixelSlot, first: u32, r: Rays4, best: Best4
     return total;
 }
 
-@compute @workgroup_size(8, 8)
-fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
-    let slot = pixel_slot(wg, lid);
-    let first = wg.z * BATCH;
-    if !slot.valid || first >= frame.chunk_spp {
-        return;
-    }
-    if TRANSPARENCY {
-        pixel_seed = transparency_seed(slot.px, slot.py);
-    }
-    let count = frame.chunk_spp;
-    // This dispatch's slice of the tile's list.
-    let list_begin = tile_offsets[slot.tile];
-    let list_len = tile_offsets[slot.tile + 1u] - list_begin;
-    let begin = list_begin + min(work.list_begin, list_len);
-    let end = list_begin + min(work.list_begin + work.list_count, list_len);
-    let state = slot.pixel * frame.chunk_spp + first;
-    let r0 = rays4(slot, first, count);
-    // Groups past GROUPS stay empty (nothing live) and their code is compiled out.
-    var r1: Rays4;
-    var r2: Rays4;
-    var r3: Rays4;
-    if GROUPS > 1u {
-        r1 = rays4(slot, first + 4u, count);
-    }
-    if GROUPS > 2u {
-        r2 = rays4(slot, first + 8u, count);
-    }
-    if GROUPS > 3u {
-        r3 = rays4(slot, first + 12u, count);
-    }
-    var b0 = load_best(state, r0);
-    var b1 = load_best(state + 4u, r1);
-    var b2 = load_best(state + 8u, r2);
-    var b3 = load_best(state + 12u, r3);
+// Tests the batch's four groups against tile-list entries [begin, end) of this dispatch's
+// triangle batch, keeping the nearest hits; returns (exact tests, geometric hits).
+fn test_list(begin: u32, end: u32, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
+             b0: ptr<function, Best4>, b1: ptr<function, Best4>, b2: ptr<function, Best4>,
+             b3: ptr<function, Best4>) -> vec2<u32> {
     let live = live_count(r0) + live_count(r1) + live_count(r2) + live_count(r3);
     var tests = 0u;
     var found = 0u;
@@ -550,40 +537,99 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
                 var r = r0;
                 r.live = pass0;
                 tests += live_count(r);
-                found += test4(corners, r, moving, cov, id, flags, &b0);
+                found += test4(corners, r, moving, cov, id, flags, b0);
             }
             if any(pass1) {
                 var r = r1;
                 r.live = pass1;
                 tests += live_count(r);
-                found += test4(corners, r, moving, cov, id, flags, &b1);
+                found += test4(corners, r, moving, cov, id, flags, b1);
             }
             if any(pass2) {
                 var r = r2;
                 r.live = pass2;
                 tests += live_count(r);
-                found += test4(corners, r, moving, cov, id, flags, &b2);
+                found += test4(corners, r, moving, cov, id, flags, b2);
             }
             if any(pass3) {
                 var r = r3;
                 r.live = pass3;
                 tests += live_count(r);
-                found += test4(corners, r, moving, cov, id, flags, &b3);
+                found += test4(corners, r, moving, cov, id, flags, b3);
             }
         } else {
             tests += live;
-            found += test4(corners, r0, moving, cov, id, flags, &b0);
+            found += test4(corners, r0, moving, cov, id, flags, b0);
             if GROUPS > 1u {
-                found += test4(corners, r1, moving, cov, id, flags, &b1);
+                found += test4(corners, r1, moving, cov, id, flags, b1);
             }
             if GROUPS > 2u {
-                found += test4(corners, r2, moving, cov, id, flags, &b2);
+                found += test4(corners, r2, moving, cov, id, flags, b2);
             }
             if GROUPS > 3u {
-                found += test4(corners, r3, moving, cov, id, flags, &b3);
+                found += test4(corners, r3, moving, cov, id, flags, b3);
             }
         }
     }
+    return vec2<u32>(tests, found);
+}
+
+fn store_batch(r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4, b0: Best4, b1: Best4, b2: Best4,
+               b3: Best4) {
+    store_best(r0, b0);
+    if GROUPS > 1u {
+        store_best(r1, b1);
+    }
+    if GROUPS > 2u {
+        store_best(r2, b2);
+    }
+    if GROUPS > 3u {
+        store_best(r3, b3);
+    }
+}
+
+fn count_tests(pixel: u32, counts: vec2<u32>) {
+    if counts.x > 0u {
+        atomicAdd(&pixel_counts[pixel * 2u], counts.x);
+        atomicAdd(&pixel_counts[pixel * 2u + 1u], counts.y);
+    }
+}
+
+@compute @workgroup_size(8, 8)
+fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let slot = pixel_slot(wg, lid);
+    let first = wg.z * BATCH;
+    if !slot.valid || first >= frame.chunk_spp {
+        return;
+    }
+    if TRANSPARENCY {
+        pixel_seed = transparency_seed(slot.px, slot.py);
+    }
+    let count = frame.chunk_spp;
+    // This dispatch's slice of the tile's list.
+    let list_begin = tile_offsets[slot.tile];
+    let list_len = tile_offsets[slot.tile + 1u] - list_begin;
+    let begin = list_begin + min(work.list_begin, list_len);
+    let end = list_begin + min(work.list_begin + work.list_count, list_len);
+    let r0 = rays4(slot, first, count);
+    // Groups past GROUPS stay empty (nothing live) and their code is compiled out.
+    var r1: Rays4;
+    var r2: Rays4;
+    var r3: Rays4;
+    if GROUPS > 1u {
+        r1 = rays4(slot, first + 4u, count);
+    }
+    if GROUPS > 2u {
+        r2 = rays4(slot, first + 8u, count);
+    }
+    if GROUPS > 3u {
+        r3 = rays4(slot, first + 12u, count);
+    }
+    var b0 = load_best(r0);
+    var b1 = load_best(r1);
+    var b2 = load_best(r2);
+    var b3 = load_best(r3);
+    let counts = test_list(begin, end, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
     if FUSED_SHADE {
         var sum = shade_best(vec3<f32>(0.0), slot, first, r0, b0);
         if GROUPS > 1u {
@@ -597,21 +643,186 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
         }
         pixel_sums[slot.pixel] = vec4<f32>(sum, 0.0);
     } else {
-        store_best(state, r0, b0);
-        if GROUPS > 1u {
-            store_best(state + 4u, r1, b1);
-        }
-        if GROUPS > 2u {
-            store_best(state + 8u, r2, b2);
-        }
-        if GROUPS > 3u {
-            store_best(state + 12u, r3, b3);
+        store_batch(r0, r1, r2, r3, b0, b1, b2, b3);
+    }
+    count_tests(slot.pixel, counts);
+}
+
+// Time cells: frames with motion and many small triangles. The pixel batches above test
+// every sample of a pixel against the tile's whole list, which over the shutter holds every
+// triangle that sweeps the tile. Here `order_samples` sorts each tile's chunk samples by
+// time cell (an equal interval of the shutter, bin.wgsl), and `raster_cells` runs one
+// workgroup per tile and cell: its invocations take batches of the cell's samples — from any
+// pixels of the tile — through only that cell's list, which is far shorter. The list is the
+// same for the whole workgroup, as a tile's list is for pixel batches, which lets llvmpipe
+// load each entry once for all lanes instead of gathering per lane (measured: cells whose
+// lists varied per invocation made each test 3× dearer), and the workgroup is as small as
+// the cell's samples (llvmpipe runs every lane of a workgroup, finished or not). Per-sample
+// results are the same as with pixel batches (every list is conservative for its cell);
+// only the batches differ.
+
+// Per tile: cells + 1 offsets of each cell's samples, then the samples sorted by cell as
+// (pixel in tile << 8) | chunk sample. Scratch: each sample's cell.
+@group(0) @binding(15) var<storage, read_write> sample_order: array<u32>;
+@group(0) @binding(16) var<storage, read_write> sample_keys: array<u32>;
+// The raster's indirect dispatch: (tiles x, tiles y, cells × parts), where a part is the
+// CELL_LANES · BATCH samples one workgroup takes; the sort raises z to what its tile needs.
+@group(0) @binding(17) var<storage, read_write> raster_groups: array<atomic<u32>, 3>;
+
+// At most 32 cells: the counts below fit 8 KiB of workgroup memory.
+const MAX_CELLS: u32 = 32u;
+const TILE_PIXELS: u32 = TILE_SIZE * TILE_SIZE;
+// [cell][pixel in tile]: samples, then write positions.
+var<workgroup> cell_counts: array<u32, 2048>;
+var<workgroup> cell_starts: array<u32, MAX_CELLS>;
+
+fn cell_of(s: Sample) -> u32 {
+    return min(u32(s.t * f32(frame.time_cells)), frame.time_cells - 1u);
+}
+
+// Tile `tile`'s region: its cell offsets, then its sorted samples (the host sizes the buffer
+// as tiles · (cells + 1 + 64 · chunk_spp)).
+fn tile_order_base(tile: u32) -> u32 {
+    return tile * (frame.time_cells + 1u + TILE_PIXELS * frame.chunk_spp);
+}
+
+// One workgroup per tile: a counting sort of the tile's chunk samples by cell, stable in
+// (pixel, sample) order, so the order and the batches are deterministic.
+@compute @workgroup_size(8, 8)
+fn order_samples(@builtin(workgroup_id) wg: vec3<u32>,
+                 @builtin(local_invocation_id) lid: vec3<u32>) {
+    let slot = pixel_slot(wg, lid);
+    let lp = lid.y * TILE_SIZE + lid.x;
+    let cells = frame.time_cells;
+    let spp = frame.chunk_spp;
+    for (var c = 0u; c < cells; c++) {
+        cell_counts[c * TILE_PIXELS + lp] = 0u;
+    }
+    if slot.valid {
+        for (var k = 0u; k < spp; k++) {
+            let s = sample_at(slot.px, slot.py, slot.table_base, frame.sample_offset + k);
+            let cell = cell_of(s);
+            sample_keys[slot.pixel * spp + k] = cell;
+            cell_counts[cell * TILE_PIXELS + lp] += 1u;
         }
     }
-    if tests > 0u {
-        atomicAdd(&pixel_counts[slot.pixel * 2u], tests);
-        atomicAdd(&pixel_counts[slot.pixel * 2u + 1u], found);
+    workgroupBarrier();
+    // Invocation c: exclusive prefix over the pixels of cell c, and the cell's total.
+    if lp < cells {
+        var run = 0u;
+        for (var p = 0u; p < TILE_PIXELS; p++) {
+            let n = cell_counts[lp * TILE_PIXELS + p];
+            cell_counts[lp * TILE_PIXELS + p] = run;
+            run += n;
+        }
+        cell_starts[lp] = run;
     }
+    workgroupBarrier();
+    let base = tile_order_base(slot.tile);
+    if lp == 0u {
+        var run = 0u;
+        var most = 0u;
+        for (var c = 0u; c < cells; c++) {
+            let n = cell_starts[c];
+            sample_order[base + c] = run;
+            cell_starts[c] = run;
+            run += n;
+            most = max(most, n);
+        }
+        sample_order[base + cells] = run;
+        let parts = (most + CELL_LANES * BATCH - 1u) / (CELL_LANES * BATCH);
+        atomicMax(&raster_groups[2], cells * parts);
+    }
+    workgroupBarrier();
+    if slot.valid {
+        let first = base + cells + 1u;
+        for (var k = 0u; k < spp; k++) {
+            let cell = sample_keys[slot.pixel * spp + k];
+            let at = cell_starts[cell] + cell_counts[cell * TILE_PIXELS + lp];
+            cell_counts[cell * TILE_PIXELS + lp] += 1u;
+            sample_order[first + at] = (lp << 8u) | k;
+        }
+    }
+}
+
+// The ray of sorted entry `entry` of tile `wg`, with its sample index, slot and seed.
+struct CellRay {
+    ray: SampleRay,
+    index: u32,
+    at: u32,
+    seed: u32,
+}
+
+fn cell_ray(wg: vec3<u32>, entry: u32) -> CellRay {
+    let lp = entry >> 8u;
+    let k = entry & 0xffu;
+    let px = wg.x * TILE_SIZE + lp % TILE_SIZE;
+    let py = wg.y * TILE_SIZE + lp / TILE_SIZE;
+    let n = frame.table_tile;
+    let table_base = ((py % n) * n + px % n) * frame.spp;
+    let index = frame.sample_offset + k;
+    var out: CellRay;
+    out.ray = sample_ray(px, py, sample_at(px, py, table_base, index));
+    out.index = index;
+    out.at = (py * frame.width + px) * frame.chunk_spp + k;
+    out.seed = 0u;
+    if TRANSPARENCY {
+        out.seed = transparency_seed(px, py);
+    }
+    return out;
+}
+
+// Sorted entries [first, first + 4) of the batch at `order_at` with `count` live (the rays
+// of the others repeat the batch's first sample).
+fn cell_rays4(wg: vec3<u32>, order_at: u32, first: u32, count: u32) -> Rays4 {
+    let last = count - 1u;
+    let a = cell_ray(wg, sample_order[order_at + min(first, last)]);
+    let b = cell_ray(wg, sample_order[order_at + min(first + 1u, last)]);
+    let c = cell_ray(wg, sample_order[order_at + min(first + 2u, last)]);
+    let d = cell_ray(wg, sample_order[order_at + min(first + 3u, last)]);
+    var r = pack4(a.ray, b.ray, c.ray, d.ray);
+    r.index = vec4<u32>(a.index, b.index, c.index, d.index);
+    r.at = vec4<u32>(a.at, b.at, c.at, d.at);
+    r.seed = vec4<u32>(a.seed, b.seed, c.seed, d.seed);
+    r.live = first + vec4<u32>(0u, 1u, 2u, 3u) < vec4<u32>(count);
+    return r;
+}
+
+// One workgroup per tile, cell and part (workgroup z = part · cells + cell), one invocation
+// per batch of BATCH of the cell's sorted samples; hit state and shading are per sample, as
+// with pixel batches.
+@compute @workgroup_size(CELL_LANES)
+fn raster_cells(@builtin(workgroup_id) wg: vec3<u32>,
+                @builtin(local_invocation_index) lane: u32) {
+    let tile = wg.y * frame.tiles_x + wg.x;
+    let cells = frame.time_cells;
+    let cell = wg.z % cells;
+    let base = tile_order_base(tile);
+    let cell_begin = sample_order[base + cell];
+    let cell_end = sample_order[base + cell + 1u];
+    let first = cell_begin + ((wg.z / cells) * CELL_LANES + lane) * BATCH;
+    if first >= cell_end {
+        return;
+    }
+    let count = min(BATCH, cell_end - first);
+    let order_at = base + cells + 1u + first;
+    let list = tile * cells + cell;
+    let list_begin = tile_offsets[list];
+    let list_len = tile_offsets[list + 1u] - list_begin;
+    let begin = list_begin + min(work.list_begin, list_len);
+    let end = list_begin + min(work.list_begin + work.list_count, list_len);
+    let r0 = cell_rays4(wg, order_at, 0u, count);
+    let r1 = cell_rays4(wg, order_at, 4u, count);
+    let r2 = cell_rays4(wg, order_at, 8u, count);
+    let r3 = cell_rays4(wg, order_at, 12u, count);
+    var b0 = load_best(r0);
+    var b1 = load_best(r1);
+    var b2 = load_best(r2);
+    var b3 = load_best(r3);
+    let counts = test_list(begin, end, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
+    store_batch(r0, r1, r2, r3, b0, b1, b2, b3);
+    // Counted at the batch's first pixel: only frame totals are reported.
+    count_tests(r0.at.x / frame.chunk_spp, counts);
 }
 
 // Shades the samples [work.sample_begin, + work.sample_count) of each pixel whose winner lies

@@ -132,6 +132,9 @@ pub struct RenderStats {
     pub ste: f64,
     /// Triangle references in all tile lists after binning.
     pub tile_list_entries: u64,
+    /// Time cells the GPU binned per tile (1: pixel batches over whole-shutter lists; the
+    /// CPU oracle has none).
+    pub time_cells: u32,
     /// Sample chunks the render was split into (bounded memory at any spp).
     pub chunks: u32,
     /// Triangle batches (each fits one storage binding).
@@ -167,6 +170,7 @@ impl RenderStats {
             hits: 0,
             ste: 0.0,
             tile_list_entries: 0,
+            time_cells: 1,
             chunks: 0,
             triangle_batches: 0,
             raster_dispatches_per_chunk: 0,

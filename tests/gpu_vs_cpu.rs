@@ -154,3 +154,89 @@ fn gpu_matches_cpu_oracle_on_every_bundled_scene() {
         assert_agrees_with_oracle(&scene.name, &gpu, &cpu, share);
     }
 }
+
+/// Renders with time cells forced on or off, `chunk_cap` samples per pixel per chunk and
+/// `slice_cap` triangles per raster dispatch (many chunks and slices on a small image).
+fn render_cells(
+    scene: &strata::Scene,
+    s: &strata::RenderSettings,
+    cells: bool,
+    caps: (Option<u32>, Option<u32>),
+) -> strata::RenderImage {
+    let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
+    let strata::Renderer::Gpu(g) = &mut *gpu else {
+        panic!("GPU renderer expected");
+    };
+    g.set_sample_bounds(false);
+    g.set_sample_cells(Some(cells));
+    g.set_chunk_spp_cap(caps.0);
+    g.set_raster_slice_cap(caps.1);
+    let image = gpu.render(scene, s, &strata::NoProgress);
+    if let strata::Renderer::Gpu(g) = &mut *gpu {
+        g.set_sample_cells(None);
+        g.set_chunk_spp_cap(None);
+        g.set_raster_slice_cap(None);
+    }
+    image.unwrap_or_else(|e| panic!("GPU render of {}: {e}", scene.name))
+}
+
+/// Time cells (each tile's samples sorted by shutter interval, each interval tested against
+/// its own list) change only which samples share a batch: the image and every sample's
+/// winner equal the pixel batches' bit for bit, and the oracle's. Moving meshes with
+/// textured alpha and stochastic transparency, a grid crossing tiles, table and hashed
+/// samplers, sizes off the tile grid, several chunks and list slices.
+#[test]
+fn time_cells_equal_pixel_batches_and_the_oracle() {
+    let text = r#"
+background = [0.1, 0.2, 0.8]
+
+[camera]
+position = [0.0, 1.5, 6.0]
+look_at = [0.0, 1.0, 0.0]
+fov_y = 40.0
+resolution = [512, 384]
+focal_distance = 5.0
+aperture = 0.04
+
+[[object]]
+shape = { type = "gltf", path = "scenes/assets/quaternius_stylized_nature_trees/CommonTree_1.gltf" }
+alpha_mode = "blend"
+open = { translate = [-0.8, 0.0, 0.5] }
+close = { translate = [0.4, 0.0, 0.6] }
+
+[[object]]
+shape = { type = "grid", size = [4.0, 3.0], divisions = [24, 24] }
+material = { type = "checker", a = [0.9, 0.9, 0.9], b = [0.2, 0.2, 0.2], cells = 6 }
+opacity = 0.7
+open = { translate = [0.0, 1.0, -0.5], rotate = [0.0, 20.0, 0.0] }
+close = { translate = [0.6, 1.2, -0.3], rotate = [0.0, 30.0, 5.0] }
+"#;
+    let scene = strata::Scene::from_toml("moving-mix", text).expect("valid scene");
+    let cases = [
+        (SamplerKind::Stratified, 16, [64, 48], (None, None)),
+        (SamplerKind::Random, 12, [45, 31], (Some(4), Some(7))),
+        (SamplerKind::SobolOwen, 8, [40, 26], (None, Some(3))),
+        (SamplerKind::Hwlds, 32, [24, 18], (Some(16), None)),
+    ];
+    for (sampler, spp, size, caps) in cases {
+        let mut s = settings(sampler, spp, size);
+        s.record_ids = true;
+        s.seed = 5;
+        let what = format!("{sampler} {spp} spp {size:?} caps {caps:?}");
+        let cells = render_cells(&scene, &s, true, caps);
+        let pixels = render_cells(&scene, &s, false, caps);
+        assert!(cells.stats.time_cells > 1, "{what}: cells not used");
+        assert_eq!(pixels.stats.time_cells, 1, "{what}");
+        assert!(
+            cells.stats.sample_tests < pixels.stats.sample_tests,
+            "{what}: cells test {} vs {}",
+            cells.stats.sample_tests,
+            pixels.stats.sample_tests
+        );
+        assert_eq!(cells.stats.hits, pixels.stats.hits, "{what}: hits");
+        assert_eq!(cells.sample_ids, pixels.sample_ids, "{what}: winners");
+        assert!(cells.pixels == pixels.pixels, "{what}: image differs");
+        let cpu = render_cpu(&scene, &s);
+        assert_agrees_with_oracle(&what, &cells, &cpu, 5e-2);
+    }
+}

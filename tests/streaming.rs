@@ -155,7 +155,7 @@ fn readback_is_independent_of_the_chunk_count() {
         assert_eq!(image.stats.chunks, chunks);
         assert_eq!(
             image.stats.readback_bytes,
-            8 + 12 * w * h + 16,
+            12 + 12 * w * h + 16,
             "{chunks} chunks"
         );
     }

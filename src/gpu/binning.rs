@@ -1,7 +1,8 @@
 //! Setup and binning of one triangle batch (setup.wgsl, bin.wgsl): conservative bounds per
-//! triangle, then exact per-tile triangle lists. Setup, count and scan go in one submission;
-//! the host reads back only two words (the total list length, to size the lists, and the
-//! longest list, which sets the raster slices), then the scatter fills the lists.
+//! triangle, then exact per-tile triangle lists (one per tile and sample cell). Setup, count
+//! and scan are queued before one wait; the host reads back only two words (the total list
+//! length, to size the lists, and the most entries of one tile, which sets the raster
+//! slices), then the scatter fills the lists. A frame may bin again with sample cells.
 
 use std::ops::Range;
 use std::time::Instant;
@@ -14,7 +15,7 @@ use crate::scene::Triangle;
 use super::device::{Device, Dispatch};
 use super::layout::{self, PassParams, TriSetup, bindings};
 use super::pipelines::Pipelines;
-use super::plan::FramePlan;
+use super::plan::{FramePlan, SampleCells};
 use super::{Spent, seconds_ms};
 
 /// One triangle batch on the device, set up and binned once per render.
@@ -24,9 +25,11 @@ pub struct Batch {
     pub setups: wgpu::Buffer,
     pub tile_offsets: wgpu::Buffer,
     pub tile_lists: wgpu::Buffer,
-    /// Entries in the longest tile list (sets the raster slices).
+    /// Most entries of one tile, all its cells' lists together (sets the raster slices).
     pub longest_list: u32,
     pub entries: u64,
+    /// Entries the lists would have with the frame's `estimate_cells` time cells.
+    pub cell_estimate: u64,
 }
 
 /// The pass parameters naming triangle batch `range`.
@@ -44,7 +47,8 @@ impl Batch {
     }
 }
 
-/// Uploads one triangle batch, sets it up and bins it into exact per-tile lists.
+/// Uploads one triangle batch, sets it up and bins it into exact per-tile lists for `cells`.
+#[allow(clippy::too_many_arguments)]
 pub fn prepare_batch(
     device: &Device,
     pipelines: &Pipelines,
@@ -52,9 +56,9 @@ pub fn prepare_batch(
     plan: &FramePlan,
     triangles: &[Triangle],
     range: Range<u32>,
+    cells: SampleCells,
     spent: &mut Spent,
 ) -> Result<Batch> {
-    let timings = &mut spent.timings;
     let start = Instant::now();
     let count = (range.end - range.start) as u64;
     let batch_triangles = &triangles[range.start as usize..range.end as usize];
@@ -64,37 +68,131 @@ pub fn prepare_batch(
         batch_triangles,
         Triangle::zeroed(),
     )?;
-    let none = wgpu::BufferUsages::empty();
     let setups = device.zeroed(
         "triangle setups",
         count.max(1),
         "triangles",
         size_of::<TriSetup>() as u64,
-        none,
+        wgpu::BufferUsages::empty(),
     )?;
-    let tiles = plan.tiles() as u64;
-    let copy = wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
-    let tile_counts = device.zeroed("tile counts", tiles, "tiles", 4, copy)?;
-    // Offsets, then the total and the longest list.
-    let tile_offsets = device.zeroed("tile offsets", tiles + 2, "tiles", 4, copy)?;
-    let params = PassParams {
-        rows: plan.bin_rows,
-        ..batch_params(&range)
-    };
-    let table = device.pass_table(&[params]);
     let p = pipelines;
-    let work = [&p.setup, &p.bin_count, &p.bin_scatter].map(|pl| device.pass_group(pl, &table, 0));
-    let triangle_groups = (count as u32).div_ceil(layout::TRIANGLE_WORKGROUP).max(1);
-    let row_groups = plan.bin_row_groups();
+    let table = device.pass_table(&[batch_params(&range)]);
+    let work = device.pass_group(&p.setup, &table, 0);
     let setup_bg = device.bind_group(
         &bindings::SETUP,
         &p.setup,
         &[frame_buffer, &triangles, &setups],
     );
+    spent.timings.upload_ms += seconds_ms(start);
+
+    let start = Instant::now();
+    let mut encoder = device.encoder("strata.setup");
+    Device::record(
+        &mut encoder,
+        "strata.setup",
+        &[Dispatch {
+            pipeline: &p.setup,
+            resources: &setup_bg,
+            work: Some(&work),
+            workgroups: (triangle_groups(count), 1, 1),
+            indirect: None,
+        }],
+    );
+    // Not waited for: the binning's readback waits for both.
+    device.submit(encoder);
+    spent.timings.setup_ms += seconds_ms(start);
+    let lists = bin(
+        device,
+        pipelines,
+        frame_buffer,
+        plan,
+        (&range, &triangles, &setups),
+        cells,
+        spent,
+    )?;
+    Ok(Batch {
+        range,
+        triangles,
+        setups,
+        tile_offsets: lists.offsets,
+        tile_lists: lists.entries,
+        longest_list: lists.longest,
+        entries: lists.total,
+        cell_estimate: lists.estimate,
+    })
+}
+
+impl Batch {
+    /// The batch's lists binned for `cells` (the frame uniform must name them).
+    pub fn bin(
+        &self,
+        device: &Device,
+        pipelines: &Pipelines,
+        frame_buffer: &wgpu::Buffer,
+        plan: &FramePlan,
+        cells: SampleCells,
+        spent: &mut Spent,
+    ) -> Result<TileLists> {
+        let batch = (&self.range, &self.triangles, &self.setups);
+        bin(device, pipelines, frame_buffer, plan, batch, cells, spent)
+    }
+
+    pub fn set_lists(&mut self, lists: TileLists) {
+        self.tile_offsets = lists.offsets;
+        self.tile_lists = lists.entries;
+        self.longest_list = lists.longest;
+        self.entries = lists.total;
+        self.cell_estimate = lists.estimate;
+    }
+}
+
+/// A batch's tile lists: offsets (then the total, the longest tile and the estimate), entries.
+pub struct TileLists {
+    offsets: wgpu::Buffer,
+    entries: wgpu::Buffer,
+    longest: u32,
+    total: u64,
+    /// Entries the frame's `estimate_cells` time cells would give (0 when not asked).
+    estimate: u64,
+}
+
+fn triangle_groups(count: u64) -> u32 {
+    (count as u32).div_ceil(layout::TRIANGLE_WORKGROUP).max(1)
+}
+
+/// Bins a set-up batch (range, triangles, setups) into exact lists, one per tile and cell
+/// (the frame uniform must name `cells`).
+fn bin(
+    device: &Device,
+    pipelines: &Pipelines,
+    frame_buffer: &wgpu::Buffer,
+    plan: &FramePlan,
+    (range, triangles, setups): (&Range<u32>, &wgpu::Buffer, &wgpu::Buffer),
+    cells: SampleCells,
+    spent: &mut Spent,
+) -> Result<TileLists> {
+    let timings = &mut spent.timings;
+    let start = Instant::now();
+    let count = (range.end - range.start) as u64;
+    let lists = plan.tiles() as u64 * cells.count() as u64;
+    let copy = wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+    // The counts, then the estimate (bin.wgsl).
+    let tile_counts = device.zeroed("tile counts", lists + 1, "tile lists", 4, copy)?;
+    // Offsets, then the total, the most entries of one tile and the estimate.
+    let tile_offsets = device.zeroed("tile offsets", lists + 3, "tile lists", 4, copy)?;
+    let params = PassParams {
+        rows: plan.bin_rows(cells),
+        ..batch_params(range)
+    };
+    let table = device.pass_table(&[params]);
+    let p = pipelines;
+    let work = [&p.bin_count, &p.bin_scatter].map(|pl| device.pass_group(pl, &table, 0));
+    let triangle_groups = triangle_groups(count);
+    let row_groups = plan.bin_row_groups(cells);
     let count_bg = device.bind_group(
         &bindings::BIN_COUNT,
         &p.bin_count,
-        &[frame_buffer, &setups, &tile_counts],
+        &[frame_buffer, setups, &tile_counts, triangles],
     );
     let scan_bg = device.bind_group(
         &bindings::BIN_SCAN,
@@ -104,36 +202,32 @@ pub fn prepare_batch(
     timings.upload_ms += seconds_ms(start);
 
     let start = Instant::now();
-    let mut encoder = device.encoder("strata.setup_bin");
+    let mut encoder = device.encoder("strata.bin_count");
     Device::record(
         &mut encoder,
-        "strata.setup_bin",
+        "strata.bin_count",
         &[
-            Dispatch {
-                pipeline: &p.setup,
-                resources: &setup_bg,
-                work: Some(&work[0]),
-                workgroups: (triangle_groups, 1, 1),
-            },
             Dispatch {
                 pipeline: &p.bin_count,
                 resources: &count_bg,
-                work: Some(&work[1]),
+                work: Some(&work[0]),
                 workgroups: (triangle_groups, row_groups, 1),
+                indirect: None,
             },
             Dispatch {
                 pipeline: &p.bin_scan,
                 resources: &scan_bg,
                 work: None,
                 workgroups: (1, 1, 1),
+                indirect: None,
             },
         ],
     );
     device.submit(encoder);
-    // Only the total and the longest list come back.
-    let lengths = device.read_back_range(&tile_offsets, tiles * 4, 8)?;
+    // Only the total, the longest tile and the estimate come back.
+    let lengths = device.read_back_range(&tile_offsets, lists * 4, 12)?;
     spent.readback_bytes += lengths.len() as u64;
-    let [entries, longest_list]: [u32; 2] = bytemuck::pod_read_unaligned(&lengths);
+    let [entries, longest_list, estimate]: [u32; 3] = bytemuck::pod_read_unaligned(&lengths);
     let entries = entries as u64;
     timings.setup_ms += seconds_ms(start);
 
@@ -147,35 +241,35 @@ pub fn prepare_batch(
             u32::MAX
         )));
     }
+    let none = wgpu::BufferUsages::empty();
     let tile_lists = device.zeroed("tile lists", entries.max(1), "entries", 4, none)?;
     let scatter_bg = device.bind_group(
         &bindings::BIN_SCATTER,
         &p.bin_scatter,
-        &[frame_buffer, &setups, &tile_counts, &tile_lists],
+        &[frame_buffer, setups, &tile_counts, &tile_lists, triangles],
     );
     let mut encoder = device.encoder("strata.bin_scatter");
-    // The scatter pass uses the counts buffer as per-tile write cursors, starting at each
-    // tile's offset.
-    encoder.copy_buffer_to_buffer(&tile_offsets, 0, &tile_counts, 0, tiles * 4);
+    // The scatter pass uses the counts buffer as per-list write cursors, starting at each
+    // list's offset.
+    encoder.copy_buffer_to_buffer(&tile_offsets, 0, &tile_counts, 0, lists * 4);
     Device::record(
         &mut encoder,
         "strata.bin_scatter",
         &[Dispatch {
             pipeline: &p.bin_scatter,
             resources: &scatter_bg,
-            work: Some(&work[2]),
+            work: Some(&work[1]),
             workgroups: (triangle_groups, row_groups, 1),
+            indirect: None,
         }],
     );
     device.submit(encoder);
     timings.bin_ms += seconds_ms(start);
-    Ok(Batch {
-        range,
-        triangles,
-        setups,
-        tile_offsets,
-        tile_lists,
-        longest_list,
-        entries,
+    Ok(TileLists {
+        offsets: tile_offsets,
+        entries: tile_lists,
+        longest: longest_list,
+        total: entries,
+        estimate: estimate as u64,
     })
 }

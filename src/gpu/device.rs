@@ -21,6 +21,8 @@ pub struct Dispatch<'a> {
     pub resources: &'a wgpu::BindGroup,
     pub work: Option<&'a wgpu::BindGroup>,
     pub workgroups: (u32, u32, u32),
+    /// Workgroup counts a pass wrote on the device (three u32), instead of `workgroups`.
+    pub indirect: Option<&'a wgpu::Buffer>,
 }
 
 impl Device {
@@ -206,8 +208,13 @@ impl Device {
             if let Some(work) = d.work {
                 pass.set_bind_group(1, work, &[]);
             }
-            let (x, y, z) = d.workgroups;
-            pass.dispatch_workgroups(x, y, z);
+            match d.indirect {
+                Some(counts) => pass.dispatch_workgroups_indirect(counts, 0),
+                None => {
+                    let (x, y, z) = d.workgroups;
+                    pass.dispatch_workgroups(x, y, z);
+                }
+            }
         }
     }
 

@@ -15,7 +15,7 @@ use super::binning::{Batch, prepare_batch};
 use super::device::Device;
 use super::layout::{self, FrameUniform};
 use super::pipelines::{RasterPipelines, RasterVariant, material_bits, needs_axis_permutation};
-use super::plan::{self, FramePlan};
+use super::plan::{self, FramePlan, SampleCells};
 use super::raster::{ChunkWork, SharedBuffers};
 use super::resolve::Totals;
 use super::{GpuRenderer, Spent, seconds_ms};
@@ -68,10 +68,10 @@ impl GpuRenderer {
             let (spp, record_ids) = (settings.spp, settings.record_ids);
             let hash_sampler = source.shader_kind();
             let plan = FramePlan::new(
-                frame.camera.width,
-                frame.camera.height,
+                [frame.camera.width, frame.camera.height],
                 frame.triangles.len() as u64,
                 spp,
+                frame.effects.motion,
                 record_ids,
                 hash_sampler,
                 &self.device.limits,
@@ -82,7 +82,7 @@ impl GpuRenderer {
         let mut spent = Spent::default();
         let device = &self.device;
         let start = Instant::now();
-        let uniform = layout::frame_uniform(frame, source, settings.spp, &plan);
+        let mut uniform = layout::frame_uniform(frame, source, settings.spp, &plan);
         let shared = device.validated(|| {
             SharedBuffers::new(device, frame, source, &plan, &uniform, settings.record_ids)
         })?;
@@ -97,10 +97,13 @@ impl GpuRenderer {
                     &plan,
                     &frame.triangles,
                     range.clone(),
+                    SampleCells::ONE,
                     &mut spent,
                 )
             })?);
         }
+        let cells =
+            self.choose_cells(&plan, &mut uniform, &shared.frame, &mut batches, &mut spent)?;
         let entries: u64 = batches.iter().map(|b| b.entries).sum();
         let longest: u64 = batches.iter().map(|b| b.longest_list as u64).sum();
         // Test counters are u32 per pixel and per tile within a chunk (resolve.wgsl).
@@ -112,7 +115,7 @@ impl GpuRenderer {
                 plan.chunk_spp
             )));
         }
-        let fused_shade = plan.fused_shade(longest as u32);
+        let fused_shade = plan.fused_shade(longest as u32, cells);
         let (material_kinds, texture_filters) = material_bits(&frame.materials);
         let mut variant = RasterVariant {
             effects: frame.effects,
@@ -121,7 +124,17 @@ impl GpuRenderer {
             sample_bounds: self.sample_bounds,
             permute_axes: needs_axis_permutation(&frame.camera, frame.effects.defocus),
             fused_shade,
-            groups: plan.chunk_spp.min(plan::RASTER_BATCH).div_ceil(4),
+            cell_lanes: if cells != SampleCells::ONE {
+                cells.lanes(plan.chunk_spp)
+            } else {
+                0
+            },
+            // Sorted batches mix pixels, so they are whole unless a tile runs out.
+            groups: if cells != SampleCells::ONE {
+                4
+            } else {
+                plan.chunk_spp.min(plan::RASTER_BATCH).div_ceil(4)
+            },
             material_kinds,
             texture_filters,
         };
@@ -133,14 +146,15 @@ impl GpuRenderer {
         spent.timings.compile_ms = seconds_ms(start);
         let device = &self.device;
         let work = device.validated(|| {
-            Ok(ChunkWork::new(
+            ChunkWork::new(
                 device,
                 &plan,
                 &batches,
                 &pipelines,
                 &shared,
                 variant.fused_shade,
-            ))
+                cells,
+            )
         })?;
 
         // Recorded ids live only in GPU memory, so such renders cannot resume.
@@ -166,6 +180,7 @@ impl GpuRenderer {
             .validated(|| Totals::new(device, &self.pipelines, &shared, size, resumed.as_ref()))?;
         let resumed_chunks = resumed.map_or(0, |a| a.chunks_done);
         base_stats.tile_list_entries = entries;
+        base_stats.time_cells = cells.time;
         base_stats.triangle_batches = batches.len() as u32;
         base_stats.raster_dispatches_per_chunk = work.raster_dispatch_count() as u32;
         base_stats.chunks = plan.chunks;
@@ -185,6 +200,77 @@ impl GpuRenderer {
             base_stats,
             spent,
         })
+    }
+}
+
+impl GpuRenderer {
+    /// Bins the batches again with the plan's time cells where they pay, or where forced
+    /// (`sample_cells`). Exact tests are estimated from list lengths — a tile's entries
+    /// times its samples, so with cells its entries over the cell count, which the first
+    /// binning counted without writing those lists — and cells pay when they leave at most
+    /// [`plan::CELLS_MAX_TEST_SHARE`] of the tests and save [`plan::CELLS_MIN_SAVED_TESTS`]
+    /// per sample. Otherwise, or when their lists would not fit the device, the frame keeps
+    /// pixel batches and the uniform as it was.
+    fn choose_cells(
+        &self,
+        plan: &FramePlan,
+        uniform: &mut FrameUniform,
+        frame_buffer: &wgpu::Buffer,
+        batches: &mut [Batch],
+        spent: &mut Spent,
+    ) -> Result<SampleCells> {
+        let cells = plan.cells;
+        let forced = self.sample_cells;
+        if cells == SampleCells::ONE || forced == Some(false) {
+            return Ok(SampleCells::ONE);
+        }
+        let device = &self.device;
+        let write = |uniform: &FrameUniform| {
+            let bytes = bytemuck::bytes_of(uniform);
+            device.ctx.queue.write_buffer(frame_buffer, 0, bytes);
+        };
+        let whole = batches.iter().map(|b| b.entries).sum::<u64>() as f64;
+        let estimate = batches.iter().map(|b| b.cell_estimate).sum::<u64>() as f64;
+        let per_cell = estimate / cells.count() as f64;
+        let tile = (layout::TILE_SIZE * layout::TILE_SIZE) as f64;
+        let saved = (whole - per_cell) * tile / plan.pixels as f64;
+        let pays =
+            per_cell <= plan::CELLS_MAX_TEST_SHARE * whole && saved >= plan::CELLS_MIN_SAVED_TESTS;
+        if forced != Some(true) && !pays {
+            return Ok(SampleCells::ONE);
+        }
+        uniform.time_cells = cells.time;
+        uniform.estimate_cells = 0;
+        write(uniform);
+        let mut lists = Vec::with_capacity(batches.len());
+        let mut binned = Ok(());
+        for batch in batches.iter() {
+            let result = device
+                .validated(|| batch.bin(device, &self.pipelines, frame_buffer, plan, cells, spent));
+            match result {
+                Ok(l) => lists.push(l),
+                Err(e) => {
+                    binned = Err(e);
+                    break;
+                }
+            }
+        }
+        // Lists too long for the device (the estimate wrapped, or the lists fit no binding)
+        // leave the frame on pixel batches unless cells are forced.
+        let keep = match binned {
+            Ok(()) => true,
+            Err(Error::Limits(_)) if forced != Some(true) => false,
+            Err(e) => return Err(e),
+        };
+        if keep {
+            for (batch, lists) in batches.iter_mut().zip(lists) {
+                batch.set_lists(lists);
+            }
+            return Ok(cells);
+        }
+        uniform.time_cells = 1;
+        write(uniform);
+        Ok(SampleCells::ONE)
     }
 }
 
@@ -229,12 +315,16 @@ impl GpuFrame<'_> {
                 .ctx
                 .queue
                 .write_buffer(&self.shared.frame, 0, bytemuck::bytes_of(&self.uniform));
-            let (raster, shade) = self.work.dispatches(&self.pipelines, &self.plan);
+            let (order, raster, shade) = self.work.dispatches(&self.pipelines, &self.plan);
             let mut pending = Vec::new();
             for (i, group) in raster.chunks(RASTER_SUBMIT).enumerate() {
                 let mut encoder = device.encoder("strata.raster");
                 if i == 0 {
                     encoder.clear_buffer(&self.shared.pixel_counts, 0, None);
+                    if let (Some(order), Some(groups)) = (&order, self.work.raster_groups()) {
+                        encoder.clear_buffer(groups, 8, Some(4));
+                        Device::record(&mut encoder, "strata.order", std::slice::from_ref(order));
+                    }
                 }
                 Device::record(&mut encoder, "strata.raster", group);
                 pending.push((device.submit(encoder), group.len() as u64));

@@ -31,7 +31,9 @@ pub struct FrameUniform {
     pub focal_distance: f32,
     pub aperture: f32,
     pub near: f32,
-    pub _pad: u32,
+    pub time_cells: u32,
+    pub estimate_cells: u32,
+    pub _pad: [u32; 3],
     pub background: [f32; 4],
 }
 
@@ -86,7 +88,12 @@ pub mod bindings {
     };
     pub const BIN_COUNT: Bindings = Bindings {
         entry: "bin_count",
-        slots: &[(0, "frame"), (1, "setups"), (2, "tile_counts")],
+        slots: &[
+            (0, "frame"),
+            (1, "setups"),
+            (2, "tile_counts"),
+            (5, "triangles"),
+        ],
     };
     pub const BIN_SCAN: Bindings = Bindings {
         entry: "bin_scan",
@@ -99,6 +106,7 @@ pub mod bindings {
             (1, "setups"),
             (2, "tile_counts"),
             (4, "tile_lists"),
+            (5, "triangles"),
         ],
     };
     pub const RASTER: Bindings = Bindings {
@@ -118,6 +126,34 @@ pub mod bindings {
             (12, "hit_barycentrics"),
             (13, "texture_levels"),
             (14, "texels"),
+        ],
+    };
+    pub const ORDER_SAMPLES: Bindings = Bindings {
+        entry: "order_samples",
+        slots: &[
+            (0, "frame"),
+            (6, "samples"),
+            (15, "sample_order"),
+            (16, "sample_keys"),
+            (17, "raster_groups"),
+        ],
+    };
+    pub const RASTER_CELLS: Bindings = Bindings {
+        entry: "raster_cells",
+        slots: &[
+            (0, "frame"),
+            (1, "triangles"),
+            (2, "setups"),
+            (3, "tile_offsets"),
+            (4, "tile_lists"),
+            (5, "materials"),
+            (6, "samples"),
+            (7, "hit_depth_ids"),
+            (9, "pixel_counts"),
+            (12, "hit_barycentrics"),
+            (13, "texture_levels"),
+            (14, "texels"),
+            (15, "sample_order"),
         ],
     };
     pub const SHADE: Bindings = Bindings {
@@ -190,7 +226,9 @@ pub fn frame_uniform(
         focal_distance: cam.focal_distance,
         aperture: cam.aperture,
         near: cam.near,
-        _pad: 0,
+        time_cells: 1,
+        estimate_cells: plan.cells.count() * (plan.cells.count() > 1) as u32,
+        _pad: [0; 3],
         background: [r, g, b, 0.0],
     }
 }
@@ -246,7 +284,8 @@ mod tests {
             size_of::<FrameUniform>(),
             offsets!(FrameUniform: width, height, tiles_x, tiles_y, spp,
                 sample_offset, chunk_spp, seed, table_tile, half_width,
-                half_height, film_per_pixel, focal_distance, aperture, near, background),
+                half_height, film_per_pixel, focal_distance, aperture, near, time_cells,
+                estimate_cells, background),
         );
         check(
             "Triangle",
@@ -297,6 +336,8 @@ mod tests {
             (shaders::BIN, BIN_SCAN),
             (shaders::BIN, BIN_SCATTER),
             (shaders::RASTER, RASTER),
+            (shaders::RASTER, RASTER_CELLS),
+            (shaders::RASTER, ORDER_SAMPLES),
             (shaders::RASTER, SHADE),
             (shaders::RASTER, DUMP_SAMPLES),
             (shaders::RESOLVE, RESOLVE),

@@ -42,10 +42,15 @@ pub struct GpuRenderer {
     raster: RasterCache,
     /// Per-sample time-slab and lens bounds (see raster.wgsl `SAMPLE_BOUNDS`).
     sample_bounds: bool,
+    /// Sample cells forced on or off (`None`: chosen per frame, plan.rs).
+    sample_cells: Option<bool>,
 }
 
 /// Environment variable forcing the per-sample bounds on (1) or off (0).
 pub const SAMPLE_BOUNDS_ENV: &str = "STRATA_SAMPLE_BOUNDS";
+
+/// Environment variable forcing sample-cell binning on (1) or off (0).
+pub const SAMPLE_CELLS_ENV: &str = "STRATA_SAMPLE_CELLS";
 
 /// What a frame has spent so far: wall time per stage and bytes read back to the host.
 #[derive(Debug, Clone, Default)]
@@ -78,7 +83,18 @@ impl GpuRenderer {
             pipelines,
             raster,
             sample_bounds,
+            sample_cells: match std::env::var(SAMPLE_CELLS_ENV).as_deref() {
+                Ok("1") => Some(true),
+                Ok("0") => Some(false),
+                _ => None,
+            },
         })
+    }
+
+    /// Forces sample-cell binning on or off (`None`: where the tile lists are long enough
+    /// for it to pay). Images are the same either way; for tests and measurements.
+    pub fn set_sample_cells(&mut self, on: Option<bool>) {
+        self.sample_cells = on;
     }
 
     /// Whether the raster rejects samples by per-sample (time-slab, lens) bounds.
@@ -181,6 +197,7 @@ impl GpuRenderer {
                 resources: &bg,
                 work: None,
                 workgroups: (uniform.tiles_x, uniform.tiles_y, count),
+                indirect: None,
             }],
         )?;
         let bytes = self

@@ -39,11 +39,13 @@ impl Pipelines {
 }
 
 /// The raster and shade entry points of one specialisation; a variant whose raster shades
-/// itself (`fused_shade`) has no shade pipeline, which halves its compile time.
+/// itself (`fused_shade`) has no shade pipeline, which halves its compile time, and one on
+/// sample cells has the sort that orders its samples.
 #[derive(Clone)]
 pub struct RasterPipelines {
     pub raster: wgpu::ComputePipeline,
     pub shade: Option<wgpu::ComputePipeline>,
+    pub order: Option<wgpu::ComputePipeline>,
 }
 
 /// What a raster pipeline is specialised on (WGSL `override` constants in raster.wgsl).
@@ -56,6 +58,9 @@ pub struct RasterVariant {
     pub sample_bounds: bool,
     pub permute_axes: bool,
     pub fused_shade: bool,
+    /// Invocations per workgroup of batches of sorted samples through per-cell lists
+    /// (raster.wgsl `raster_cells`, `CELL_LANES`); 0: pixel batches.
+    pub cell_lanes: u32,
     /// Groups of four samples per raster batch (raster.wgsl `GROUPS`).
     pub groups: u32,
     /// Bit k: the frame has a material of kind k / a texture filtered by mode k
@@ -90,7 +95,7 @@ impl RasterVariant {
         }
     }
 
-    fn constants(&self) -> [(&'static str, f64); 12] {
+    fn constants(&self) -> [(&'static str, f64); 13] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
@@ -103,6 +108,7 @@ impl RasterVariant {
             ("PERMUTE_AXES", flag(self.permute_axes)),
             ("FUSED_SHADE", flag(self.fused_shade)),
             ("GROUPS", self.groups as f64),
+            ("CELL_LANES", self.cell_lanes.max(1) as f64),
             ("MATERIAL_KINDS", self.material_kinds as f64),
             ("TEXTURE_FILTERS", self.texture_filters as f64),
         ]
@@ -146,10 +152,13 @@ impl RasterCache {
             .entry(variant)
             .or_insert_with(|| {
                 let constants = variant.constants();
+                let cells = variant.cell_lanes > 0;
+                let raster = if cells { "raster_cells" } else { "raster" };
                 RasterPipelines {
-                    raster: device.pipeline(module, "raster", &constants),
+                    raster: device.pipeline(module, raster, &constants),
                     shade: (!variant.fused_shade)
                         .then(|| device.pipeline(module, "shade_samples", &constants)),
+                    order: cells.then(|| device.pipeline(module, "order_samples", &constants)),
                 }
             })
             .clone()

@@ -15,8 +15,9 @@
 //! mask that exits when every lane is done, so a per-lane loop bound that shrinks for some
 //! lanes, or a `continue`, saves nothing while one lane of the vector still works (measured:
 //! per-sample rejects cut the exact tests 30× and made the frame 1.5× slower). Only the
-//! number of list entries an invocation visits counts, so tiles are small (8×8) and each
-//! invocation carries a batch of samples ([`RASTER_BATCH`]) through one list slice.
+//! number of list entries an invocation visits counts, so tiles are small (8×8), each
+//! invocation carries a batch of samples ([`RASTER_BATCH`]) through one list slice, and with
+//! motion the samples may be sorted by time into [`SampleCells`] with a list each.
 
 use std::ops::Range;
 
@@ -42,6 +43,60 @@ pub const HIT_STATE_BYTES: u64 = 8;
 pub const MAX_TRIANGLES: u64 = crate::scene::MAX_SCENE_TRIANGLES;
 /// Threads of the one-workgroup tile scan (`SCAN_THREADS` in bin.wgsl).
 const SCAN_THREADS: u64 = 256;
+/// Most sample cells per tile (`MAX_CELLS` in raster.wgsl: workgroup memory of the sort).
+pub const MAX_CELLS: u32 = 32;
+/// Time cells are used when they leave at most this share of the exact tests of
+/// whole-shutter lists …
+pub const CELLS_MAX_TEST_SHARE: f64 = 0.5;
+/// … and save at least this many exact tests per sample: the sort, the separate shade pass
+/// and the second binning cost about as much as the tests they save otherwise (measured on
+/// lavapipe, 1024×768, 16 spp: 131 k triangles in motion keep 0.34 of 196 tests per sample
+/// and render 1.9× faster; the 2 k-triangle car in motion keeps 0.44 of 13, saves 7, and
+/// renders 20 % slower; billboards keep ≈ 1).
+pub const CELLS_MIN_SAVED_TESTS: f64 = 16.0;
+
+/// How the shutter is cut into equal time intervals ("cells") for binning (bin.wgsl): a
+/// tile has one list per cell, and the raster tests each sample against its cell's list
+/// only (raster.wgsl `raster_cells`). One cell: pixel batches over whole-shutter lists.
+///
+/// Only time is cut. Lens squares (the lens domain cut likewise, Laine et al.'s dual-space
+/// bounds) were built and measured: slower wherever tried on lavapipe — 131 k triangles in
+/// defocus 1017 → 1188 ms, the 64-cell checker in defocus 290 → 692 ms, a circle of
+/// confusion larger than the screen 346 → 626 ms, the car in defocus 501 → 774 ms, and with
+/// motion slower than time cells alone — because a lens offset moves a triangle's image by
+/// less than a tile in most scenes, and where it moves it more (huge blur) the triangles
+/// are large and every cell's list holds them anyway.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct SampleCells {
+    pub time: u32,
+}
+
+impl SampleCells {
+    pub const ONE: Self = Self { time: 1 };
+
+    /// The cells for a frame at `chunk_spp`: without motion one; with motion as many as
+    /// keep a full SIMD row of raster batches (8 × 16 samples) per cell of a full tile on
+    /// average, a power of two, at most [`MAX_CELLS`].
+    pub fn for_frame(motion: bool, chunk_spp: u32) -> Self {
+        let tile = (TILE_SIZE * TILE_SIZE) as u64;
+        let row = 8 * RASTER_BATCH as u64;
+        let most = (tile * chunk_spp as u64 / row).clamp(1, MAX_CELLS as u64) as u32;
+        let time = if motion { 1 << most.ilog2() } else { 1 };
+        Self { time }
+    }
+
+    pub fn count(&self) -> u32 {
+        self.time
+    }
+
+    /// Invocations of a `raster_cells` workgroup at `chunk_spp`: the raster batches one
+    /// cell of a full tile holds on average, a power of two in 8 (llvmpipe's SIMD width
+    /// on 256-bit vectors) … 64.
+    pub fn lanes(&self, chunk_spp: u32) -> u32 {
+        let per_cell = (TILE_SIZE * TILE_SIZE * chunk_spp / self.count() / RASTER_BATCH).max(1);
+        (1 << per_cell.ilog2()).clamp(8, 64)
+    }
+}
 
 /// Loop iterations the shaders may run per invocation on a device: half of llvmpipe's limit
 /// on CPU implementations of Vulkan (room for loops a compiler adds), and a bound on a single
@@ -103,6 +158,16 @@ impl DeviceLimits {
     }
 }
 
+/// Words of the sorted sample order with `cells` (raster.wgsl `tile_order_base`): per tile
+/// its cell offsets and its samples.
+fn order_words(tiles: u64, chunk_spp: u32, cells: SampleCells) -> u64 {
+    if cells == SampleCells::ONE {
+        return 1;
+    }
+    let tile = (TILE_SIZE * TILE_SIZE) as u64 * chunk_spp as u64;
+    tiles * (cells.count() as u64 + 1 + tile)
+}
+
 /// The frame's division into triangle batches, sample chunks and bounded dispatches.
 #[derive(Debug, Clone)]
 pub struct FramePlan {
@@ -113,8 +178,9 @@ pub struct FramePlan {
     pub chunks: u32,
     /// Global triangle id ranges, each small enough for one storage binding.
     pub batches: Vec<Range<u32>>,
-    /// Tile rows one binning invocation handles.
-    pub bin_rows: u32,
+    /// The time cells binning would use (`SampleCells::ONE` without motion); whether it
+    /// does is decided after binning without them.
+    pub cells: SampleCells,
     /// Tile-list entries one raster invocation tests.
     pub raster_slice: u32,
     /// Samples per pixel one shade dispatch handles.
@@ -124,10 +190,10 @@ pub struct FramePlan {
 
 impl FramePlan {
     pub fn new(
-        width: u32,
-        height: u32,
+        [width, height]: [u32; 2],
         triangles: u64,
         spp: u32,
+        motion: bool,
         record_ids: bool,
         hash_sampler: u32,
         device: &DeviceLimits,
@@ -174,14 +240,22 @@ impl FramePlan {
                  device's {most_groups} workgroups per dispatch dimension"
             )));
         }
-        // The scan loops twice over its share of the tiles.
-        if tiles.div_ceil(SCAN_THREADS) * 2 + 64 > budget {
+        // The scan loops twice over its share of the tiles' lists.
+        let scan_iterations =
+            |c: SampleCells| tiles.div_ceil(SCAN_THREADS) * c.count() as u64 * 2 + 64;
+        if scan_iterations(SampleCells::ONE) > budget {
             return Err(Error::Limits(format!(
                 "image of {width}×{height} has {tiles} tiles, more than the tile scan handles \
                  within this device's loop budget of {budget} iterations"
             )));
         }
-        let bin_rows = (budget / (tiles_x as u64 + 1)).clamp(1, tiles_y as u64) as u32;
+        // Sample cells where the sort's order fits a binding and its scan the loop budget
+        // (otherwise pixel batches, which work at any size).
+        let mut cells = SampleCells::for_frame(motion, chunk_spp);
+        let order_bytes = order_words(tiles, chunk_spp, cells) * 4;
+        if order_bytes > device.max_binding || scan_iterations(cells) > budget {
+            cells = SampleCells::ONE;
+        }
 
         // Triangle batches: the triangle and setup buffers of a batch fit one binding, and a
         // batch fits one dispatch.
@@ -215,7 +289,7 @@ impl FramePlan {
             chunk_spp,
             chunks: spp.div_ceil(chunk_spp),
             batches,
-            bin_rows,
+            cells,
             raster_slice: raster_slice.min(device.slice_cap.max(1) as u64) as u32,
             shade_samples: shade_samples.min(MAX_CHUNK_SPP as u64) as u32,
             loop_budget: budget,
@@ -226,12 +300,33 @@ impl FramePlan {
         self.tiles_x * self.tiles_y
     }
 
-    /// Workgroups along y of a binning dispatch (row groups).
-    pub fn bin_row_groups(&self) -> u32 {
-        self.tiles_y.div_ceil(self.bin_rows)
+    /// Tile rows one binning invocation handles for each of `cells` (it loops over the
+    /// cells, then over rows and tiles).
+    pub fn bin_rows(&self, cells: SampleCells) -> u32 {
+        let per_row = self.tiles_x as u64 + 1;
+        let rows = (self.loop_budget / cells.count() as u64).saturating_sub(1) / per_row;
+        rows.clamp(1, self.tiles_y as u64) as u32
     }
 
-    /// Workgroups along z of a raster dispatch (sample batches of a chunk).
+    /// Workgroups along y of a binning dispatch (row groups).
+    pub fn bin_row_groups(&self, cells: SampleCells) -> u32 {
+        self.tiles_y.div_ceil(self.bin_rows(cells))
+    }
+
+    /// Words of the per-tile sorted sample order (and its scratch) with `cells`.
+    pub fn order_words(&self, cells: SampleCells) -> u64 {
+        order_words(self.tiles() as u64, self.chunk_spp, cells)
+    }
+
+    /// Loop iterations of the busiest sort invocation (raster.wgsl `order_samples`).
+    pub fn order_iterations(&self, hash_sampler: u32) -> u64 {
+        let spp = self.chunk_spp as u64;
+        let tile = (TILE_SIZE * TILE_SIZE) as u64;
+        2 * MAX_CELLS as u64 + tile + spp * (sample_loop_iterations(hash_sampler) + 2)
+    }
+
+    /// Workgroups along z of a pixel-batch raster dispatch (sample batches of a chunk);
+    /// with sample cells the sort sets them (an indirect dispatch).
     pub fn raster_sample_groups(&self) -> u32 {
         self.chunk_spp.div_ceil(RASTER_BATCH)
     }
@@ -241,10 +336,12 @@ impl FramePlan {
         longest_list.div_ceil(self.raster_slice)
     }
 
-    /// Whether the raster can shade its samples itself (raster.wgsl `FUSED_SHADE`): one
-    /// triangle batch whose longest list fits one slice, and one sample batch per chunk.
-    pub fn fused_shade(&self, longest_list: u32) -> bool {
-        self.batches.len() <= 1
+    /// Whether the raster can shade its samples itself (raster.wgsl `FUSED_SHADE`): pixel
+    /// batches, one triangle batch whose longest list fits one slice, and one sample batch
+    /// per chunk.
+    pub fn fused_shade(&self, longest_list: u32, cells: SampleCells) -> bool {
+        cells == SampleCells::ONE
+            && self.batches.len() <= 1
             && self.raster_slices(longest_list) <= 1
             && self.raster_sample_groups() == 1
     }
@@ -285,10 +382,15 @@ mod tests {
         let device = lavapipe();
         for hash in [0, 1, 2] {
             for (w, h, spp) in [(1, 1, 1), (16, 12, 256), (1024, 768, 16), (2048, 2048, 1)] {
-                let plan = FramePlan::new(w, h, 1000, spp, false, hash, &device).expect("plan");
+                let plan =
+                    FramePlan::new([w, h], 1000, spp, true, false, hash, &device).expect("plan");
                 assert!(plan.raster_iterations(hash) <= device.loop_budget);
                 assert!(plan.shade_iterations() + 16 <= device.loop_budget);
-                assert!(plan.bin_rows as u64 * (plan.tiles_x as u64 + 1) <= device.loop_budget);
+                assert!(plan.order_iterations(hash) <= device.loop_budget);
+                for cells in [SampleCells::ONE, plan.cells] {
+                    let rows = plan.bin_rows(cells) as u64 * (plan.tiles_x as u64 + 1) + 1;
+                    assert!(rows * cells.count() as u64 <= device.loop_budget);
+                }
                 assert!(
                     plan.raster_slice >= 1000,
                     "slices stay useful: {}",
@@ -301,7 +403,7 @@ mod tests {
     #[test]
     fn large_meshes_split_into_batches_that_fit_a_binding() {
         let device = lavapipe();
-        let plan = FramePlan::new(64, 48, 4 << 20, 4, false, 0, &device).expect("plan");
+        let plan = FramePlan::new([64, 48], 4 << 20, 4, false, false, 0, &device).expect("plan");
         assert!(plan.batches.len() >= 4);
         assert_eq!(plan.batches.first().map(|b| b.start), Some(0));
         assert_eq!(plan.batches.last().map(|b| b.end), Some(4 << 20));
@@ -318,23 +420,45 @@ mod tests {
     #[test]
     fn chunks_fit_the_hit_state_binding() {
         let device = lavapipe();
-        let plan = FramePlan::new(1024, 768, 2, 16384, false, 1, &device).expect("plan");
+        let plan = FramePlan::new([1024, 768], 2, 16384, true, false, 1, &device).expect("plan");
         assert!(plan.pixels * plan.chunk_spp as u64 * HIT_STATE_BYTES <= device.max_binding);
         assert_eq!(plan.chunks, 16384u32.div_ceil(plan.chunk_spp));
+        let order = plan.order_words(plan.cells) * 4;
+        assert!(plan.cells.count() > 1 && order <= device.max_binding);
+    }
+
+    #[test]
+    fn time_cells_keep_a_simd_row_per_cell_and_fit_the_sort() {
+        for spp in [1, 2, 4, 16, 256] {
+            let cells = SampleCells::for_frame(true, spp);
+            let per_cell = TILE_SIZE * TILE_SIZE * spp / cells.count();
+            assert!(cells.count() <= MAX_CELLS && cells.time.is_power_of_two());
+            let lanes = cells.lanes(spp);
+            assert!((8..=64).contains(&lanes) && lanes.is_power_of_two());
+            if spp >= 4 {
+                assert!(cells.count() > 1, "{spp} spp");
+                assert!(per_cell >= 8 * RASTER_BATCH, "{cells:?} at {spp} spp");
+                assert!(
+                    lanes * RASTER_BATCH <= per_cell,
+                    "{lanes} lanes at {spp} spp"
+                );
+            }
+        }
+        assert_eq!(SampleCells::for_frame(false, 16), SampleCells::ONE);
     }
 
     #[test]
     fn limits_are_named_in_errors() {
         let device = lavapipe();
-        let too_many = FramePlan::new(16, 16, MAX_TRIANGLES + 1, 1, false, 0, &device);
+        let too_many = FramePlan::new([16, 16], MAX_TRIANGLES + 1, 1, false, false, 0, &device);
         assert!(format!("{}", too_many.expect_err("cap")).contains("triangles"));
-        let ids = FramePlan::new(1024, 1024, 2, 64, true, 0, &device);
+        let ids = FramePlan::new([1024, 1024], 2, 64, false, true, 0, &device);
         let text = format!("{}", ids.expect_err("ids too big"));
         assert!(
             text.contains("recorded sample ids") && text.contains("128 MiB"),
             "{text}"
         );
-        let huge = FramePlan::new(16384, 16384, 2, 1, false, 0, &device);
+        let huge = FramePlan::new([16384, 16384], 2, 1, false, false, 0, &device);
         let text = format!("{}", huge.expect_err("image too big"));
         assert!(text.contains("268435456 pixels"), "{text}");
     }

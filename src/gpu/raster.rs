@@ -11,7 +11,7 @@ use super::binning::Batch;
 use super::device::{Device, Dispatch};
 use super::layout::{FrameUniform, PassParams, bindings};
 use super::pipelines::RasterPipelines;
-use super::plan::{FramePlan, HIT_STATE_BYTES};
+use super::plan::{FramePlan, HIT_STATE_BYTES, SampleCells};
 
 /// The buffers every triangle batch and chunk of a render shares.
 pub struct SharedBuffers {
@@ -109,6 +109,9 @@ pub struct ChunkWork {
     shade: Vec<(usize, wgpu::BindGroup)>,
     raster_resources: Vec<wgpu::BindGroup>,
     shade_resources: Vec<wgpu::BindGroup>,
+    /// With sample cells: the sort's bind group, and its sorted order, scratch and the
+    /// raster's workgroup counts (which the sort writes).
+    order: Option<(wgpu::BindGroup, [wgpu::Buffer; 3])>,
 }
 
 impl ChunkWork {
@@ -122,7 +125,42 @@ impl ChunkWork {
         pipelines: &RasterPipelines,
         shared: &SharedBuffers,
         fused_shade: bool,
-    ) -> Self {
+        cells: SampleCells,
+    ) -> Result<Self> {
+        let order = match &pipelines.order {
+            Some(pipeline) => {
+                use wgpu::util::DeviceExt;
+                let words = plan.order_words(cells);
+                let none = wgpu::BufferUsages::empty();
+                let counts = [plan.tiles_x, plan.tiles_y, 0];
+                let buffers = [
+                    device.zeroed("sample order", words, "samples", 4, none)?,
+                    device.zeroed("sample cells", words, "samples", 4, none)?,
+                    device
+                        .wgpu()
+                        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                            label: Some("strata.raster_groups"),
+                            contents: bytemuck::cast_slice(&counts),
+                            usage: wgpu::BufferUsages::STORAGE
+                                | wgpu::BufferUsages::INDIRECT
+                                | wgpu::BufferUsages::COPY_DST,
+                        }),
+                ];
+                let group = device.bind_group(
+                    &bindings::ORDER_SAMPLES,
+                    pipeline,
+                    &[
+                        &shared.frame,
+                        &shared.samples,
+                        &buffers[0],
+                        &buffers[1],
+                        &buffers[2],
+                    ],
+                );
+                Some((group, buffers))
+            }
+            None => None,
+        };
         let mut raster = Vec::new();
         let mut shade = Vec::new();
         for (b, batch) in batches.iter().enumerate() {
@@ -171,19 +209,21 @@ impl ChunkWork {
                 .collect()
         };
         let s = shared;
+        let sorted = order.as_ref().map(|o| &o.1[0]);
         let Some(shade_pipeline) = &pipelines.shade else {
             assert!(shade.is_empty(), "a fused variant has no shade pass");
-            return Self {
+            return Ok(Self {
                 raster: groups(&pipelines.raster, &raster),
                 shade: Vec::new(),
-                raster_resources: Self::raster_resources(device, batches, pipelines, s),
+                raster_resources: Self::raster_resources(device, batches, pipelines, s, sorted),
                 shade_resources: Vec::new(),
-            };
+                order,
+            });
         };
-        Self {
+        Ok(Self {
             raster: groups(&pipelines.raster, &raster),
             shade: groups(shade_pipeline, &shade),
-            raster_resources: Self::raster_resources(device, batches, pipelines, s),
+            raster_resources: Self::raster_resources(device, batches, pipelines, s, sorted),
             shade_resources: batches
                 .iter()
                 .map(|batch| {
@@ -205,19 +245,42 @@ impl ChunkWork {
                     )
                 })
                 .collect(),
-        }
+            order,
+        })
     }
 
-    /// Each batch's raster bind group.
+    /// Each batch's raster bind group (`sorted`: the sample order of a cells variant).
     fn raster_resources(
         device: &Device,
         batches: &[Batch],
         pipelines: &RasterPipelines,
         s: &SharedBuffers,
+        sorted: Option<&wgpu::Buffer>,
     ) -> Vec<wgpu::BindGroup> {
         batches
             .iter()
             .map(|batch| {
+                if let Some(order) = sorted {
+                    return device.bind_group(
+                        &bindings::RASTER_CELLS,
+                        &pipelines.raster,
+                        &[
+                            &s.frame,
+                            &batch.triangles,
+                            &batch.setups,
+                            &batch.tile_offsets,
+                            &batch.tile_lists,
+                            &s.materials,
+                            &s.samples,
+                            &s.hit_depth_ids,
+                            &s.pixel_counts,
+                            &s.hit_barycentrics,
+                            &s.texture_levels,
+                            &s.texels,
+                            order,
+                        ],
+                    );
+                }
                 device.bind_group(
                     &bindings::RASTER,
                     &pipelines.raster,
@@ -246,13 +309,29 @@ impl ChunkWork {
         self.raster.len()
     }
 
-    /// The raster and the shade dispatches of a chunk, in order.
+    /// The raster's workgroup counts with sample cells: the chunk's sort raises their z from
+    /// 0, so it is cleared first.
+    pub fn raster_groups(&self) -> Option<&wgpu::Buffer> {
+        self.order.as_ref().map(|o| &o.1[2])
+    }
+
+    /// The sort (with sample cells), raster and shade dispatches of a chunk, in order.
     pub fn dispatches<'a>(
         &'a self,
         pipelines: &'a RasterPipelines,
         plan: &FramePlan,
-    ) -> (Vec<Dispatch<'a>>, Vec<Dispatch<'a>>) {
+    ) -> (Option<Dispatch<'a>>, Vec<Dispatch<'a>>, Vec<Dispatch<'a>>) {
         let (x, y) = (plan.tiles_x, plan.tiles_y);
+        let order = self.order.as_ref().map(|(group, _)| Dispatch {
+            pipeline: pipelines
+                .order
+                .as_ref()
+                .expect("a cells variant has the sort"),
+            resources: group,
+            work: None,
+            workgroups: (x, y, 1),
+            indirect: None,
+        });
         let raster = self
             .raster
             .iter()
@@ -261,6 +340,7 @@ impl ChunkWork {
                 resources: &self.raster_resources[*b],
                 work: Some(work),
                 workgroups: (x, y, plan.raster_sample_groups()),
+                indirect: self.order.as_ref().map(|o| &o.1[2]),
             })
             .collect();
         let shade = self
@@ -274,8 +354,9 @@ impl ChunkWork {
                 resources: &self.shade_resources[*b],
                 work: Some(work),
                 workgroups: (x, y, 1),
+                indirect: None,
             })
             .collect();
-        (raster, shade)
+        (order, raster, shade)
     }
 }

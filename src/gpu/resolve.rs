@@ -108,6 +108,7 @@ impl Totals {
             resources: &self.resources,
             work: None,
             workgroups: (self.workgroups.0, self.workgroups.1, 1),
+            indirect: None,
         }
     }
 
@@ -154,6 +155,7 @@ impl Totals {
                 resources: &self.finish_resources,
                 work: Some(&work),
                 workgroups: (self.workgroups.0, self.workgroups.1, 1),
+                indirect: None,
             }],
         )?;
         let bytes = device.read_back(&self.image, self.pixels * 12)?;

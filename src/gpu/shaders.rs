@@ -1,8 +1,15 @@
 //! WGSL sources: each stage is `common.wgsl` followed by the stage file (no preprocessor).
 
 pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
-pub const SETUP: &str = include_str!("../../shaders/setup.wgsl");
-pub const BIN: &str = include_str!("../../shaders/bin.wgsl");
+/// Setup and binning with the bounds they share.
+pub const SETUP: &str = concat!(
+    include_str!("../../shaders/bounds.wgsl"),
+    include_str!("../../shaders/setup.wgsl")
+);
+pub const BIN: &str = concat!(
+    include_str!("../../shaders/bounds.wgsl"),
+    include_str!("../../shaders/bin.wgsl")
+);
 /// The raster stage with the material code it shades with.
 pub const RASTER: &str = concat!(
     include_str!("../../shaders/material.wgsl"),
