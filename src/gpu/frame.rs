@@ -207,10 +207,10 @@ impl GpuRenderer {
     /// Bins the batches again with the plan's time cells where they pay, or where forced
     /// (`sample_cells`). Exact tests are estimated from list lengths — a tile's entries
     /// times its samples, so with cells its entries over the cell count, which the first
-    /// binning counted without writing those lists — and cells pay when they leave at most
-    /// [`plan::CELLS_MAX_TEST_SHARE`] of the tests and save [`plan::CELLS_MIN_SAVED_TESTS`]
-    /// per sample. Otherwise, or when their lists would not fit the device, the frame keeps
-    /// pixel batches and the uniform as it was.
+    /// binning counted without writing those lists — and cells pay when their tests, at
+    /// [`plan::CELLS_TEST_COST`] each plus [`plan::CELLS_OVERHEAD_TESTS`], are fewer.
+    /// Otherwise, or when their lists would not fit the device, the frame keeps pixel
+    /// batches and the uniform as it was.
     fn choose_cells(
         &self,
         plan: &FramePlan,
@@ -229,13 +229,13 @@ impl GpuRenderer {
             let bytes = bytemuck::bytes_of(uniform);
             device.ctx.queue.write_buffer(frame_buffer, 0, bytes);
         };
-        let whole = batches.iter().map(|b| b.entries).sum::<u64>() as f64;
+        // Exact tests per sample: a tile's entries are tested by each of its samples, with
+        // cells by the samples of their interval.
+        let per_sample = (layout::TILE_SIZE * layout::TILE_SIZE) as f64 / plan.pixels as f64;
+        let whole = batches.iter().map(|b| b.entries).sum::<u64>() as f64 * per_sample;
         let estimate = batches.iter().map(|b| b.cell_estimate).sum::<u64>() as f64;
-        let per_cell = estimate / cells.count() as f64;
-        let tile = (layout::TILE_SIZE * layout::TILE_SIZE) as f64;
-        let saved = (whole - per_cell) * tile / plan.pixels as f64;
-        let pays =
-            per_cell <= plan::CELLS_MAX_TEST_SHARE * whole && saved >= plan::CELLS_MIN_SAVED_TESTS;
+        let with_cells = estimate / cells.count() as f64 * per_sample;
+        let pays = with_cells * plan::CELLS_TEST_COST + plan::CELLS_OVERHEAD_TESTS < whole;
         if forced != Some(true) && !pays {
             return Ok(SampleCells::ONE);
         }

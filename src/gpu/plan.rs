@@ -45,15 +45,18 @@ pub const MAX_TRIANGLES: u64 = crate::scene::MAX_SCENE_TRIANGLES;
 const SCAN_THREADS: u64 = 256;
 /// Most sample cells per tile (`MAX_CELLS` in raster.wgsl: workgroup memory of the sort).
 pub const MAX_CELLS: u32 = 32;
-/// Time cells are used when they leave at most this share of the exact tests of
-/// whole-shutter lists …
-pub const CELLS_MAX_TEST_SHARE: f64 = 0.5;
-/// … and save at least this many exact tests per sample: the sort, the separate shade pass
-/// and the second binning cost about as much as the tests they save otherwise (measured on
-/// lavapipe, 1024×768, 16 spp: 131 k triangles in motion keep 0.34 of 196 tests per sample
-/// and render 1.9× faster; the 2 k-triangle car in motion keeps 0.44 of 13, saves 7, and
-/// renders 20 % slower; billboards keep ≈ 1).
-pub const CELLS_MIN_SAVED_TESTS: f64 = 16.0;
+/// Time cells are used when the exact tests they leave, weighted by this, plus
+/// [`CELLS_OVERHEAD_TESTS`], are fewer than the tests of whole-shutter lists (per sample,
+/// estimated from list lengths): a test in a cell workgroup costs about 1.35 of one in a
+/// pixel batch (the cells' test rate on 131 k triangles in motion, sort and shading
+/// included: 306 against 443 M tests/s) …
+pub const CELLS_TEST_COST: f64 = 1.35;
+/// … and the sort, the separate shade pass and the second binning cost about as many tests
+/// per sample (≈ 15–20 ns a sample on lavapipe). Measured at 1024×768, 16 spp: 131 k
+/// triangles in motion go from 196 to 67 tests per sample and render 1.9× faster; the
+/// 2 k-triangle car in motion would go from 13 to 5.7 and rendered 20 % slower, so it keeps
+/// pixel batches, as do the billboards (their lists hold one or two triangles).
+pub const CELLS_OVERHEAD_TESTS: f64 = 8.0;
 
 /// How the shutter is cut into equal time intervals ("cells") for binning (bin.wgsl): a
 /// tile has one list per cell, and the raster tests each sample against its cell's list
