@@ -499,7 +499,6 @@ fn shade_best(sum: vec3<f32>, slot: PixelSlot, first: u32, r: Rays4, best: Best4
 fn test_list(begin: u32, end: u32, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
              b0: ptr<function, Best4>, b1: ptr<function, Best4>, b2: ptr<function, Best4>,
              b3: ptr<function, Best4>) -> vec2<u32> {
-    let live = live_count(r0) + live_count(r1) + live_count(r2) + live_count(r3);
     var tests = 0u;
     var found = 0u;
     for (var j = begin; j < end; j++) {
@@ -515,60 +514,51 @@ fn test_list(begin: u32, end: u32, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
             }
         }
         let corners = load_corners(local);
+        // Groups of four skip the test when none of their live samples can hit: with
+        // SAMPLE_BOUNDS, none inside the triangle's bounds for its time slab and lens offset
+        // (GPUs skip the branch; CPU Vulkan runs it anyway, which is why the bounds are off
+        // there). Each group's test is written once, so the compiler inlines it four times.
+        var pass0 = r0.live;
+        var pass1 = r1.live;
+        var pass2 = r2.live;
+        var pass3 = r3.live;
         if SAMPLE_BOUNDS {
             let slabs = setups[local].slabs;
             let coc = setups[local].coc;
-            // Whole groups of four skip the test when no live sample is inside the bounds
-            // (GPUs skip the branch; CPU Vulkan runs it anyway, which is why it is off there).
-            let pass0 = r0.live & !outside4(r0, slabs, coc);
-            var pass1 = vec4<bool>(false);
+            pass0 &= !outside4(r0, slabs, coc);
             if GROUPS > 1u {
-                pass1 = r1.live & !outside4(r1, slabs, coc);
-            }
-            var pass2 = vec4<bool>(false);
-            if GROUPS > 2u {
-                pass2 = r2.live & !outside4(r2, slabs, coc);
-            }
-            var pass3 = vec4<bool>(false);
-            if GROUPS > 3u {
-                pass3 = r3.live & !outside4(r3, slabs, coc);
-            }
-            if any(pass0) {
-                var r = r0;
-                r.live = pass0;
-                tests += live_count(r);
-                found += test4(corners, r, moving, cov, id, flags, b0);
-            }
-            if any(pass1) {
-                var r = r1;
-                r.live = pass1;
-                tests += live_count(r);
-                found += test4(corners, r, moving, cov, id, flags, b1);
-            }
-            if any(pass2) {
-                var r = r2;
-                r.live = pass2;
-                tests += live_count(r);
-                found += test4(corners, r, moving, cov, id, flags, b2);
-            }
-            if any(pass3) {
-                var r = r3;
-                r.live = pass3;
-                tests += live_count(r);
-                found += test4(corners, r, moving, cov, id, flags, b3);
-            }
-        } else {
-            tests += live;
-            found += test4(corners, r0, moving, cov, id, flags, b0);
-            if GROUPS > 1u {
-                found += test4(corners, r1, moving, cov, id, flags, b1);
+                pass1 &= !outside4(r1, slabs, coc);
             }
             if GROUPS > 2u {
-                found += test4(corners, r2, moving, cov, id, flags, b2);
+                pass2 &= !outside4(r2, slabs, coc);
             }
             if GROUPS > 3u {
-                found += test4(corners, r3, moving, cov, id, flags, b3);
+                pass3 &= !outside4(r3, slabs, coc);
             }
+        }
+        if any(pass0) {
+            var r = r0;
+            r.live = pass0;
+            tests += live_count(r);
+            found += test4(corners, r, moving, cov, id, flags, b0);
+        }
+        if GROUPS > 1u && any(pass1) {
+            var r = r1;
+            r.live = pass1;
+            tests += live_count(r);
+            found += test4(corners, r, moving, cov, id, flags, b1);
+        }
+        if GROUPS > 2u && any(pass2) {
+            var r = r2;
+            r.live = pass2;
+            tests += live_count(r);
+            found += test4(corners, r, moving, cov, id, flags, b2);
+        }
+        if GROUPS > 3u && any(pass3) {
+            var r = r3;
+            r.live = pass3;
+            tests += live_count(r);
+            found += test4(corners, r, moving, cov, id, flags, b3);
         }
     }
     return vec2<u32>(tests, found);
