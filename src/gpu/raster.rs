@@ -249,7 +249,8 @@ impl ChunkWork {
         })
     }
 
-    /// Each batch's raster bind group (`sorted`: the sample order of a cells variant).
+    /// Each batch's raster bind group (`sorted`: the sample order of a cells variant), its
+    /// buffers looked up by the binding table's names.
     fn raster_resources(
         device: &Device,
         batches: &[Batch],
@@ -257,50 +258,34 @@ impl ChunkWork {
         s: &SharedBuffers,
         sorted: Option<&wgpu::Buffer>,
     ) -> Vec<wgpu::BindGroup> {
+        let table = match sorted {
+            Some(_) => &bindings::RASTER_CELLS,
+            None => &bindings::RASTER,
+        };
         batches
             .iter()
             .map(|batch| {
-                if let Some(order) = sorted {
-                    return device.bind_group(
-                        &bindings::RASTER_CELLS,
-                        &pipelines.raster,
-                        &[
-                            &s.frame,
-                            &batch.triangles,
-                            &batch.setups,
-                            &batch.tile_offsets,
-                            &batch.tile_lists,
-                            &s.materials,
-                            &s.samples,
-                            &s.hit_depth_ids,
-                            &s.pixel_counts,
-                            &s.hit_barycentrics,
-                            &s.texture_levels,
-                            &s.texels,
-                            order,
-                        ],
-                    );
-                }
-                device.bind_group(
-                    &bindings::RASTER,
-                    &pipelines.raster,
-                    &[
-                        &s.frame,
-                        &batch.triangles,
-                        &batch.setups,
-                        &batch.tile_offsets,
-                        &batch.tile_lists,
-                        &s.materials,
-                        &s.samples,
-                        &s.hit_depth_ids,
-                        &s.pixel_sums,
-                        &s.pixel_counts,
-                        &s.sample_ids,
-                        &s.hit_barycentrics,
-                        &s.texture_levels,
-                        &s.texels,
-                    ],
-                )
+                let buffer = |name: &str| match name {
+                    "frame" => &s.frame,
+                    "triangles" => &batch.triangles,
+                    "setups" => &batch.setups,
+                    "tile_offsets" => &batch.tile_offsets,
+                    "tile_lists" => &batch.tile_lists,
+                    "materials" => &s.materials,
+                    "samples" => &s.samples,
+                    "hit_depth_ids" => &s.hit_depth_ids,
+                    "hit_barycentrics" => &s.hit_barycentrics,
+                    "pixel_sums" => &s.pixel_sums,
+                    "pixel_counts" => &s.pixel_counts,
+                    "sample_ids" => &s.sample_ids,
+                    "texture_levels" => &s.texture_levels,
+                    "texels" => &s.texels,
+                    "sample_order" => sorted.expect("a cells table has the sample order"),
+                    other => panic!("no raster buffer for binding {other}"),
+                };
+                let buffers: Vec<&wgpu::Buffer> =
+                    table.slots.iter().map(|&(_, name)| buffer(name)).collect();
+                device.bind_group(table, &pipelines.raster, &buffers)
             })
             .collect()
     }
