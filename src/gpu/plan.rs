@@ -304,10 +304,12 @@ impl FramePlan {
     }
 
     /// Tile rows one binning invocation handles for each of `cells` (it loops over the
-    /// cells, then over rows and tiles).
+    /// cells, then over rows and tiles, and once more over up to [`MAX_CELLS`] cells to
+    /// estimate their entries).
     pub fn bin_rows(&self, cells: SampleCells) -> u32 {
         let per_row = self.tiles_x as u64 + 1;
-        let rows = (self.loop_budget / cells.count() as u64).saturating_sub(1) / per_row;
+        let budget = self.loop_budget.saturating_sub(MAX_CELLS as u64);
+        let rows = (budget / cells.count() as u64).saturating_sub(1) / per_row;
         rows.clamp(1, self.tiles_y as u64) as u32
     }
 
@@ -392,7 +394,8 @@ mod tests {
                 assert!(plan.order_iterations(hash) <= device.loop_budget);
                 for cells in [SampleCells::ONE, plan.cells] {
                     let rows = plan.bin_rows(cells) as u64 * (plan.tiles_x as u64 + 1) + 1;
-                    assert!(rows * cells.count() as u64 <= device.loop_budget);
+                    let estimate = MAX_CELLS as u64;
+                    assert!(rows * cells.count() as u64 + estimate <= device.loop_budget);
                 }
                 assert!(
                     plan.raster_slice >= 1000,
