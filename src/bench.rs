@@ -232,10 +232,11 @@ fn peak_memory_mib() -> Option<f64> {
 fn device_description(renderer: &Renderer) -> String {
     match renderer {
         Renderer::Gpu(gpu) => format!(
-            "gpu: {}, per-sample bounds {} (${}=0/1)",
+            "gpu: {}, per-sample bounds {} (${}=0/1); cells: time cells per tile (${}=0/1 forces)",
             gpu.adapter_name(),
             if gpu.sample_bounds() { "on" } else { "off" },
-            strata::gpu::SAMPLE_BOUNDS_ENV
+            strata::gpu::SAMPLE_BOUNDS_ENV,
+            strata::gpu::SAMPLE_CELLS_ENV
         ),
         Renderer::Cpu => format!(
             "cpu oracle (f64, brute force): rayon, {} threads",
@@ -387,8 +388,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let device = device_description(&renderer);
         println!("\n{device}");
         print!(
-            "{:<28} {:>10} {:>5} {:>10} {:>12} {:>12} {:>7} {:>8} {:>9}",
-            "scene", "size", "spp", "time ms", "Msamples/s", "Mtests/s", "STE", "raster%", "chunks"
+            "{:<28} {:>10} {:>5} {:>10} {:>12} {:>12} {:>7} {:>8} {:>9} {:>6}",
+            "scene",
+            "size",
+            "spp",
+            "time ms",
+            "Msamples/s",
+            "Mtests/s",
+            "STE",
+            "raster%",
+            "chunks",
+            "cells"
         );
         let forced_column = args.force_effects && matches!(renderer, Renderer::Gpu(_));
         if forced_column {
@@ -403,7 +413,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                     let (s, _) = fastest_run(&mut renderer, scene, &settings, args.repeat)?;
                     let secs = s.timings.total_ms * 1e-3;
                     print!(
-                        "{:<28} {:>10} {:>5} {:>10.1} {:>12.2} {:>12.2} {:>7.3} {:>7.0}% {:>9}",
+                        "{:<28} {:>10} {:>5} {:>10.1} {:>12.2} {:>12.2} {:>7.3} {:>7.0}% {:>9} {:>6}",
                         s.scene,
                         format!("{}x{}", size[0], size[1]),
                         spp,
@@ -412,7 +422,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                         s.sample_tests as f64 / secs * 1e-6,
                         s.ste,
                         100.0 * s.timings.raster_ms / s.timings.total_ms,
-                        s.chunks
+                        s.chunks,
+                        s.time_cells
                     );
                     if forced_column {
                         settings.force_effects = true;
