@@ -494,13 +494,21 @@ fn shade_best(sum: vec3<f32>, slot: PixelSlot, first: u32, r: Rays4, best: Best4
     return total;
 }
 
+// Tests the samples `passing` of group `r` against one triangle: (exact tests, geometric
+// hits).
+fn test_group(v: Corners, r: Rays4, passing: vec4<bool>, moving: bool, cov: Cover, id: u32,
+              flags: u32, best: ptr<function, Best4>) -> vec2<u32> {
+    var tested = r;
+    tested.live = passing;
+    return vec2<u32>(live_count(tested), test4(v, tested, moving, cov, id, flags, best));
+}
+
 // Tests the batch's four groups against tile-list entries [begin, end) of this dispatch's
 // triangle batch, keeping the nearest hits; returns (exact tests, geometric hits).
 fn test_list(begin: u32, end: u32, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
              b0: ptr<function, Best4>, b1: ptr<function, Best4>, b2: ptr<function, Best4>,
              b3: ptr<function, Best4>) -> vec2<u32> {
-    var tests = 0u;
-    var found = 0u;
+    var counts = vec2<u32>(0u);
     for (var j = begin; j < end; j++) {
         let local = tile_lists[j];
         let id = work.id_base + local;
@@ -537,31 +545,19 @@ fn test_list(begin: u32, end: u32, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
             }
         }
         if any(pass0) {
-            var r = r0;
-            r.live = pass0;
-            tests += live_count(r);
-            found += test4(corners, r, moving, cov, id, flags, b0);
+            counts += test_group(corners, r0, pass0, moving, cov, id, flags, b0);
         }
         if GROUPS > 1u && any(pass1) {
-            var r = r1;
-            r.live = pass1;
-            tests += live_count(r);
-            found += test4(corners, r, moving, cov, id, flags, b1);
+            counts += test_group(corners, r1, pass1, moving, cov, id, flags, b1);
         }
         if GROUPS > 2u && any(pass2) {
-            var r = r2;
-            r.live = pass2;
-            tests += live_count(r);
-            found += test4(corners, r, moving, cov, id, flags, b2);
+            counts += test_group(corners, r2, pass2, moving, cov, id, flags, b2);
         }
         if GROUPS > 3u && any(pass3) {
-            var r = r3;
-            r.live = pass3;
-            tests += live_count(r);
-            found += test4(corners, r, moving, cov, id, flags, b3);
+            counts += test_group(corners, r3, pass3, moving, cov, id, flags, b3);
         }
     }
-    return vec2<u32>(tests, found);
+    return counts;
 }
 
 fn store_batch(r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4, b0: Best4, b1: Best4, b2: Best4,
@@ -746,18 +742,15 @@ struct CellRay {
 fn cell_ray(wg: vec3<u32>, entry: u32) -> CellRay {
     let lp = entry >> 8u;
     let k = entry & 0xffu;
-    let px = wg.x * TILE_SIZE + lp % TILE_SIZE;
-    let py = wg.y * TILE_SIZE + lp / TILE_SIZE;
-    let n = frame.table_tile;
-    let table_base = ((py % n) * n + px % n) * frame.spp;
+    let slot = pixel_slot(wg, vec3<u32>(lp % TILE_SIZE, lp / TILE_SIZE, 0u));
     let index = frame.sample_offset + k;
     var out: CellRay;
-    out.ray = sample_ray(px, py, sample_at(px, py, table_base, index));
+    out.ray = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base, index));
     out.index = index;
-    out.at = (py * frame.width + px) * frame.chunk_spp + k;
+    out.at = slot.pixel * frame.chunk_spp + k;
     out.seed = 0u;
     if TRANSPARENCY {
-        out.seed = transparency_seed(px, py);
+        out.seed = transparency_seed(slot.px, slot.py);
     }
     return out;
 }

@@ -1,8 +1,9 @@
 //! Setup and binning of one triangle batch (setup.wgsl, bin.wgsl): conservative bounds per
 //! triangle, then exact per-tile triangle lists (one per tile and sample cell). Setup, count
-//! and scan are queued before one wait; the host reads back only two words (the total list
-//! length, to size the lists, and the most entries of one tile, which sets the raster
-//! slices), then the scatter fills the lists. A frame may bin again with sample cells.
+//! and scan are queued before one wait; the host reads back only three words (the total
+//! list length, to size the lists, the most entries of one tile, which sets the raster
+//! slices, and the entries time cells would give), then the scatter fills the lists. A
+//! frame may bin again with time cells.
 
 use std::ops::Range;
 use std::time::Instant;
@@ -47,8 +48,8 @@ impl Batch {
     }
 }
 
-/// Uploads one triangle batch, sets it up and bins it into exact per-tile lists for `cells`.
-#[allow(clippy::too_many_arguments)]
+/// Uploads one triangle batch, sets it up and bins it into exact whole-shutter tile lists
+/// (the estimate of time-cell entries counted on the way).
 pub fn prepare_batch(
     device: &Device,
     pipelines: &Pipelines,
@@ -56,7 +57,6 @@ pub fn prepare_batch(
     plan: &FramePlan,
     triangles: &[Triangle],
     range: Range<u32>,
-    cells: SampleCells,
     spent: &mut Spent,
 ) -> Result<Batch> {
     let start = Instant::now();
@@ -107,7 +107,7 @@ pub fn prepare_batch(
         frame_buffer,
         plan,
         (&range, &triangles, &setups),
-        cells,
+        SampleCells::ONE,
         spent,
     )?;
     Ok(Batch {

@@ -97,7 +97,6 @@ impl GpuRenderer {
                     &plan,
                     &frame.triangles,
                     range.clone(),
-                    SampleCells::ONE,
                     &mut spent,
                 )
             })?);
@@ -239,36 +238,31 @@ impl GpuRenderer {
         if forced != Some(true) && !pays {
             return Ok(SampleCells::ONE);
         }
+        let before = *uniform;
         uniform.time_cells = cells.time;
         uniform.estimate_cells = 0;
         write(uniform);
-        let mut lists = Vec::with_capacity(batches.len());
-        let mut binned = Ok(());
-        for batch in batches.iter() {
-            let result = device
-                .validated(|| batch.bin(device, &self.pipelines, frame_buffer, plan, cells, spent));
-            match result {
-                Ok(l) => lists.push(l),
-                Err(e) => {
-                    binned = Err(e);
-                    break;
+        let binned: Result<Vec<_>> = batches
+            .iter()
+            .map(|batch| {
+                device.validated(|| {
+                    batch.bin(device, &self.pipelines, frame_buffer, plan, cells, spent)
+                })
+            })
+            .collect();
+        match binned {
+            Ok(lists) => {
+                for (batch, lists) in batches.iter_mut().zip(lists) {
+                    batch.set_lists(lists);
                 }
+                return Ok(cells);
             }
-        }
-        // Lists too long for the device (the estimate wrapped, or the lists fit no binding)
-        // leave the frame on pixel batches unless cells are forced.
-        let keep = match binned {
-            Ok(()) => true,
-            Err(Error::Limits(_)) if forced != Some(true) => false,
+            // Lists too long for the device (the estimate wrapped, or the lists fit no
+            // binding) leave the frame on pixel batches unless cells are forced.
+            Err(Error::Limits(_)) if forced != Some(true) => {}
             Err(e) => return Err(e),
-        };
-        if keep {
-            for (batch, lists) in batches.iter_mut().zip(lists) {
-                batch.set_lists(lists);
-            }
-            return Ok(cells);
         }
-        uniform.time_cells = 1;
+        *uniform = before;
         write(uniform);
         Ok(SampleCells::ONE)
     }

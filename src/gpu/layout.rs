@@ -227,7 +227,13 @@ pub fn frame_uniform(
         aperture: cam.aperture,
         near: cam.near,
         time_cells: 1,
-        estimate_cells: plan.cells.count() * (plan.cells.count() > 1) as u32,
+        // Binning without cells counts what the plan's cells would give (none to count for
+        // one cell).
+        estimate_cells: if plan.cells.count() > 1 {
+            plan.cells.count()
+        } else {
+            0
+        },
         _pad: [0; 3],
         background: [r, g, b, 0.0],
     }

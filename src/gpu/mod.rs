@@ -52,6 +52,15 @@ pub const SAMPLE_BOUNDS_ENV: &str = "STRATA_SAMPLE_BOUNDS";
 /// Environment variable forcing sample-cell binning on (1) or off (0).
 pub const SAMPLE_CELLS_ENV: &str = "STRATA_SAMPLE_CELLS";
 
+/// A switch forced on (`1`) or off (`0`) by environment variable `name`; `None` otherwise.
+fn env_switch(name: &str) -> Option<bool> {
+    match std::env::var(name).as_deref() {
+        Ok("1") => Some(true),
+        Ok("0") => Some(false),
+        _ => None,
+    }
+}
+
 /// What a frame has spent so far: wall time per stage and bytes read back to the host.
 #[derive(Debug, Clone, Default)]
 struct Spent {
@@ -70,11 +79,8 @@ impl GpuRenderer {
         // A CPU implementation of Vulkan runs both sides of every branch under a lane mask,
         // so rejecting a sample saves nothing there and the bounds only cost (≈ 10 % on
         // lavapipe); on GPUs whole warps skip the exact test.
-        let sample_bounds = match std::env::var(SAMPLE_BOUNDS_ENV).as_deref() {
-            Ok("1") => true,
-            Ok("0") => false,
-            _ => ctx.info.device_type != wgpu::DeviceType::Cpu,
-        };
+        let sample_bounds =
+            env_switch(SAMPLE_BOUNDS_ENV).unwrap_or(ctx.info.device_type != wgpu::DeviceType::Cpu);
         let device = Device { ctx, limits };
         let (pipelines, raster) =
             device.validated(|| Ok((Pipelines::new(&device), RasterCache::new(&device))))?;
@@ -83,16 +89,12 @@ impl GpuRenderer {
             pipelines,
             raster,
             sample_bounds,
-            sample_cells: match std::env::var(SAMPLE_CELLS_ENV).as_deref() {
-                Ok("1") => Some(true),
-                Ok("0") => Some(false),
-                _ => None,
-            },
+            sample_cells: env_switch(SAMPLE_CELLS_ENV),
         })
     }
 
-    /// Forces sample-cell binning on or off (`None`: where the tile lists are long enough
-    /// for it to pay). Images are the same either way; for tests and measurements.
+    /// Forces time-cell binning on or off (`None`: where the binning's estimate says it
+    /// pays). Images are the same either way; for tests and measurements.
     pub fn set_sample_cells(&mut self, on: Option<bool>) {
         self.sample_cells = on;
     }
