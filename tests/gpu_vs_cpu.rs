@@ -155,31 +155,6 @@ fn gpu_matches_cpu_oracle_on_every_bundled_scene() {
     }
 }
 
-/// Renders with time cells forced on or off, `chunk_cap` samples per pixel per chunk and
-/// `slice_cap` triangles per raster dispatch (many chunks and slices on a small image).
-fn render_cells(
-    scene: &strata::Scene,
-    s: &strata::RenderSettings,
-    cells: bool,
-    caps: (Option<u32>, Option<u32>),
-) -> strata::RenderImage {
-    let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
-    let strata::Renderer::Gpu(g) = &mut *gpu else {
-        panic!("GPU renderer expected");
-    };
-    g.set_sample_bounds(false);
-    g.set_sample_cells(Some(cells));
-    g.set_chunk_spp_cap(caps.0);
-    g.set_raster_slice_cap(caps.1);
-    let image = gpu.render(scene, s, &strata::NoProgress);
-    if let strata::Renderer::Gpu(g) = &mut *gpu {
-        g.set_sample_cells(None);
-        g.set_chunk_spp_cap(None);
-        g.set_raster_slice_cap(None);
-    }
-    image.unwrap_or_else(|e| panic!("GPU render of {}: {e}", scene.name))
-}
-
 /// Time cells (each tile's samples sorted by shutter interval, each interval tested against
 /// its own list) change only which samples share a batch: the image and every sample's
 /// winner equal the pixel batches' bit for bit, and the oracle's. Moving meshes with
@@ -223,8 +198,14 @@ close = { translate = [0.6, 1.2, -0.3], rotate = [0.0, 30.0, 5.0] }
         s.record_ids = true;
         s.seed = 5;
         let what = format!("{sampler} {spp} spp {size:?} caps {caps:?}");
-        let cells = render_cells(&scene, &s, true, caps);
-        let pixels = render_cells(&scene, &s, false, caps);
+        let knobs = |cells| Knobs {
+            chunk_cap: caps.0,
+            slice_cap: caps.1,
+            cells: Some(cells),
+            ..Knobs::default()
+        };
+        let cells = render_gpu_knobs(&scene, &s, knobs(true));
+        let pixels = render_gpu_knobs(&scene, &s, knobs(false));
         assert!(cells.stats.time_cells > 1, "{what}: cells not used");
         assert_eq!(pixels.stats.time_cells, 1, "{what}");
         assert!(

@@ -23,6 +23,8 @@ fn assert_matches_oracle(
 /// The reproducer of the silent loss: 512 triangles in the one tile of a 16×12 image at
 /// 256 spp made each invocation loop 512 × 256 times, and llvmpipe stopped at 65 535
 /// (PSNR 8.9 dB against the oracle). The quad of scene 02 is tessellated into a 16×16 grid.
+/// The same with time cells forced: the sort loops over 256 samples a pixel (sobol-owen
+/// walks their bits too) and each cell's batches over its list.
 #[test]
 fn many_triangles_in_one_tile_at_256_spp_equal_the_oracle() {
     let text = std::fs::read_to_string(concat!(
@@ -41,6 +43,14 @@ fn many_triangles_in_one_tile_at_256_spp_equal_the_oracle() {
         s.record_ids = true;
         let gpu = assert_matches_oracle(&scene, &s, 1e-3);
         assert!(gpu.stats.hits > 0);
+        let knobs = Knobs {
+            bounds: true,
+            cells: Some(true),
+            ..Knobs::default()
+        };
+        let cells = render_gpu_knobs(&scene, &s, knobs);
+        assert_eq!(cells.stats.time_cells, 32, "{sampler}");
+        assert_agrees_with_oracle(&scene.name, &cells, &render_cpu(&scene, &s), 1e-3);
     }
 }
 

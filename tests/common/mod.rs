@@ -59,14 +59,40 @@ pub fn render_gpu_with(
     bounds: bool,
     slice_cap: Option<u32>,
 ) -> RenderImage {
+    let knobs = Knobs {
+        bounds,
+        slice_cap,
+        ..Knobs::default()
+    };
+    render_gpu_knobs(scene, settings, knobs)
+}
+
+/// What a test forces on the shared GPU renderer for one render (reset afterwards).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Knobs {
+    /// Per-sample bounds on or off.
+    pub bounds: bool,
+    /// At most this many triangles per tile and raster dispatch.
+    pub slice_cap: Option<u32>,
+    /// At most this many samples per pixel per chunk.
+    pub chunk_cap: Option<u32>,
+    /// Time cells forced on or off (`None`: the renderer's choice).
+    pub cells: Option<bool>,
+}
+
+pub fn render_gpu_knobs(scene: &Scene, settings: &RenderSettings, knobs: Knobs) -> RenderImage {
     let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
     if let Renderer::Gpu(g) = &mut *gpu {
-        g.set_sample_bounds(bounds);
-        g.set_raster_slice_cap(slice_cap);
+        g.set_sample_bounds(knobs.bounds);
+        g.set_raster_slice_cap(knobs.slice_cap);
+        g.set_chunk_spp_cap(knobs.chunk_cap);
+        g.set_sample_cells(knobs.cells);
     }
     let image = gpu.render(scene, settings, &NoProgress);
     if let Renderer::Gpu(g) = &mut *gpu {
         g.set_raster_slice_cap(None);
+        g.set_chunk_spp_cap(None);
+        g.set_sample_cells(None);
     }
     image.unwrap_or_else(|e| panic!("GPU render of {}: {e}", scene.name))
 }
