@@ -90,13 +90,15 @@ fn bpmse_of_identical_images_is_zero() {
 
 #[test]
 fn bpmse_matches_direct_definition() {
-    // 70×50 keeps the σ = 16 kernel (97 taps) wider than the image: edges matter.
-    let a = noise_image(70, 50, 2);
-    let b = noise_image(70, 50, 3);
-    for weights in [
-        csf_weights(DEFAULT_PPD, DEFAULT_F0),
-        [1.0, 0.5, 0.25, 2.0, 1.0, 3.0],
+    // 70×50 keeps the σ = 16 kernel (97 taps) wider than the image: edges matter; 261×90
+    // has rows wider than every kernel and not a whole number of vector blocks.
+    for (w, h, weights) in [
+        (70, 50, csf_weights(DEFAULT_PPD, DEFAULT_F0)),
+        (70, 50, [1.0, 0.5, 0.25, 2.0, 1.0, 3.0]),
+        (261, 90, csf_weights(DEFAULT_PPD, DEFAULT_F0)),
     ] {
+        let a = noise_image(w, h, 2);
+        let b = noise_image(w, h, 3);
         let fast = bpmse(&a, &b, &weights, ColourMode::Rgb).expect("bpmse");
         let direct = direct_bpmse(&a, &b, &weights);
         let rel = (fast - direct).abs() / direct;

@@ -47,84 +47,315 @@ impl Plane {
     }
 }
 
+/// The output of a horizontal pass, input of a vertical one. Its rows start on 64-byte
+/// cache lines, so the vertical pass's vector loads never straddle two, and lie `stride`
+/// floats apart, one cache line more than the width rounded up, so that the rows the
+/// vertical pass reads together do not all fall into the same L1 cache sets, as rows a
+/// multiple of 4 kB apart would.
+#[derive(Debug, Clone)]
+pub struct RowPass {
+    width: usize,
+    height: usize,
+    stride: usize,
+    /// Where row 0 starts in `data`: the first float on a cache line.
+    offset: usize,
+    data: Vec<f32>,
+}
+
+/// Floats in a 64-byte cache line.
+const LINE: usize = 16;
+
+impl RowPass {
+    pub fn new(width: usize, height: usize) -> Self {
+        let stride = width.div_ceil(LINE) * LINE + LINE;
+        let data = vec![0.0f32; stride * height + LINE];
+        let misalignment = (data.as_ptr() as usize % 64) / std::mem::size_of::<f32>();
+        Self {
+            width,
+            height,
+            stride,
+            offset: (LINE - misalignment) % LINE,
+            data,
+        }
+    }
+
+    fn row(&self, y: usize) -> &[f32] {
+        let start = self.offset + y * self.stride;
+        &self.data[start..start + self.width]
+    }
+
+    fn rows_mut(&mut self) -> &mut [f32] {
+        &mut self.data[self.offset..self.offset + self.stride * self.height]
+    }
+}
+
 /// Convolves `plane` with the Gaussian of standard deviation `sigma`, separably.
 pub fn gaussian_blur(plane: &Plane, sigma: f64) -> Plane {
+    let mut out = Plane::new(plane.width, plane.height, vec![0.0; plane.data.len()]);
+    let mut scratch = RowPass::new(plane.width, plane.height);
+    gaussian_blur_into(plane, sigma, &mut scratch, &mut out);
+    out
+}
+
+/// `gaussian_blur` into `out` (the size of `plane`), with `scratch` for the horizontal
+/// pass, both reused across calls so that a pyramid of blurs allocates nothing.
+pub fn gaussian_blur_into(plane: &Plane, sigma: f64, scratch: &mut RowPass, out: &mut Plane) {
+    gaussian_blur_then(plane, sigma, scratch, out, |_, _| ());
+}
+
+/// `gaussian_blur_into` with `finish` run on each band of output rows, as in
+/// `convolve_columns_then`.
+pub fn gaussian_blur_then<T: Send>(
+    plane: &Plane,
+    sigma: f64,
+    scratch: &mut RowPass,
+    out: &mut Plane,
+    finish: impl Fn(usize, &[f32]) -> T + Sync,
+) -> Vec<T> {
     let kernel = gaussian_kernel(sigma);
     if kernel.len() == 1 {
-        return plane.clone();
+        out.data.copy_from_slice(&plane.data);
+        return out
+            .data
+            .par_chunks(plane.width * BAND_ROWS)
+            .enumerate()
+            .map(|(band, rows)| finish(band * BAND_ROWS * plane.width, rows))
+            .collect();
     }
-    let horizontal = blur_rows(plane, &kernel);
-    blur_columns(&horizontal, &kernel)
+    convolve_rows_into(plane, &kernel, scratch);
+    convolve_columns_then(scratch, &kernel, out, finish)
 }
 
-/// Outputs accumulated together in registers: each block of LANES outputs sums its taps
-/// without touching memory in between, in the same tap order as a plain loop (the result is
-/// identical), which the compiler turns into vector multiply-adds.
-const LANES: usize = 16;
-
-/// `dst[i] = Σ_k kernel[k] · tap(k)[i]` for the outputs of one block, taps in order; each
+/// `dst[i] = Σ_k kernel[k] · tap(k)[i]`, summed in tap order from 0 in blocks of `G`
+/// groups of `L` outputs, `L` being one vector register's lanes: the same multiplies and
+/// adds in the same order as a plain loop (never fused), so every block shape gives
+/// bit-identical results, while `G` independent add chains hide the adds' latency. Each
 /// `tap(k)` holds at least `dst.len()` values.
 #[inline(always)]
-fn block<'a>(kernel: &[f32], dst: &mut [f32], tap: impl Fn(usize) -> &'a [f32]) {
-    let mut acc = [0.0f32; LANES];
-    if dst.len() == LANES {
-        for (k, &wk) in kernel.iter().enumerate() {
-            let s = &tap(k)[..LANES];
-            for i in 0..LANES {
-                acc[i] += wk * s[i];
+fn convolve_line<'a, const L: usize, const G: usize>(
+    kernel: &[f32],
+    dst: &mut [f32],
+    tap: impl Fn(usize) -> &'a [f32],
+) {
+    let block = L * G;
+    for (b, out) in dst.chunks_mut(block).enumerate() {
+        let x = b * block;
+        if out.len() == block {
+            let mut acc = [[0.0f32; L]; G];
+            for (k, &wk) in kernel.iter().enumerate() {
+                let s = &tap(k)[x..x + block];
+                for (g, acc) in acc.iter_mut().enumerate() {
+                    // A fixed-size array: one vector multiply and add.
+                    let Some(s) = s[g * L..].first_chunk::<L>() else {
+                        unreachable!("a block holds G groups")
+                    };
+                    for i in 0..L {
+                        acc[i] += wk * s[i];
+                    }
+                }
             }
-        }
-    } else {
-        for (k, &wk) in kernel.iter().enumerate() {
-            for (a, s) in acc.iter_mut().zip(tap(k)).take(dst.len()) {
-                *a += wk * s;
+            for (out, acc) in out.chunks_exact_mut(L).zip(&acc) {
+                out.copy_from_slice(acc);
             }
+        } else {
+            let mut acc = vec![0.0f32; out.len()];
+            for (k, &wk) in kernel.iter().enumerate() {
+                for (a, s) in acc.iter_mut().zip(&tap(k)[x..]) {
+                    *a += wk * s;
+                }
+            }
+            out.copy_from_slice(&acc);
         }
     }
-    dst.copy_from_slice(&acc[..dst.len()]);
 }
 
-/// Horizontal pass: each row is padded with its edge values, then blocks of outputs sum
-/// their taps in registers.
-fn blur_rows(plane: &Plane, kernel: &[f32]) -> Plane {
-    let (w, r) = (plane.width, kernel.len() / 2);
-    let mut out = vec![0.0f32; plane.data.len()];
-    out.par_chunks_mut(w)
+/// One horizontal line: `dst[i] = Σ_k kernel[k] · padded[i + k]`.
+#[inline(always)]
+fn row_line<const L: usize>(kernel: &[f32], padded: &[f32], dst: &mut [f32]) {
+    convolve_line::<L, 4>(kernel, dst, |k| &padded[k..]);
+}
+
+/// Part of one output row of the vertical pass: `dst[i] = Σ_k kernel[k] · rows[k][x0 + i]`.
+#[inline(always)]
+fn column_line<const L: usize>(kernel: &[f32], rows: &[&[f32]], x0: usize, dst: &mut [f32]) {
+    convolve_line::<L, 4>(kernel, dst, |k| &rows[k][x0..]);
+}
+
+/// The vector units this CPU has beyond the x86-64 baseline, detected once.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Vector {
+    Baseline,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+fn vector_unit() -> Vector {
+    static UNIT: std::sync::OnceLock<Vector> = std::sync::OnceLock::new();
+    *UNIT.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if is_x86_feature_detected!("avx512f") {
+                return Vector::Avx512;
+            }
+            if is_x86_feature_detected!("avx2") {
+                return Vector::Avx2;
+            }
+        }
+        Vector::Baseline
+    })
+}
+
+/// The line functions compiled for wider vector units. The code is the same generic
+/// `convolve_line`, so results do not depend on which one runs.
+#[cfg(target_arch = "x86_64")]
+mod wide {
+    #[target_feature(enable = "avx2")]
+    pub fn row_avx2(kernel: &[f32], padded: &[f32], dst: &mut [f32]) {
+        super::row_line::<8>(kernel, padded, dst);
+    }
+    #[target_feature(enable = "avx2")]
+    pub fn column_avx2(kernel: &[f32], rows: &[&[f32]], x0: usize, dst: &mut [f32]) {
+        super::column_line::<8>(kernel, rows, x0, dst);
+    }
+    #[target_feature(enable = "avx512f")]
+    pub fn row_avx512(kernel: &[f32], padded: &[f32], dst: &mut [f32]) {
+        super::row_line::<16>(kernel, padded, dst);
+    }
+    #[target_feature(enable = "avx512f")]
+    pub fn column_avx512(kernel: &[f32], rows: &[&[f32]], x0: usize, dst: &mut [f32]) {
+        super::column_line::<16>(kernel, rows, x0, dst);
+    }
+}
+
+// The only unsafe code in strata: calling a function compiled for a vector unit after
+// checking at run time that the CPU has it.
+#[allow(unsafe_code)]
+fn row_pass_line(unit: Vector, kernel: &[f32], padded: &[f32], dst: &mut [f32]) {
+    match unit {
+        Vector::Baseline => row_line::<4>(kernel, padded, dst),
+        // SAFETY: `vector_unit` returns Avx2 only when the CPU reports AVX2.
+        #[cfg(target_arch = "x86_64")]
+        Vector::Avx2 => unsafe { wide::row_avx2(kernel, padded, dst) },
+        // SAFETY: `vector_unit` returns Avx512 only when the CPU reports AVX-512F.
+        #[cfg(target_arch = "x86_64")]
+        Vector::Avx512 => unsafe { wide::row_avx512(kernel, padded, dst) },
+    }
+}
+
+#[allow(unsafe_code)]
+fn column_pass_line(unit: Vector, kernel: &[f32], rows: &[&[f32]], x0: usize, dst: &mut [f32]) {
+    match unit {
+        Vector::Baseline => column_line::<4>(kernel, rows, x0, dst),
+        // SAFETY: as in `row_pass_line`.
+        #[cfg(target_arch = "x86_64")]
+        Vector::Avx2 => unsafe { wide::column_avx2(kernel, rows, x0, dst) },
+        // SAFETY: as in `row_pass_line`.
+        #[cfg(target_arch = "x86_64")]
+        Vector::Avx512 => unsafe { wide::column_avx512(kernel, rows, x0, dst) },
+    }
+}
+
+/// Horizontal pass of the odd-length `kernel` (centred), clamp-to-edge: each row is padded
+/// with its edge values, then convolved.
+pub fn convolve_rows_into(plane: &Plane, kernel: &[f32], out: &mut RowPass) {
+    convolve_rows_on(vector_unit(), plane, kernel, out);
+}
+
+fn convolve_rows_on(unit: Vector, plane: &Plane, kernel: &[f32], out: &mut RowPass) {
+    assert_eq!(
+        (out.width, out.height),
+        (plane.width, plane.height),
+        "output size"
+    );
+    let (w, r, stride) = (plane.width, kernel.len() / 2, out.stride);
+    out.rows_mut()
+        .par_chunks_mut(stride)
         .zip(plane.data.par_chunks(w))
         .for_each_init(
             || vec![0.0f32; w + 2 * r],
             |padded, (dst, src)| {
-                padded[..r].fill(src[0]);
-                padded[r..r + w].copy_from_slice(src);
-                padded[r + w..].fill(src[w - 1]);
-                let padded = &padded[..];
-                for (b, out) in dst.chunks_mut(LANES).enumerate() {
-                    let x = b * LANES;
-                    block(kernel, out, |k| &padded[x + k..]);
+                let dst = &mut dst[..w];
+                if w < 2 * r {
+                    padded[..r].fill(src[0]);
+                    padded[r..r + w].copy_from_slice(src);
+                    padded[r + w..].fill(src[w - 1]);
+                    row_pass_line(unit, kernel, padded, dst);
+                    return;
                 }
+                // The interior reads the row itself; only the r outputs at each end read
+                // a short padded copy of the row's end (the same taps in the same order).
+                row_pass_line(unit, kernel, src, &mut dst[r..w - r]);
+                let edge = &mut padded[..3 * r];
+                edge[..r].fill(src[0]);
+                edge[r..].copy_from_slice(&src[..2 * r]);
+                row_pass_line(unit, kernel, edge, &mut dst[..r]);
+                edge[..2 * r].copy_from_slice(&src[w - 2 * r..]);
+                edge[2 * r..].fill(src[w - 1]);
+                row_pass_line(unit, kernel, edge, &mut dst[w - r..]);
             },
         );
-    Plane::new(w, plane.height, out)
 }
 
-/// Vertical pass: each output row is a weighted sum of whole input rows (clamped), a block
-/// of columns at a time.
-fn blur_columns(plane: &Plane, kernel: &[f32]) -> Plane {
-    let (w, h, r) = (plane.width, plane.height, kernel.len() as i64 / 2);
-    let mut out = vec![0.0f32; plane.data.len()];
-    out.par_chunks_mut(w).enumerate().for_each(|(y, dst)| {
-        let rows: Vec<&[f32]> = (0..kernel.len())
-            .map(|k| {
-                let sy = (y as i64 + k as i64 - r).clamp(0, h as i64 - 1) as usize;
-                &plane.data[sy * w..(sy + 1) * w]
-            })
-            .collect();
-        for (b, out) in dst.chunks_mut(LANES).enumerate() {
-            let x = b * LANES;
-            block(kernel, out, |k| &rows[k][x..]);
-        }
-    });
-    Plane::new(w, h, out)
+/// Vertical pass of the odd-length `kernel` (centred), clamp-to-edge: each output row is a
+/// weighted sum of whole input rows.
+pub fn convolve_columns_into(rows: &RowPass, kernel: &[f32], out: &mut Plane) {
+    convolve_columns_on(vector_unit(), rows, kernel, out, |_, _| ());
+}
+
+/// `convolve_columns_into`, calling `finish(first, band)` on each band of finished output
+/// rows (`band` starts at pixel `first` of `out`) while they are still in the cache; the
+/// results come back in band order.
+pub fn convolve_columns_then<T: Send>(
+    rows: &RowPass,
+    kernel: &[f32],
+    out: &mut Plane,
+    finish: impl Fn(usize, &[f32]) -> T + Sync,
+) -> Vec<T> {
+    convolve_columns_on(vector_unit(), rows, kernel, out, finish)
+}
+
+/// Output rows done together by the vertical pass.
+pub const BAND_ROWS: usize = 16;
+
+fn convolve_columns_on<T: Send>(
+    unit: Vector,
+    src: &RowPass,
+    kernel: &[f32],
+    out: &mut Plane,
+    finish: impl Fn(usize, &[f32]) -> T + Sync,
+) -> Vec<T> {
+    assert_eq!(
+        (out.width, out.height),
+        (src.width, src.height),
+        "output size"
+    );
+    let (w, h, r) = (src.width, src.height, kernel.len() as i64 / 2);
+    // Bands of output rows, each done in strips of columns: the input rows one strip needs
+    // (up to 16 + 96 rows of 256 bytes for σ = 16) stay in the L1 cache while the rows of
+    // the band reuse them, where whole rows (4 kB each at 1024 wide) would not.
+    const STRIP: usize = 64;
+    out.data
+        .par_chunks_mut(w * BAND_ROWS)
+        .enumerate()
+        .map(|(band, dst)| {
+            // The input rows of the band's outputs, clamped at the edges: output row dy
+            // reads rows[dy..dy + kernel.len()].
+            let y0 = (band * BAND_ROWS) as i64;
+            let rows: Vec<&[f32]> = (0..(dst.len() / w + kernel.len() - 1) as i64)
+                .map(|i| src.row((y0 + i - r).clamp(0, h as i64 - 1) as usize))
+                .collect();
+            for x0 in (0..w).step_by(STRIP) {
+                let x1 = (x0 + STRIP).min(w);
+                for (dy, dst_row) in dst.chunks_mut(w).enumerate() {
+                    let window = &rows[dy..dy + kernel.len()];
+                    column_pass_line(unit, kernel, window, x0, &mut dst_row[x0..x1]);
+                }
+            }
+            finish(band * BAND_ROWS * w, dst)
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -140,6 +371,66 @@ mod tests {
             assert!((sum - 1.0).abs() < 1e-6);
         }
         assert_eq!(gaussian_kernel(0.0), vec![1.0]);
+    }
+
+    /// Units this CPU can run, the baseline first.
+    fn available_units() -> Vec<Vector> {
+        let mut units = vec![Vector::Baseline];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if is_x86_feature_detected!("avx2") {
+                units.push(Vector::Avx2);
+            }
+            if is_x86_feature_detected!("avx512f") {
+                units.push(Vector::Avx512);
+            }
+        }
+        units
+    }
+
+    #[test]
+    fn every_vector_unit_gives_the_baseline_bits_and_the_plain_sum() {
+        // Widths around the block sizes (16, 32, 64) leave partial blocks; 7 is narrower
+        // than the kernel (radius 6) and 12 exactly twice its radius.
+        for (w, h) in [(131, 9), (7, 30), (12, 5)] {
+            vector_units_match_the_plain_sum(w, h);
+        }
+    }
+
+    fn vector_units_match_the_plain_sum(w: usize, h: usize) {
+        let data: Vec<f32> = (0..w * h)
+            .map(|i| ((i * 7919) % 1000) as f32 / 999.0 - 0.3)
+            .collect();
+        let plane = Plane::new(w, h, data);
+        let kernel = gaussian_kernel(2.0);
+        let r = kernel.len() / 2;
+        // The definition, summed in tap order: what every unit must reproduce exactly.
+        let at = |x: i64, y: i64| {
+            let (x, y) = (x.clamp(0, w as i64 - 1), y.clamp(0, h as i64 - 1));
+            plane.data[y as usize * w + x as usize]
+        };
+        let plain = |dx: i64, dy: i64| -> Vec<f32> {
+            (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as i64, (i / w) as i64);
+                    kernel.iter().enumerate().fold(0.0f32, |acc, (k, &wk)| {
+                        let o = k as i64 - r as i64;
+                        acc + wk * at(x + o * dx, y + o * dy)
+                    })
+                })
+                .collect()
+        };
+        let (plain_rows, plain_columns) = (plain(1, 0), plain(0, 1));
+        let (mut rows, mut out) = (RowPass::new(w, h), plane.clone());
+        for unit in available_units() {
+            convolve_rows_on(unit, &plane, &kernel, &mut rows);
+            let rows: Vec<f32> = (0..h).flat_map(|y| rows.row(y).to_vec()).collect();
+            assert_eq!(rows, plain_rows, "{unit:?} rows");
+            let mut copy = RowPass::new(w, h);
+            convolve_rows_on(unit, &plane, &[1.0], &mut copy);
+            convolve_columns_on(unit, &copy, &kernel, &mut out, |_, _| ());
+            assert_eq!(out.data, plain_columns, "{unit:?} columns");
+        }
     }
 
     #[test]

@@ -7,7 +7,7 @@
 
 use rayon::prelude::*;
 
-use super::blur::{Plane, gaussian_blur};
+use super::blur::{Plane, RowPass, gaussian_blur_then};
 use crate::error::{Error, Result};
 use crate::image_io::Image;
 
@@ -73,34 +73,73 @@ fn difference_planes(a: &Image, b: &Image, mode: ColourMode) -> Vec<Plane> {
     }
 }
 
-/// Calls `visit(k, band)` for every band k of every channel's difference plane D.
-/// Each low-pass is D ∗ g_σ from the unfiltered D (not a cascade of blurs).
-fn for_each_band(a: &Image, b: &Image, mode: ColourMode, mut visit: impl FnMut(usize, &Plane)) {
+/// Walks the pyramid of every channel's difference plane D: for each band k, `finish(k,
+/// finer, coarser)` runs on each band of rows of the two low-passes as soon as the coarser
+/// one is computed (band k is `finer − coarser` pixel by pixel), then `visit(k, results,
+/// finer, coarser)` gets finish's results in order and the whole planes. Each low-pass is
+/// D ∗ g_σ from the unfiltered D (not a cascade of blurs); three planes serve the pyramid.
+fn for_each_band<T: Send>(
+    a: &Image,
+    b: &Image,
+    mode: ColourMode,
+    finish: impl Fn(usize, &[f32], &[f32]) -> T + Sync,
+    mut visit: impl FnMut(usize, Vec<T>, &Plane, &Plane),
+) {
+    let (w, h) = (a.width as usize, a.height as usize);
+    let mut scratch = RowPass::new(w, h);
+    let mut finer = Plane::new(w, h, vec![0.0; w * h]);
+    let mut coarser = finer.clone();
     for diff in difference_planes(a, b, mode) {
-        let mut finer = diff.clone();
         for (k, &sigma) in SIGMAS.iter().enumerate().skip(1) {
-            let coarser = gaussian_blur(&diff, sigma);
-            let band = finer.map2(&coarser, |f, c| f - c);
-            visit(k - 1, &band);
-            finer = coarser;
+            if k > 1 {
+                std::mem::swap(&mut finer, &mut coarser);
+            }
+            // σ0 = 0: the finest low-pass is D itself.
+            let finer = if k == 1 { &diff } else { &finer };
+            let results =
+                gaussian_blur_then(&diff, sigma, &mut scratch, &mut coarser, |first, rows| {
+                    finish(k - 1, &finer.data[first..first + rows.len()], rows)
+                });
+            visit(k - 1, results, finer, &coarser);
         }
     }
+}
+
+/// Σ (f − c)² in f64, in 8 interleaved partial sums (added in a fixed order, so the result
+/// does not depend on threads) that vector units add side by side instead of one long
+/// chain of dependent adds.
+fn squared_difference_sum(finer: &[f32], coarser: &[f32]) -> f64 {
+    const LANES: usize = 8;
+    let mut lanes = [0.0f64; LANES];
+    let add = |lanes: &mut [f64; LANES], f: &[f32; LANES], c: &[f32; LANES]| {
+        for i in 0..LANES {
+            let v = (f[i] - c[i]) as f64;
+            lanes[i] += v * v;
+        }
+    };
+    let (f_blocks, f_rest) = finer.as_chunks::<LANES>();
+    let (c_blocks, c_rest) = coarser.as_chunks::<LANES>();
+    for (f, c) in f_blocks.iter().zip(c_blocks) {
+        add(&mut lanes, f, c);
+    }
+    let (mut f, mut c) = ([0.0f32; LANES], [0.0f32; LANES]);
+    f[..f_rest.len()].copy_from_slice(f_rest);
+    c[..c_rest.len()].copy_from_slice(c_rest);
+    add(&mut lanes, &f, &c);
+    lanes.iter().sum()
 }
 
 /// FRMSE_k of A against B for all six bands.
 pub fn band_errors(a: &Image, b: &Image, mode: ColourMode) -> Result<BandErrors> {
     check_same_size(a, b)?;
     let mut sums = [0.0f64; BANDS];
-    for_each_band(a, b, mode, |k, band| {
-        // Fixed-size blocks summed in order: rayon's own `sum` splits by work stealing, which
-        // would make the last bits depend on timing.
-        let blocks: Vec<f64> = band
-            .data
-            .par_chunks(4096)
-            .map(|block| block.iter().map(|&v| v as f64 * v as f64).sum())
-            .collect();
-        sums[k] += blocks.iter().sum::<f64>();
-    });
+    for_each_band(
+        a,
+        b,
+        mode,
+        |_, finer, coarser| squared_difference_sum(finer, coarser),
+        |k, rows, _, _| sums[k] += rows.iter().sum::<f64>(),
+    );
     let n = a.pixels.len() as f64;
     Ok(BandErrors(sums.map(|s| (s / n).sqrt())))
 }
@@ -117,12 +156,19 @@ pub fn heatmap(a: &Image, b: &Image, weights: &[f64; BANDS], mode: ColourMode) -
     let (w, h) = (a.width as usize, a.height as usize);
     // Squared band magnitude per pixel, summed over channels, for each band.
     let mut squared = vec![vec![0.0f32; w * h]; BANDS];
-    for_each_band(a, b, mode, |k, band| {
-        squared[k]
-            .par_iter_mut()
-            .zip(&band.data)
-            .for_each(|(s, &v)| *s += v * v);
-    });
+    for_each_band(
+        a,
+        b,
+        mode,
+        |_, _, _| (),
+        |k, _, finer, coarser| {
+            squared[k]
+                .par_iter_mut()
+                .zip(&finer.data)
+                .zip(&coarser.data)
+                .for_each(|((s, &f), &c)| *s += (f - c) * (f - c));
+        },
+    );
     let data = (0..w * h)
         .into_par_iter()
         .map(|i| {
