@@ -171,6 +171,18 @@ fn bench_metrics(repeat: u32) -> Result<()> {
         }
         println!("{:<12} {best:>10.1} {value:>14.6}", metric.name());
     }
+    // What a study or `compare --metric all` pays: every metric of the pair, shared work
+    // (band errors, MSE, luminance, full-size SSIM terms) done once.
+    let mut best = f64::INFINITY;
+    for _ in 0..repeat.max(1) {
+        let start = std::time::Instant::now();
+        let pair = strata::metrics::PairMetrics::new(&a, &b)?;
+        for metric in Metric::ALL {
+            pair.value(metric, &csf)?;
+        }
+        best = best.min(start.elapsed().as_secs_f64() * 1e3);
+    }
+    println!("{:<12} {best:>10.1}", "all, shared");
     Ok(())
 }
 
@@ -343,7 +355,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         ));
     }
     if args.metrics {
-        return bench_metrics(args.repeat.max(3));
+        return bench_metrics(args.repeat.max(7));
     }
     if args.samplers {
         return bench_samplers();

@@ -9,7 +9,7 @@ use strata::analysis::dither::{self, DitherMethod};
 use strata::image_io::{self, read_image};
 use strata::metrics::bpmse::{self, BANDS, ColourMode};
 use strata::metrics::weights;
-use strata::metrics::{Metric, heatmap};
+use strata::metrics::{Metric, PairMetrics, heatmap};
 
 #[derive(clap::Args)]
 pub struct CompareArgs {
@@ -54,9 +54,11 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
     let mut results = serde_json::Map::new();
     let mut rows = Vec::new();
     let several = metrics.len() > 1;
+    // Work several metrics share is done once, and timed with the first that needs it.
+    let pair = PairMetrics::new(&reference, &test)?;
     for metric in metrics {
         let start = Instant::now();
-        let value = metric.evaluate(&reference, &test, &weights).and_then(|v| {
+        let value = pair.value(metric, &weights).and_then(|v| {
             if v.is_nan() {
                 Err(strata::Error::bad_input(format!(
                     "{} is not defined for {}×{} images",
@@ -99,7 +101,7 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
     } else {
         ColourMode::Rgb
     };
-    let bands = bpmse::band_errors(&reference, &test, mode)?;
+    let bands = pair.band_errors(mode)?;
     results.insert("frmse".into(), serde_json::json!(bands.0));
     results.insert("weights".into(), serde_json::json!(weights));
     if let Some(path) = &args.heatmap {

@@ -363,14 +363,78 @@ pub fn linear_to_srgb(v: f32) -> f32 {
     }
 }
 
-/// 8-bit sRGB code of a linear value, as a display shows it.
-pub fn srgb8(v: f32) -> u8 {
+/// 8-bit sRGB code of a linear value, as a display shows it: the definition, one `powf`.
+pub fn srgb8_direct(v: f32) -> u8 {
     (linear_to_srgb(v) * 255.0 + 0.5) as u8
+}
+
+/// The same code as [`srgb8_direct`] without the `powf`. The code only grows with `v`, so
+/// it is the number of the 255 thresholds at or below `v`, each the smallest f32 whose code
+/// reaches n, found once by bisection over the bit patterns of [0, 1]. A lookup by the top
+/// 16 bits of `v` (bits order as values for v ≥ 0) gives the code of the first of its 2¹⁶
+/// neighbours and the next threshold; no run of neighbours holds two thresholds (the code
+/// grows by less than one across any of them, checked when the table is made).
+#[inline]
+pub fn srgb8(v: f32) -> u8 {
+    // NaN, negative values (−0 too) and values above 1 fall outside the buckets.
+    if v.to_bits() > 1.0f32.to_bits() {
+        return srgb8_direct(v);
+    }
+    let (code, next) = srgb8_buckets()[(v.to_bits() >> 16) as usize];
+    code + u8::from(next <= v)
+}
+
+/// Per run of 2¹⁶ floats in [0, 1]: the code of its first float and the threshold of the
+/// next code (infinite after 255).
+fn srgb8_buckets() -> &'static [(u8, f32)] {
+    static BUCKETS: std::sync::OnceLock<Vec<(u8, f32)>> = std::sync::OnceLock::new();
+    BUCKETS.get_or_init(|| {
+        let thresholds: Vec<f32> = (1..=255u8)
+            .map(|code| {
+                let (mut lo, mut hi) = (0u32, 1.0f32.to_bits());
+                while lo < hi {
+                    let mid = lo + (hi - lo) / 2;
+                    if srgb8_direct(f32::from_bits(mid)) >= code {
+                        hi = mid;
+                    } else {
+                        lo = mid + 1;
+                    }
+                }
+                f32::from_bits(lo)
+            })
+            .collect();
+        let last = 1.0f32.to_bits() >> 16;
+        let buckets: Vec<(u8, f32)> = (0..=last)
+            .map(|i| {
+                let code = srgb8_direct(f32::from_bits(i << 16));
+                let next = thresholds.get(code as usize).copied();
+                (code, next.unwrap_or(f32::INFINITY))
+            })
+            .collect();
+        // One step at most: the next run starts at most one code higher.
+        for pair in buckets.windows(2) {
+            let step = u16::from(pair[1].0) - u16::from(pair[0].0);
+            assert!(step <= 1, "sRGB code table: two codes in one run");
+        }
+        buckets
+    })
 }
 
 /// 8-bit sRGB bytes of a linear image (the PNG preview and the viewer's textures).
 pub fn to_srgb8(pixels: &[[f32; 3]]) -> Vec<u8> {
-    pixels.iter().flat_map(|p| p.map(srgb8)).collect()
+    use rayon::prelude::*;
+    let mut bytes = vec![0u8; pixels.len() * 3];
+    bytes
+        .par_chunks_mut(3 * 4096)
+        .zip(pixels.par_chunks(4096))
+        .for_each(|(bytes, pixels)| {
+            for (b, p) in bytes.chunks_exact_mut(3).zip(pixels) {
+                b[0] = srgb8(p[0]);
+                b[1] = srgb8(p[1]);
+                b[2] = srgb8(p[2]);
+            }
+        });
+    bytes
 }
 
 pub fn write_png(path: &Path, width: u32, height: u32, pixels: &[[f32; 3]]) -> Result<()> {
@@ -402,4 +466,44 @@ fn check_size(path: &Path, width: u32, height: u32, pixels: &[[f32; 3]]) -> Resu
         )));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn srgb8_by_thresholds_equals_the_definition() {
+        let agree =
+            |v: f32| assert_eq!(srgb8(v), srgb8_direct(v), "v = {v:e} ({:#x})", v.to_bits());
+        for v in [
+            f32::NAN,
+            -f32::INFINITY,
+            f32::INFINITY,
+            -1.0,
+            -0.0,
+            0.0,
+            1.0,
+            2.0,
+        ] {
+            agree(v);
+        }
+        // Every 97th float of [0, 1] (11 million), and every float near a code boundary,
+        // where a rounding wobble of powf would show.
+        for bits in (0..=1.0f32.to_bits()).step_by(97) {
+            agree(f32::from_bits(bits));
+        }
+        let mut edges = 0;
+        for bits in (0..1.0f32.to_bits() - 4099).step_by(4099) {
+            let (a, b) = (f32::from_bits(bits), f32::from_bits(bits + 4099));
+            if srgb8_direct(a) != srgb8_direct(b) {
+                // A code boundary lies in (a, b]: check every float around it.
+                edges += 1;
+                for near in bits.saturating_sub(4096)..bits + 8192 {
+                    agree(f32::from_bits(near));
+                }
+            }
+        }
+        assert!(edges >= 255, "found {edges} code boundaries");
+    }
 }

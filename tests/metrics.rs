@@ -285,6 +285,58 @@ fn flip_of_identical_images_is_zero_and_grows_with_error() {
     assert!(flip::flip(&a, &b).expect("flip") > 0.1);
 }
 
+/// The error map of NVIDIA's reference implementation (C++, through `nv-flip`).
+fn reference_flip_map(a: &Image, b: &Image) -> Vec<f32> {
+    let encode = |image: &Image| {
+        let bytes = strata::image_io::to_srgb8(&image.pixels);
+        nv_flip::FlipImageRgb8::with_data(image.width, image.height, &bytes)
+    };
+    nv_flip::flip(encode(a), encode(b), nv_flip::DEFAULT_PIXELS_PER_DEGREE).to_vec()
+}
+
+#[test]
+fn flip_equals_nvidias_reference_implementation() {
+    // Noise against noise, a smooth image against a blurred and shifted copy (small errors,
+    // where the feature term matters), images narrower than the filters, odd sizes.
+    let smooth = |w, h, shift: f32| {
+        Image::new(
+            w,
+            h,
+            (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f32 + shift, (i / w) as f32);
+                    [
+                        0.5 + 0.5 * (x * 0.11).sin() * (y * 0.07).cos(),
+                        ((x + y) / (w + h) as f32).clamp(0.0, 1.0),
+                        if (x as u32 / 9 + y as u32 / 7).is_multiple_of(2) {
+                            0.9
+                        } else {
+                            0.05
+                        },
+                    ]
+                })
+                .collect(),
+        )
+    };
+    for (w, h) in [(131, 77), (7, 5), (1, 1), (300, 41)] {
+        let pairs = [
+            (noise_image(w, h, 11), noise_image(w, h, 12)),
+            (smooth(w, h, 0.0), smooth(w, h, 0.6)),
+        ];
+        for (a, b) in pairs {
+            let ours = flip::flip_map(&a, &b).expect("flip");
+            let theirs = reference_flip_map(&a, &b);
+            assert_eq!(ours.len(), theirs.len());
+            let worst = ours
+                .iter()
+                .zip(&theirs)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst == 0.0, "{w}×{h}: largest difference {worst:e}");
+        }
+    }
+}
+
 #[test]
 fn dithering_keeps_levels_and_mean() {
     let ramp = grey(128, 64, |x, _| x as f32 / 127.0);

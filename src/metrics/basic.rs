@@ -4,7 +4,7 @@ use rayon::prelude::*;
 
 use super::bpmse::check_same_size;
 use crate::error::Result;
-use crate::image_io::{Image, linear_to_srgb, srgb8};
+use crate::image_io::{Image, linear_to_srgb, to_srgb8};
 
 /// Mean over pixels and channels of the squared difference of `value` of each channel.
 /// Blocks of pixels are summed in parallel, then the block sums in order: the same value
@@ -37,14 +37,37 @@ pub fn rmse(a: &Image, b: &Image) -> Result<f64> {
 
 /// PSNR in dB of linear images with peak value 1 (eq. 5.3); infinite for equal images.
 pub fn psnr(a: &Image, b: &Image) -> Result<f64> {
-    Ok(10.0 * (1.0 / mse(a, b)?).log10())
+    Ok(psnr_of_mse(mse(a, b)?))
+}
+
+/// PSNR in dB, peak 1, of a mean squared error.
+pub fn psnr_of_mse(mse: f64) -> f64 {
+    10.0 * (1.0 / mse).log10()
 }
 
 /// PSNR in dB of both images quantised to 8-bit sRGB, with peak 255: the error a viewer can
 /// see on an 8-bit display.
 pub fn psqnr(a: &Image, b: &Image) -> Result<f64> {
-    let mse = mean_squared_difference(a, b, |v| srgb8(v) as f64)?;
-    Ok(10.0 * (255.0f64 * 255.0 / mse).log10())
+    check_same_size(a, b)?;
+    Ok(psqnr_of_codes(&to_srgb8(&a.pixels), &to_srgb8(&b.pixels)))
+}
+
+/// PSQNR of two images given by their 8-bit sRGB codes (as `to_srgb8` makes them).
+pub fn psqnr_of_codes(a: &[u8], b: &[u8]) -> f64 {
+    assert_eq!(a.len(), b.len(), "code counts");
+    // Integer sums are exact: the same on any number of threads.
+    let sum: u64 = a
+        .par_chunks(1 << 16)
+        .zip(b.par_chunks(1 << 16))
+        .map(|(a, b)| {
+            a.iter()
+                .zip(b)
+                .map(|(&p, &q)| (i64::from(p) - i64::from(q)).pow(2) as u64)
+                .sum::<u64>()
+        })
+        .sum();
+    let mse = sum as f64 / a.len() as f64;
+    10.0 * (255.0f64 * 255.0 / mse).log10()
 }
 
 /// PSNR (peak 255) of an image's sRGB values against their own 8-bit quantisation. For

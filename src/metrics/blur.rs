@@ -35,16 +35,6 @@ impl Plane {
             data,
         }
     }
-
-    pub fn map2(&self, other: &Plane, f: impl Fn(f32, f32) -> f32 + Sync) -> Plane {
-        let data = self
-            .data
-            .par_iter()
-            .zip(&other.data)
-            .map(|(&a, &b)| f(a, b))
-            .collect();
-        Plane::new(self.width, self.height, data)
-    }
 }
 
 /// The output of a horizontal pass, input of a vertical one. Its rows start on 64-byte
@@ -52,7 +42,7 @@ impl Plane {
 /// floats apart, one cache line more than the width rounded up, so that the rows the
 /// vertical pass reads together do not all fall into the same L1 cache sets, as rows a
 /// multiple of 4 kB apart would.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct RowPass {
     width: usize,
     height: usize,
@@ -68,7 +58,7 @@ const LINE: usize = 16;
 impl RowPass {
     pub fn new(width: usize, height: usize) -> Self {
         let stride = width.div_ceil(LINE) * LINE + LINE;
-        let data = vec![0.0f32; stride * height + LINE];
+        let data = super::pool::zeroed(stride * height + LINE);
         let misalignment = (data.as_ptr() as usize % 64) / std::mem::size_of::<f32>();
         Self {
             width,
@@ -86,6 +76,12 @@ impl RowPass {
 
     fn rows_mut(&mut self) -> &mut [f32] {
         &mut self.data[self.offset..self.offset + self.stride * self.height]
+    }
+}
+
+impl Drop for RowPass {
+    fn drop(&mut self) {
+        super::pool::recycle(std::mem::take(&mut self.data));
     }
 }
 

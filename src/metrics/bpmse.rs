@@ -8,6 +8,7 @@
 use rayon::prelude::*;
 
 use super::blur::{Plane, RowPass, gaussian_blur_then};
+use super::pool::ScratchPlane;
 use crate::error::{Error, Result};
 use crate::image_io::Image;
 
@@ -47,29 +48,25 @@ pub fn check_same_size(a: &Image, b: &Image) -> Result<()> {
 }
 
 /// Difference planes A − B, one per compared channel.
-fn difference_planes(a: &Image, b: &Image, mode: ColourMode) -> Vec<Plane> {
+fn difference_planes(a: &Image, b: &Image, mode: ColourMode) -> Vec<ScratchPlane> {
     let (w, h) = (a.width as usize, a.height as usize);
+    let difference = |value: &(dyn Fn([f32; 3]) -> f32 + Sync)| {
+        let mut plane = ScratchPlane::new(w, h);
+        plane
+            .data
+            .par_iter_mut()
+            .zip(&a.pixels)
+            .zip(&b.pixels)
+            .for_each(|((d, &p), &q)| *d = value(p) - value(q));
+        plane
+    };
     match mode {
-        ColourMode::Rgb => (0..3)
-            .map(|c| {
-                let data = a
-                    .pixels
-                    .par_iter()
-                    .zip(&b.pixels)
-                    .map(|(p, q)| p[c] - q[c])
-                    .collect();
-                Plane::new(w, h, data)
-            })
-            .collect(),
-        ColourMode::Mono => {
-            let data = a
-                .pixels
-                .par_iter()
-                .zip(&b.pixels)
-                .map(|(p, q)| crate::image_io::luminance(*p) - crate::image_io::luminance(*q))
-                .collect();
-            vec![Plane::new(w, h, data)]
-        }
+        ColourMode::Rgb => vec![
+            difference(&|p| p[0]),
+            difference(&|p| p[1]),
+            difference(&|p| p[2]),
+        ],
+        ColourMode::Mono => vec![difference(&crate::image_io::luminance)],
     }
 }
 
@@ -87,8 +84,8 @@ fn for_each_band<T: Send>(
 ) {
     let (w, h) = (a.width as usize, a.height as usize);
     let mut scratch = RowPass::new(w, h);
-    let mut finer = Plane::new(w, h, vec![0.0; w * h]);
-    let mut coarser = finer.clone();
+    let mut finer = ScratchPlane::new(w, h);
+    let mut coarser = ScratchPlane::new(w, h);
     for diff in difference_planes(a, b, mode) {
         for (k, &sigma) in SIGMAS.iter().enumerate().skip(1) {
             if k > 1 {

@@ -6,14 +6,18 @@ pub mod blur;
 pub mod bpmse;
 pub mod flip;
 pub mod heatmap;
+pub mod pool;
 pub mod ssim;
 pub mod weights;
+
+use std::cell::OnceCell;
 
 use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::image_io::Image;
-use bpmse::{BANDS, ColourMode};
+use blur::Plane;
+use bpmse::{BANDS, BandErrors, ColourMode};
 
 /// The metrics `strata compare` knows, by name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -78,19 +82,122 @@ impl Metric {
             })
     }
 
-    /// The metric of `test` against `reference`; BPMSE variants use `weights`.
+    /// The metric of `test` against `reference`; BPMSE variants use `weights`. For several
+    /// metrics of one pair, [`PairMetrics`] shares their common work.
     pub fn evaluate(self, reference: &Image, test: &Image, weights: &[f64; BANDS]) -> Result<f64> {
-        match self {
-            Metric::Bpmse => bpmse::bpmse(reference, test, weights, ColourMode::Rgb),
-            Metric::MonoBpmse => bpmse::bpmse(reference, test, weights, ColourMode::Mono),
-            Metric::Mse => basic::mse(reference, test),
-            Metric::Rmse => basic::rmse(reference, test),
-            Metric::Psnr => basic::psnr(reference, test),
-            Metric::Psqnr => basic::psqnr(reference, test),
-            Metric::Ssim => ssim::ssim(reference, test),
-            Metric::Mssim => ssim::mssim(reference, test),
-            Metric::Msssim => ssim::ms_ssim(reference, test),
-            Metric::Flip => flip::flip(reference, test),
+        PairMetrics::new(reference, test)?.value(self, weights)
+    }
+}
+
+/// The metrics of one reference–test pair, computing what several of them share once: the
+/// band errors of each colour mode (whatever the weights), the MSE behind RMSE and PSNR,
+/// the 8-bit sRGB codes PSQNR and FLIP compare, the display luminance planes of the SSIM
+/// family, and the full-resolution SSIM terms, which are both SSIM and MS-SSIM's first
+/// scale. The values are those of each metric's
+/// own function, bit for bit.
+pub struct PairMetrics<'a> {
+    reference: &'a Image,
+    test: &'a Image,
+    rgb_bands: OnceCell<BandErrors>,
+    mono_bands: OnceCell<BandErrors>,
+    mse: OnceCell<f64>,
+    luminance: OnceCell<(Plane, Plane)>,
+    ssim_terms: OnceCell<(f64, f64, f64)>,
+    srgb8: OnceCell<(Vec<u8>, Vec<u8>)>,
+}
+
+/// `cell`'s value, computed by `f` the first time.
+fn cached<T: Clone>(cell: &OnceCell<T>, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    if let Some(value) = cell.get() {
+        return Ok(value.clone());
+    }
+    let value = f()?;
+    Ok(cell.get_or_init(|| value).clone())
+}
+
+impl<'a> PairMetrics<'a> {
+    /// Fails if the images differ in size.
+    pub fn new(reference: &'a Image, test: &'a Image) -> Result<Self> {
+        bpmse::check_same_size(reference, test)?;
+        Ok(Self {
+            reference,
+            test,
+            rgb_bands: OnceCell::new(),
+            mono_bands: OnceCell::new(),
+            mse: OnceCell::new(),
+            luminance: OnceCell::new(),
+            ssim_terms: OnceCell::new(),
+            srgb8: OnceCell::new(),
+        })
+    }
+
+    /// FRMSE_1 … FRMSE_6 in `mode`.
+    pub fn band_errors(&self, mode: ColourMode) -> Result<BandErrors> {
+        let cell = match mode {
+            ColourMode::Rgb => &self.rgb_bands,
+            ColourMode::Mono => &self.mono_bands,
+        };
+        cached(cell, || bpmse::band_errors(self.reference, self.test, mode))
+    }
+
+    fn mse(&self) -> Result<f64> {
+        cached(&self.mse, || basic::mse(self.reference, self.test))
+    }
+
+    fn luminance(&self) -> &(Plane, Plane) {
+        self.luminance.get_or_init(|| {
+            (
+                ssim::display_luminance(self.reference),
+                ssim::display_luminance(self.test),
+            )
+        })
+    }
+
+    /// Both images' 8-bit sRGB codes, which PSQNR and FLIP compare.
+    fn srgb8(&self) -> &(Vec<u8>, Vec<u8>) {
+        self.srgb8.get_or_init(|| {
+            (
+                crate::image_io::to_srgb8(&self.reference.pixels),
+                crate::image_io::to_srgb8(&self.test.pixels),
+            )
+        })
+    }
+
+    fn ssim_terms(&self) -> (f64, f64, f64) {
+        *self.ssim_terms.get_or_init(|| {
+            let (x, y) = self.luminance();
+            ssim::ssim_terms(x, y)
+        })
+    }
+
+    /// `metric`'s value; BPMSE variants use `weights`.
+    pub fn value(&self, metric: Metric, weights: &[f64; BANDS]) -> Result<f64> {
+        match metric {
+            Metric::Bpmse => Ok(self.band_errors(ColourMode::Rgb)?.weighted(weights)),
+            Metric::MonoBpmse => Ok(self.band_errors(ColourMode::Mono)?.weighted(weights)),
+            Metric::Mse => self.mse(),
+            Metric::Rmse => Ok(self.mse()?.sqrt()),
+            Metric::Psnr => Ok(basic::psnr_of_mse(self.mse()?)),
+            Metric::Psqnr => {
+                let (a, b) = self.srgb8();
+                Ok(basic::psqnr_of_codes(a, b))
+            }
+            Metric::Ssim => Ok(self.ssim_terms().2),
+            Metric::Mssim => {
+                let (x, y) = self.luminance();
+                Ok(ssim::mssim_planes(x, y))
+            }
+            Metric::Msssim => {
+                let (x, y) = self.luminance();
+                ssim::ms_ssim_planes(x, y, self.ssim_terms())
+            }
+            Metric::Flip => {
+                let (a, b) = self.srgb8();
+                let (w, h) = (self.reference.width, self.reference.height);
+                Ok(flip::mean(&flip::flip_map_of_codes(
+                    w as usize, h as usize, a, b,
+                )))
+            }
         }
     }
 }

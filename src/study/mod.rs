@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::image_io::{self, Image, write_atomically};
 use crate::metrics::bpmse::{self, ColourMode};
-use crate::metrics::{Metric, heatmap, weights};
+use crate::metrics::{Metric, PairMetrics, heatmap, weights};
 use crate::progress::Progress;
 use crate::render::{RenderSettings, Renderer};
 use crate::scene::Scene;
@@ -365,14 +365,15 @@ fn measure(
     let image = Image::new(rendered.width, rendered.height, rendered.pixels);
     let start = Instant::now();
     let csf = weights::csf_weights(weights::DEFAULT_PPD, weights::DEFAULT_F0);
-    let rgb = bpmse::band_errors(&reference.image, &image, ColourMode::Rgb)?;
-    let mono = bpmse::band_errors(&reference.image, &image, ColourMode::Mono)?;
+    let pair = PairMetrics::new(&reference.image, &image)?;
+    let rgb = pair.band_errors(ColourMode::Rgb)?;
+    let mono = pair.band_errors(ColourMode::Mono)?;
     let mut metrics = BTreeMap::new();
     for name in &study.metrics {
         let metric = Metric::parse_list(name)?[0];
         // A metric that does not apply (MS-SSIM below 32×32) or is not finite is left out
         // of the row, as the CSV's empty cell says.
-        if let Ok(value) = metric.evaluate(&reference.image, &image, &csf)
+        if let Ok(value) = pair.value(metric, &csf)
             && value.is_finite()
         {
             metrics.insert(name.clone(), value);
