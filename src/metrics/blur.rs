@@ -5,6 +5,8 @@
 
 use rayon::prelude::*;
 
+use super::simd::{Vector, vector_unit, vectorised};
+
 /// Normalised 1-D Gaussian weights of radius ceil(3σ); `[1]` for σ = 0.
 pub fn gaussian_kernel(sigma: f64) -> Vec<f32> {
     if sigma <= 0.0 {
@@ -177,79 +179,17 @@ fn column_line<const L: usize>(kernel: &[f32], rows: &[&[f32]], x0: usize, dst: 
     convolve_line::<L, 4>(kernel, dst, |k| &rows[k][x0..]);
 }
 
-/// The vector units this CPU has beyond the x86-64 baseline, detected once.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Vector {
-    Baseline,
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-}
-
-fn vector_unit() -> Vector {
-    static UNIT: std::sync::OnceLock<Vector> = std::sync::OnceLock::new();
-    *UNIT.get_or_init(|| {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if is_x86_feature_detected!("avx512f") {
-                return Vector::Avx512;
-            }
-            if is_x86_feature_detected!("avx2") {
-                return Vector::Avx2;
-            }
-        }
-        Vector::Baseline
-    })
-}
-
-/// The line functions compiled for wider vector units. The code is the same generic
-/// `convolve_line`, so results do not depend on which one runs.
-#[cfg(target_arch = "x86_64")]
-mod wide {
-    #[target_feature(enable = "avx2")]
-    pub fn row_avx2(kernel: &[f32], padded: &[f32], dst: &mut [f32]) {
-        super::row_line::<8>(kernel, padded, dst);
-    }
-    #[target_feature(enable = "avx2")]
-    pub fn column_avx2(kernel: &[f32], rows: &[&[f32]], x0: usize, dst: &mut [f32]) {
-        super::column_line::<8>(kernel, rows, x0, dst);
-    }
-    #[target_feature(enable = "avx512f")]
-    pub fn row_avx512(kernel: &[f32], padded: &[f32], dst: &mut [f32]) {
-        super::row_line::<16>(kernel, padded, dst);
-    }
-    #[target_feature(enable = "avx512f")]
-    pub fn column_avx512(kernel: &[f32], rows: &[&[f32]], x0: usize, dst: &mut [f32]) {
-        super::column_line::<16>(kernel, rows, x0, dst);
+vectorised! {
+    /// `row_line` on the widest vector unit.
+    fn row_pass_line<L>(kernel: &[f32], padded: &[f32], dst: &mut [f32]) {
+        row_line::<L>(kernel, padded, dst);
     }
 }
 
-// The only unsafe code in strata: calling a function compiled for a vector unit after
-// checking at run time that the CPU has it.
-#[allow(unsafe_code)]
-fn row_pass_line(unit: Vector, kernel: &[f32], padded: &[f32], dst: &mut [f32]) {
-    match unit {
-        Vector::Baseline => row_line::<4>(kernel, padded, dst),
-        // SAFETY: `vector_unit` returns Avx2 only when the CPU reports AVX2.
-        #[cfg(target_arch = "x86_64")]
-        Vector::Avx2 => unsafe { wide::row_avx2(kernel, padded, dst) },
-        // SAFETY: `vector_unit` returns Avx512 only when the CPU reports AVX-512F.
-        #[cfg(target_arch = "x86_64")]
-        Vector::Avx512 => unsafe { wide::row_avx512(kernel, padded, dst) },
-    }
-}
-
-#[allow(unsafe_code)]
-fn column_pass_line(unit: Vector, kernel: &[f32], rows: &[&[f32]], x0: usize, dst: &mut [f32]) {
-    match unit {
-        Vector::Baseline => column_line::<4>(kernel, rows, x0, dst),
-        // SAFETY: as in `row_pass_line`.
-        #[cfg(target_arch = "x86_64")]
-        Vector::Avx2 => unsafe { wide::column_avx2(kernel, rows, x0, dst) },
-        // SAFETY: as in `row_pass_line`.
-        #[cfg(target_arch = "x86_64")]
-        Vector::Avx512 => unsafe { wide::column_avx512(kernel, rows, x0, dst) },
+vectorised! {
+    /// `column_line` on the widest vector unit.
+    fn column_pass_line<L>(kernel: &[f32], rows: &[&[f32]], x0: usize, dst: &mut [f32]) {
+        column_line::<L>(kernel, rows, x0, dst);
     }
 }
 
@@ -297,7 +237,7 @@ fn convolve_rows_on(unit: Vector, plane: &Plane, kernel: &[f32], out: &mut RowPa
 /// Vertical pass of the odd-length `kernel` (centred), clamp-to-edge: each output row is a
 /// weighted sum of whole input rows.
 pub fn convolve_columns_into(rows: &RowPass, kernel: &[f32], out: &mut Plane) {
-    convolve_columns_on(vector_unit(), rows, kernel, out, |_, _| ());
+    convolve_columns_on(vector_unit(), [rows], kernel, [out], |_, _| ());
 }
 
 /// `convolve_columns_into`, calling `finish(first, band)` on each band of finished output
@@ -309,47 +249,74 @@ pub fn convolve_columns_then<T: Send>(
     out: &mut Plane,
     finish: impl Fn(usize, &[f32]) -> T + Sync,
 ) -> Vec<T> {
+    convolve_columns_on(vector_unit(), [rows], kernel, [out], |first, [band]| {
+        finish(first, band)
+    })
+}
+
+/// `convolve_columns_then` of N planes of one size at once: `finish` gets the same band of
+/// rows of every output, all still in the cache.
+pub fn convolve_columns_many_then<const N: usize, T: Send>(
+    rows: [&RowPass; N],
+    kernel: &[f32],
+    out: [&mut Plane; N],
+    finish: impl Fn(usize, [&[f32]; N]) -> T + Sync,
+) -> Vec<T> {
     convolve_columns_on(vector_unit(), rows, kernel, out, finish)
 }
 
 /// Output rows done together by the vertical pass.
 pub const BAND_ROWS: usize = 16;
 
-fn convolve_columns_on<T: Send>(
+fn convolve_columns_on<const N: usize, T: Send>(
     unit: Vector,
-    src: &RowPass,
+    srcs: [&RowPass; N],
     kernel: &[f32],
-    out: &mut Plane,
-    finish: impl Fn(usize, &[f32]) -> T + Sync,
+    outs: [&mut Plane; N],
+    finish: impl Fn(usize, [&[f32]; N]) -> T + Sync,
 ) -> Vec<T> {
-    assert_eq!(
-        (out.width, out.height),
-        (src.width, src.height),
-        "output size"
-    );
-    let (w, h, r) = (src.width, src.height, kernel.len() as i64 / 2);
+    let (w, h) = (srcs[0].width, srcs[0].height);
+    for (src, out) in srcs.iter().zip(&outs) {
+        assert_eq!((src.width, src.height), (w, h), "input size");
+        assert_eq!((out.width, out.height), (w, h), "output size");
+    }
+    let r = kernel.len() as i64 / 2;
+    // The bands of rows of every output, band by band.
+    let mut chunks = outs.map(|out| out.data.chunks_mut(w * BAND_ROWS));
+    let bands: Vec<[&mut [f32]; N]> = (0..h.div_ceil(BAND_ROWS))
+        .map(|_| {
+            chunks.each_mut().map(|c| {
+                let Some(band) = c.next() else {
+                    unreachable!("every output has h rows")
+                };
+                band
+            })
+        })
+        .collect();
     // Bands of output rows, each done in strips of columns: the input rows one strip needs
     // (up to 16 + 96 rows of 256 bytes for σ = 16) stay in the L1 cache while the rows of
     // the band reuse them, where whole rows (4 kB each at 1024 wide) would not.
     const STRIP: usize = 64;
-    out.data
-        .par_chunks_mut(w * BAND_ROWS)
+    bands
+        .into_par_iter()
         .enumerate()
-        .map(|(band, dst)| {
-            // The input rows of the band's outputs, clamped at the edges: output row dy
-            // reads rows[dy..dy + kernel.len()].
+        .map(|(band, mut dsts)| {
             let y0 = (band * BAND_ROWS) as i64;
-            let rows: Vec<&[f32]> = (0..(dst.len() / w + kernel.len() - 1) as i64)
-                .map(|i| src.row((y0 + i - r).clamp(0, h as i64 - 1) as usize))
-                .collect();
-            for x0 in (0..w).step_by(STRIP) {
-                let x1 = (x0 + STRIP).min(w);
-                for (dy, dst_row) in dst.chunks_mut(w).enumerate() {
-                    let window = &rows[dy..dy + kernel.len()];
-                    column_pass_line(unit, kernel, window, x0, &mut dst_row[x0..x1]);
+            for (src, dst) in srcs.iter().zip(dsts.iter_mut()) {
+                // The input rows of the band's outputs, clamped at the edges: output row
+                // dy reads rows[dy..dy + kernel.len()].
+                let rows: Vec<&[f32]> = (0..(dst.len() / w + kernel.len() - 1) as i64)
+                    .map(|i| src.row((y0 + i - r).clamp(0, h as i64 - 1) as usize))
+                    .collect();
+                for x0 in (0..w).step_by(STRIP) {
+                    let x1 = (x0 + STRIP).min(w);
+                    for (dy, dst_row) in dst.chunks_mut(w).enumerate() {
+                        let window = &rows[dy..dy + kernel.len()];
+                        column_pass_line(unit, kernel, window, x0, &mut dst_row[x0..x1]);
+                    }
                 }
             }
-            finish(band * BAND_ROWS * w, dst)
+            finish(band * BAND_ROWS * w, dsts.each_ref().map(|d| &**d))
         })
         .collect()
 }
@@ -367,21 +334,6 @@ mod tests {
             assert!((sum - 1.0).abs() < 1e-6);
         }
         assert_eq!(gaussian_kernel(0.0), vec![1.0]);
-    }
-
-    /// Units this CPU can run, the baseline first.
-    fn available_units() -> Vec<Vector> {
-        let mut units = vec![Vector::Baseline];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if is_x86_feature_detected!("avx2") {
-                units.push(Vector::Avx2);
-            }
-            if is_x86_feature_detected!("avx512f") {
-                units.push(Vector::Avx512);
-            }
-        }
-        units
     }
 
     #[test]
@@ -418,13 +370,13 @@ mod tests {
         };
         let (plain_rows, plain_columns) = (plain(1, 0), plain(0, 1));
         let (mut rows, mut out) = (RowPass::new(w, h), plane.clone());
-        for unit in available_units() {
+        for unit in super::super::simd::available_units() {
             convolve_rows_on(unit, &plane, &kernel, &mut rows);
             let rows: Vec<f32> = (0..h).flat_map(|y| rows.row(y).to_vec()).collect();
             assert_eq!(rows, plain_rows, "{unit:?} rows");
             let mut copy = RowPass::new(w, h);
             convolve_rows_on(unit, &plane, &[1.0], &mut copy);
-            convolve_columns_on(unit, &copy, &kernel, &mut out, |_, _| ());
+            convolve_columns_on(unit, [&copy], &kernel, [&mut out], |_, _| ());
             assert_eq!(out.data, plain_columns, "{unit:?} columns");
         }
     }

@@ -7,8 +7,11 @@
 
 use rayon::prelude::*;
 
-use super::blur::{Plane, RowPass, gaussian_blur_then};
+use super::blur::{
+    Plane, RowPass, convolve_columns_many_then, convolve_rows_into, gaussian_kernel,
+};
 use super::pool::ScratchPlane;
+use super::simd::{vector_unit, vectorised};
 use crate::error::{Error, Result};
 use crate::image_io::Image;
 
@@ -47,98 +50,176 @@ pub fn check_same_size(a: &Image, b: &Image) -> Result<()> {
     Ok(())
 }
 
-/// Difference planes A − B, one per compared channel.
-fn difference_planes(a: &Image, b: &Image, mode: ColourMode) -> Vec<ScratchPlane> {
+/// The difference planes A − B of the three channels, in one pass over the images.
+fn difference_planes(a: &Image, b: &Image) -> [ScratchPlane; 3] {
     let (w, h) = (a.width as usize, a.height as usize);
-    let difference = |value: &(dyn Fn([f32; 3]) -> f32 + Sync)| {
-        let mut plane = ScratchPlane::new(w, h);
-        plane
-            .data
-            .par_iter_mut()
-            .zip(&a.pixels)
-            .zip(&b.pixels)
-            .for_each(|((d, &p), &q)| *d = value(p) - value(q));
-        plane
-    };
-    match mode {
-        ColourMode::Rgb => vec![
-            difference(&|p| p[0]),
-            difference(&|p| p[1]),
-            difference(&|p| p[2]),
-        ],
-        ColourMode::Mono => vec![difference(&crate::image_io::luminance)],
+    let mut planes = [0, 1, 2].map(|_| ScratchPlane::new(w, h));
+    let [d0, d1, d2] = &mut planes;
+    const RUN: usize = 4096;
+    d0.data
+        .par_chunks_mut(RUN)
+        .zip(d1.data.par_chunks_mut(RUN))
+        .zip(d2.data.par_chunks_mut(RUN))
+        .zip(a.pixels.par_chunks(RUN).zip(b.pixels.par_chunks(RUN)))
+        .for_each(|(((d0, d1), d2), (a, b))| {
+            for (i, (p, q)) in a.iter().zip(b).enumerate() {
+                d0[i] = p[0] - q[0];
+                d1[i] = p[1] - q[1];
+                d2[i] = p[2] - q[2];
+            }
+        });
+    planes
+}
+
+/// Rows of the two low-passes around one band of the pyramid, for the three channels:
+/// the band is `finer[c][i] − coarser[c][i]`.
+struct BandRows<'a> {
+    finer: [&'a [f32]; 3],
+    coarser: [&'a [f32]; 3],
+}
+
+impl BandRows<'_> {
+    /// The band's value of channel `c` at pixel `i` of the rows.
+    fn rgb(&self, i: usize) -> [f32; 3] {
+        [0, 1, 2].map(|c| self.finer[c][i] - self.coarser[c][i])
+    }
+
+    /// The band of the luminance difference: by linearity, the luminance of the channels'
+    /// bands (the same value as band-passing the luminance difference, up to rounding).
+    fn mono(&self, i: usize) -> f32 {
+        crate::image_io::luminance(self.rgb(i))
     }
 }
 
-/// Walks the pyramid of every channel's difference plane D: for each band k, `finish(k,
-/// finer, coarser)` runs on each band of rows of the two low-passes as soon as the coarser
-/// one is computed (band k is `finer − coarser` pixel by pixel), then `visit(k, results,
-/// finer, coarser)` gets finish's results in order and the whole planes. Each low-pass is
-/// D ∗ g_σ from the unfiltered D (not a cascade of blurs); three planes serve the pyramid.
+/// Walks the band-pass pyramid of the three channels' difference planes D_c, band by band:
+/// for band k, each channel's low-pass D_c ∗ g_σ (from the unfiltered D_c, not a cascade of
+/// blurs) is computed, and `finish(k, first, rows)` runs on each run of rows starting at
+/// pixel `first` as soon as the last channel's rows are done (in cache); `visit(k,
+/// results)` gets finish's results in order. Six planes serve the pyramid.
 fn for_each_band<T: Send>(
     a: &Image,
     b: &Image,
-    mode: ColourMode,
-    finish: impl Fn(usize, &[f32], &[f32]) -> T + Sync,
-    mut visit: impl FnMut(usize, Vec<T>, &Plane, &Plane),
+    finish: impl Fn(usize, usize, &BandRows) -> T + Sync,
+    mut visit: impl FnMut(usize, usize, Vec<T>),
 ) {
     let (w, h) = (a.width as usize, a.height as usize);
-    let mut scratch = RowPass::new(w, h);
-    let mut finer = ScratchPlane::new(w, h);
-    let mut coarser = ScratchPlane::new(w, h);
-    for diff in difference_planes(a, b, mode) {
-        for (k, &sigma) in SIGMAS.iter().enumerate().skip(1) {
-            if k > 1 {
-                std::mem::swap(&mut finer, &mut coarser);
-            }
-            // σ0 = 0: the finest low-pass is D itself.
-            let finer = if k == 1 { &diff } else { &finer };
-            let results =
-                gaussian_blur_then(&diff, sigma, &mut scratch, &mut coarser, |first, rows| {
-                    finish(k - 1, &finer.data[first..first + rows.len()], rows)
-                });
-            visit(k - 1, results, finer, &coarser);
+    let diff = difference_planes(a, b);
+    let mut rows = [0, 1, 2].map(|_| RowPass::new(w, h));
+    let mut finer = [0, 1, 2].map(|_| ScratchPlane::new(w, h));
+    let mut coarser = [0, 1, 2].map(|_| ScratchPlane::new(w, h));
+    for (k, &sigma) in SIGMAS.iter().enumerate().skip(1) {
+        if k > 1 {
+            std::mem::swap(&mut finer, &mut coarser);
         }
+        // σ0 = 0: the finest low-pass is D itself.
+        let finer = if k == 1 { &diff } else { &finer };
+        let kernel = gaussian_kernel(sigma);
+        for (d, rows) in diff.iter().zip(&mut rows) {
+            convolve_rows_into(d, &kernel, rows);
+        }
+        let [r0, r1, r2] = &rows;
+        let [c0, c1, c2] = &mut coarser;
+        let outs: [&mut Plane; 3] = [c0, c1, c2];
+        let results = convolve_columns_many_then([r0, r1, r2], &kernel, outs, |first, rows| {
+            let range = first..first + rows[0].len();
+            let band = BandRows {
+                finer: [0, 1, 2].map(|c| &finer[c].data[range.clone()]),
+                coarser: rows,
+            };
+            finish(k - 1, first, &band)
+        });
+        visit(k - 1, w * h, results);
     }
 }
 
-/// Σ (f − c)² in f64, in 8 interleaved partial sums (added in a fixed order, so the result
-/// does not depend on threads) that vector units add side by side instead of one long
-/// chain of dependent adds.
-fn squared_difference_sum(finer: &[f32], coarser: &[f32]) -> f64 {
+/// Σ band² over the rows for each channel, and Σ of the luminance band², in f64. Each sum
+/// is kept in 8 interleaved partial sums (added in a fixed order, so the result does not
+/// depend on threads) that vector units add side by side instead of one long chain.
+fn band_sums(band: &BandRows) -> ([f64; 3], f64) {
+    band_sums_on(vector_unit(), band)
+}
+
+vectorised! {
+    /// `band_sums` compiled for a vector unit; the partial sums do not depend on it.
+    fn band_sums_on<L>(band: &BandRows) -> ([f64; 3], f64) {
     const LANES: usize = 8;
-    let mut lanes = [0.0f64; LANES];
-    let add = |lanes: &mut [f64; LANES], f: &[f32; LANES], c: &[f32; LANES]| {
+    let mut sums = [[0.0f64; LANES]; 4];
+    let mut add = |f: [&[f32; LANES]; 3], c: [&[f32; LANES]; 3]| {
         for i in 0..LANES {
-            let v = (f[i] - c[i]) as f64;
-            lanes[i] += v * v;
+            let d = [f[0][i] - c[0][i], f[1][i] - c[1][i], f[2][i] - c[2][i]];
+            let luminance = crate::image_io::luminance(d);
+            for (sum, v) in sums.iter_mut().zip([d[0], d[1], d[2], luminance]) {
+                sum[i] += v as f64 * v as f64;
+            }
         }
     };
-    let (f_blocks, f_rest) = finer.as_chunks::<LANES>();
-    let (c_blocks, c_rest) = coarser.as_chunks::<LANES>();
-    for (f, c) in f_blocks.iter().zip(c_blocks) {
-        add(&mut lanes, f, c);
+    let n = band.finer[0].len();
+    let whole = n / LANES * LANES;
+    fn lanes_at(s: &[f32], start: usize) -> &[f32; LANES] {
+        let Some(lanes) = s[start..].first_chunk() else {
+            unreachable!("whole blocks")
+        };
+        lanes
     }
-    let (mut f, mut c) = ([0.0f32; LANES], [0.0f32; LANES]);
-    f[..f_rest.len()].copy_from_slice(f_rest);
-    c[..c_rest.len()].copy_from_slice(c_rest);
-    add(&mut lanes, &f, &c);
-    lanes.iter().sum()
+    for start in (0..whole).step_by(LANES) {
+        let [f0, f1, f2] = band.finer;
+        let [c0, c1, c2] = band.coarser;
+        add(
+            [
+                lanes_at(f0, start),
+                lanes_at(f1, start),
+                lanes_at(f2, start),
+            ],
+            [
+                lanes_at(c0, start),
+                lanes_at(c1, start),
+                lanes_at(c2, start),
+            ],
+        );
+    }
+    // The rest, padded with zeros (which add nothing).
+    let pad = |s: &[f32]| {
+        let mut lanes = [0.0f32; LANES];
+        lanes[..n - whole].copy_from_slice(&s[whole..]);
+        lanes
+    };
+    let (f, c) = (band.finer.map(pad), band.coarser.map(pad));
+    add([&f[0], &f[1], &f[2]], [&c[0], &c[1], &c[2]]);
+    let total = |s: &[f64; LANES]| s.iter().sum::<f64>();
+    (
+        [total(&sums[0]), total(&sums[1]), total(&sums[2])],
+        total(&sums[3]),
+    )
+}
+}
+
+/// FRMSE_k of A against B for all six bands, in RGB and in luminance, from one pyramid.
+pub fn band_errors_rgb_and_mono(a: &Image, b: &Image) -> Result<(BandErrors, BandErrors)> {
+    check_same_size(a, b)?;
+    let (mut rgb, mut mono) = ([0.0f64; BANDS], [0.0f64; BANDS]);
+    for_each_band(
+        a,
+        b,
+        |_, _, band| band_sums(band),
+        |k, _, runs| {
+            for (channels, luminance) in runs {
+                rgb[k] += channels[0] + channels[1] + channels[2];
+                mono[k] += luminance;
+            }
+        },
+    );
+    let n = a.pixels.len() as f64;
+    let frmse = |sums: [f64; BANDS]| BandErrors(sums.map(|s| (s / n).sqrt()));
+    Ok((frmse(rgb), frmse(mono)))
 }
 
 /// FRMSE_k of A against B for all six bands.
 pub fn band_errors(a: &Image, b: &Image, mode: ColourMode) -> Result<BandErrors> {
-    check_same_size(a, b)?;
-    let mut sums = [0.0f64; BANDS];
-    for_each_band(
-        a,
-        b,
-        mode,
-        |_, finer, coarser| squared_difference_sum(finer, coarser),
-        |k, rows, _, _| sums[k] += rows.iter().sum::<f64>(),
-    );
-    let n = a.pixels.len() as f64;
-    Ok(BandErrors(sums.map(|s| (s / n).sqrt())))
+    let (rgb, mono) = band_errors_rgb_and_mono(a, b)?;
+    Ok(match mode {
+        ColourMode::Rgb => rgb,
+        ColourMode::Mono => mono,
+    })
 }
 
 /// BPMSE of A against B with `weights`.
@@ -156,14 +237,19 @@ pub fn heatmap(a: &Image, b: &Image, weights: &[f64; BANDS], mode: ColourMode) -
     for_each_band(
         a,
         b,
-        mode,
-        |_, _, _| (),
-        |k, _, finer, coarser| {
-            squared[k]
-                .par_iter_mut()
-                .zip(&finer.data)
-                .zip(&coarser.data)
-                .for_each(|((s, &f), &c)| *s += (f - c) * (f - c));
+        |_, first, band| {
+            let squares: Vec<f32> = (0..band.finer[0].len())
+                .map(|i| match mode {
+                    ColourMode::Rgb => band.rgb(i).iter().map(|v| v * v).sum(),
+                    ColourMode::Mono => band.mono(i) * band.mono(i),
+                })
+                .collect();
+            (first, squares)
+        },
+        |k, _, runs| {
+            for (first, squares) in runs {
+                squared[k][first..first + squares.len()].copy_from_slice(&squares);
+            }
         },
     );
     let data = (0..w * h)

@@ -110,21 +110,30 @@ fn ycxcz_to_xyz([l, cx, cz]: [f32; 3]) -> [f32; 3] {
 }
 
 fn xyz_to_cielab(xyz: [f32; 3]) -> [f32; 3] {
+    cielab_of_f([
+        cielab_f(xyz[0] * INV_ILLUMINANT[0]),
+        cielab_f(xyz[1] * INV_ILLUMINANT[1]),
+        cielab_f(xyz[2] * INV_ILLUMINANT[2]),
+    ])
+}
+
+/// CIELAB's f of one XYZ coordinate relative to the white point: a cube root (the
+/// reference's powf(v, 1/3)) above (6/29)³, linear below.
+fn cielab_f(v: f32) -> f32 {
     let delta = 6.0f32 / 29.0;
     let delta_square = delta * delta;
     let delta_cube = delta * delta_square;
     let factor = 1.0 / (3.0 * delta_square);
     let term = 4.0f32 / 29.0;
-    let f = |v: f32| {
-        if v > delta_cube {
-            v.powf(1.0 / 3.0)
-        } else {
-            factor * v + term
-        }
-    };
-    let x = f(xyz[0] * INV_ILLUMINANT[0]);
-    let y = f(xyz[1] * INV_ILLUMINANT[1]);
-    let z = f(xyz[2] * INV_ILLUMINANT[2]);
+    if v > delta_cube {
+        v.powf(1.0 / 3.0)
+    } else {
+        factor * v + term
+    }
+}
+
+/// L*, a*, b* of f(X), f(Y), f(Z).
+fn cielab_of_f([x, y, z]: [f32; 3]) -> [f32; 3] {
     [116.0 * y - 16.0, 500.0 * (x - y), 200.0 * (y - z)]
 }
 
@@ -306,17 +315,33 @@ fn filtered_lab(
     separable(&planes[2], &filters.cz2, &filters.cz2, rows, cz2);
     let mut lab = [0, 1, 2].map(|_| ScratchPlane::new(w, h));
     let [l, a, b] = &mut lab;
+    // Row by row in three loops: the arithmetic before and after the cube roots runs on
+    // whole rows, which the compiler vectorises, around the cube roots' powf calls.
     l.data
-        .par_iter_mut()
-        .zip(a.data.par_iter_mut())
-        .zip(b.data.par_iter_mut())
+        .par_chunks_mut(w)
+        .zip(a.data.par_chunks_mut(w))
+        .zip(b.data.par_chunks_mut(w))
         .enumerate()
-        .for_each(|(i, ((l, a), b))| {
-            let ycxcz = [y.data[i], cx.data[i], cz1.data[i] + cz2.data[i]];
-            let [red, green, blue] = xyz_to_linear_rgb(ycxcz_to_xyz(ycxcz));
-            let clamp = |v| min(max(v, 0.0), 1.0);
-            let rgb = [clamp(red), clamp(green), clamp(blue)];
-            [*l, *a, *b] = hunt(xyz_to_cielab(linear_rgb_to_xyz(rgb)));
+        .for_each(|(row, ((l, a), b))| {
+            let range = row * w..(row + 1) * w;
+            let (y, cx) = (&y.data[range.clone()], &cx.data[range.clone()]);
+            let (cz1, cz2) = (&cz1.data[range.clone()], &cz2.data[range]);
+            // Filtered YCxCz → clamped linear RGB → XYZ relative to the white point.
+            for i in 0..w {
+                let ycxcz = [y[i], cx[i], cz1[i] + cz2[i]];
+                let [red, green, blue] = xyz_to_linear_rgb(ycxcz_to_xyz(ycxcz));
+                let clamp = |v| min(max(v, 0.0), 1.0);
+                let xyz = linear_rgb_to_xyz([clamp(red), clamp(green), clamp(blue)]);
+                l[i] = xyz[0] * INV_ILLUMINANT[0];
+                a[i] = xyz[1] * INV_ILLUMINANT[1];
+                b[i] = xyz[2] * INV_ILLUMINANT[2];
+            }
+            for v in l.iter_mut().chain(a.iter_mut()).chain(b.iter_mut()) {
+                *v = cielab_f(*v);
+            }
+            for i in 0..w {
+                [l[i], a[i], b[i]] = hunt(cielab_of_f([l[i], a[i], b[i]]));
+            }
         });
     lab
 }

@@ -7,6 +7,7 @@ pub mod bpmse;
 pub mod flip;
 pub mod heatmap;
 pub mod pool;
+pub mod simd;
 pub mod ssim;
 pub mod weights;
 
@@ -90,7 +91,7 @@ impl Metric {
 }
 
 /// The metrics of one reference–test pair, computing what several of them share once: the
-/// band errors of each colour mode (whatever the weights), the MSE behind RMSE and PSNR,
+/// band errors (RGB and luminance come from one pyramid, whatever the weights), the MSE behind RMSE and PSNR,
 /// the 8-bit sRGB codes PSQNR and FLIP compare, the display luminance planes of the SSIM
 /// family, and the full-resolution SSIM terms, which are both SSIM and MS-SSIM's first
 /// scale. The values are those of each metric's
@@ -98,8 +99,7 @@ impl Metric {
 pub struct PairMetrics<'a> {
     reference: &'a Image,
     test: &'a Image,
-    rgb_bands: OnceCell<BandErrors>,
-    mono_bands: OnceCell<BandErrors>,
+    bands: OnceCell<(BandErrors, BandErrors)>,
     mse: OnceCell<f64>,
     luminance: OnceCell<(Plane, Plane)>,
     ssim_terms: OnceCell<(f64, f64, f64)>,
@@ -122,8 +122,7 @@ impl<'a> PairMetrics<'a> {
         Ok(Self {
             reference,
             test,
-            rgb_bands: OnceCell::new(),
-            mono_bands: OnceCell::new(),
+            bands: OnceCell::new(),
             mse: OnceCell::new(),
             luminance: OnceCell::new(),
             ssim_terms: OnceCell::new(),
@@ -133,11 +132,13 @@ impl<'a> PairMetrics<'a> {
 
     /// FRMSE_1 … FRMSE_6 in `mode`.
     pub fn band_errors(&self, mode: ColourMode) -> Result<BandErrors> {
-        let cell = match mode {
-            ColourMode::Rgb => &self.rgb_bands,
-            ColourMode::Mono => &self.mono_bands,
-        };
-        cached(cell, || bpmse::band_errors(self.reference, self.test, mode))
+        let (rgb, mono) = cached(&self.bands, || {
+            bpmse::band_errors_rgb_and_mono(self.reference, self.test)
+        })?;
+        Ok(match mode {
+            ColourMode::Rgb => rgb,
+            ColourMode::Mono => mono,
+        })
     }
 
     fn mse(&self) -> Result<f64> {
