@@ -156,13 +156,15 @@ fn convolve_line<'a, const L: usize, const G: usize>(
                 out.copy_from_slice(acc);
             }
         } else {
-            let mut acc = vec![0.0f32; out.len()];
+            // The last, partial block: the same sums, without whole vectors.
+            let mut acc = [[0.0f32; L]; G];
+            let acc = &mut acc.as_flattened_mut()[..out.len()];
             for (k, &wk) in kernel.iter().enumerate() {
                 for (a, s) in acc.iter_mut().zip(&tap(k)[x..]) {
                     *a += wk * s;
                 }
             }
-            out.copy_from_slice(&acc);
+            out.copy_from_slice(acc);
         }
     }
 }
@@ -171,6 +173,57 @@ fn convolve_line<'a, const L: usize, const G: usize>(
 #[inline(always)]
 fn row_line<const L: usize>(kernel: &[f32], padded: &[f32], dst: &mut [f32]) {
     convolve_line::<L, 4>(kernel, dst, |k| &padded[k..]);
+}
+
+/// Two horizontal lines at once: `big_dst[i] = Σ_j big[j] · padded[i + j]` and
+/// `small_dst[i] = Σ_k small[k] · padded[i + o + k]`, o = (big.len() − small.len()) / 2
+/// (both centred on the same input): each input vector is loaded once for both.
+#[inline(always)]
+fn row_pair_line<const L: usize>(
+    big: &[f32],
+    small: &[f32],
+    padded: &[f32],
+    big_dst: &mut [f32],
+    small_dst: &mut [f32],
+) {
+    const G: usize = 4;
+    let block = L * G;
+    let n = big_dst.len();
+    let o = (big.len() - small.len()) / 2;
+    let full = n / block * block;
+    let load = |x: usize| -> &[f32] { &padded[x..x + block] };
+    for x in (0..full).step_by(block) {
+        let (mut acc_big, mut acc_small) = ([[0.0f32; L]; G], [[0.0f32; L]; G]);
+        let tap = |acc: &mut [[f32; L]; G], w: f32, s: &[f32]| {
+            for (g, acc) in acc.iter_mut().enumerate() {
+                let Some(s) = s[g * L..].first_chunk::<L>() else {
+                    unreachable!("a block holds G groups")
+                };
+                for i in 0..L {
+                    acc[i] += w * s[i];
+                }
+            }
+        };
+        // Taps only the big kernel has, then those of both, then the big one's again.
+        for (j, &wj) in big.iter().enumerate().take(o) {
+            tap(&mut acc_big, wj, load(x + j));
+        }
+        for (k, &wk) in small.iter().enumerate() {
+            let s = load(x + o + k);
+            tap(&mut acc_big, big[o + k], s);
+            tap(&mut acc_small, wk, s);
+        }
+        for (j, &wj) in big.iter().enumerate().skip(o + small.len()) {
+            tap(&mut acc_big, wj, load(x + j));
+        }
+        for (dst, acc) in [(&mut *big_dst, &acc_big), (&mut *small_dst, &acc_small)] {
+            for (d, a) in dst[x..x + block].chunks_exact_mut(L).zip(acc) {
+                d.copy_from_slice(a);
+            }
+        }
+    }
+    row_line::<L>(big, &padded[full..], &mut big_dst[full..]);
+    row_line::<L>(small, &padded[full + o..], &mut small_dst[full..]);
 }
 
 /// Part of one output row of the vertical pass: `dst[i] = Σ_k kernel[k] · rows[k][x0 + i]`.
@@ -183,6 +236,19 @@ vectorised! {
     /// `row_line` on the widest vector unit.
     fn row_pass_line<L>(kernel: &[f32], padded: &[f32], dst: &mut [f32]) {
         row_line::<L>(kernel, padded, dst);
+    }
+}
+
+vectorised! {
+    /// `row_pair_line` on the widest vector unit.
+    fn row_pass_pair_line<L>(
+        big: &[f32],
+        small: &[f32],
+        padded: &[f32],
+        big_dst: &mut [f32],
+        small_dst: &mut [f32],
+    ) {
+        row_pair_line::<L>(big, small, padded, big_dst, small_dst);
     }
 }
 
@@ -205,33 +271,80 @@ fn convolve_rows_on(unit: Vector, plane: &Plane, kernel: &[f32], out: &mut RowPa
         (plane.width, plane.height),
         "output size"
     );
-    let (w, r, stride) = (plane.width, kernel.len() / 2, out.stride);
+    let (w, stride) = (plane.width, out.stride);
     out.rows_mut()
         .par_chunks_mut(stride)
         .zip(plane.data.par_chunks(w))
         .for_each_init(
-            || vec![0.0f32; w + 2 * r],
+            || vec![0.0f32; w + kernel.len()],
             |padded, (dst, src)| {
-                let dst = &mut dst[..w];
-                if w < 2 * r {
-                    padded[..r].fill(src[0]);
-                    padded[r..r + w].copy_from_slice(src);
-                    padded[r + w..].fill(src[w - 1]);
-                    row_pass_line(unit, kernel, padded, dst);
-                    return;
-                }
-                // The interior reads the row itself; only the r outputs at each end read
-                // a short padded copy of the row's end (the same taps in the same order).
-                row_pass_line(unit, kernel, src, &mut dst[r..w - r]);
-                let edge = &mut padded[..3 * r];
-                edge[..r].fill(src[0]);
-                edge[r..].copy_from_slice(&src[..2 * r]);
-                row_pass_line(unit, kernel, edge, &mut dst[..r]);
-                edge[..2 * r].copy_from_slice(&src[w - 2 * r..]);
-                edge[2 * r..].fill(src[w - 1]);
-                row_pass_line(unit, kernel, edge, &mut dst[w - r..]);
+                let input = pad_row(src, kernel.len() / 2, padded);
+                row_pass_line(unit, kernel, input, &mut dst[..w]);
             },
         );
+}
+
+/// Horizontal passes of two centred kernels at once, `big` at least as long as `small`:
+/// each input value is loaded once for both (loads bound the horizontal pass), and each
+/// output sums its taps in order, as `convolve_rows_into` does.
+pub fn convolve_rows_pair_into(
+    plane: &Plane,
+    big: &[f32],
+    small: &[f32],
+    out_big: &mut RowPass,
+    out_small: &mut RowPass,
+) {
+    convolve_rows_pair_on(vector_unit(), plane, big, small, out_big, out_small);
+}
+
+fn convolve_rows_pair_on(
+    unit: Vector,
+    plane: &Plane,
+    big: &[f32],
+    small: &[f32],
+    out_big: &mut RowPass,
+    out_small: &mut RowPass,
+) {
+    assert!(big.len() >= small.len(), "the big kernel first");
+    for out in [&*out_big, &*out_small] {
+        assert_eq!(
+            (out.width, out.height),
+            (plane.width, plane.height),
+            "output size"
+        );
+    }
+    let (w, stride) = (plane.width, out_big.stride);
+    out_big
+        .rows_mut()
+        .par_chunks_mut(stride)
+        .zip(out_small.rows_mut().par_chunks_mut(stride))
+        .zip(plane.data.par_chunks(w))
+        .for_each_init(
+            || vec![0.0f32; w + big.len()],
+            |padded, ((dst_big, dst_small), src)| {
+                let input = pad_row(src, big.len() / 2, padded);
+                row_pass_pair_line(
+                    unit,
+                    big,
+                    small,
+                    input,
+                    &mut dst_big[..w],
+                    &mut dst_small[..w],
+                );
+            },
+        );
+}
+
+/// Row `src` copied into `padded` between r copies of each edge value (clamp to edge), for
+/// a kernel of radius r: value `i + k` of the result is output i's tap k. Passing the whole
+/// row at once keeps every vector block whole but the last (rows split at their edges had
+/// partial blocks at both ends, which cost as much as the rest of the row).
+fn pad_row<'a>(src: &[f32], r: usize, padded: &'a mut [f32]) -> &'a [f32] {
+    let w = src.len();
+    padded[..r].fill(src[0]);
+    padded[r..r + w].copy_from_slice(src);
+    padded[r + w..w + 2 * r].fill(src[w - 1]);
+    &padded[..w + 2 * r]
 }
 
 /// Vertical pass of the odd-length `kernel` (centred), clamp-to-edge: each output row is a
@@ -370,10 +483,23 @@ mod tests {
         };
         let (plain_rows, plain_columns) = (plain(1, 0), plain(0, 1));
         let (mut rows, mut out) = (RowPass::new(w, h), plane.clone());
+        let read =
+            |rows: &RowPass| -> Vec<f32> { (0..h).flat_map(|y| rows.row(y).to_vec()).collect() };
+        let wide = gaussian_kernel(5.0);
+        let mut wide_rows = RowPass::new(w, h);
         for unit in super::super::simd::available_units() {
             convolve_rows_on(unit, &plane, &kernel, &mut rows);
-            let rows: Vec<f32> = (0..h).flat_map(|y| rows.row(y).to_vec()).collect();
-            assert_eq!(rows, plain_rows, "{unit:?} rows");
+            assert_eq!(read(&rows), plain_rows, "{unit:?} rows");
+            // Two kernels at once: the same bits as each alone.
+            convolve_rows_pair_on(unit, &plane, &wide, &kernel, &mut wide_rows, &mut rows);
+            assert_eq!(read(&rows), plain_rows, "{unit:?} rows of a pair");
+            let mut alone = RowPass::new(w, h);
+            convolve_rows_on(unit, &plane, &wide, &mut alone);
+            assert_eq!(
+                read(&wide_rows),
+                read(&alone),
+                "{unit:?} wide rows of a pair"
+            );
             let mut copy = RowPass::new(w, h);
             convolve_rows_on(unit, &plane, &[1.0], &mut copy);
             convolve_columns_on(unit, [&copy], &kernel, [&mut out], |_, _| ());

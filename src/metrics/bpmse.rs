@@ -8,7 +8,7 @@
 use rayon::prelude::*;
 
 use super::blur::{
-    Plane, RowPass, convolve_columns_many_then, convolve_rows_into, gaussian_kernel,
+    Plane, RowPass, convolve_columns_many_then, convolve_rows_pair_into, gaussian_kernel,
 };
 use super::pool::ScratchPlane;
 use super::simd::{vector_unit, vectorised};
@@ -104,7 +104,10 @@ fn for_each_band<T: Send>(
 ) {
     let (w, h) = (a.width as usize, a.height as usize);
     let diff = difference_planes(a, b);
+    // The horizontal passes of σ_k and σ_k+1 are done together (odd k), the second kept for
+    // the next band.
     let mut rows = [0, 1, 2].map(|_| RowPass::new(w, h));
+    let mut next_rows = [0, 1, 2].map(|_| RowPass::new(w, h));
     let mut finer = [0, 1, 2].map(|_| ScratchPlane::new(w, h));
     let mut coarser = [0, 1, 2].map(|_| ScratchPlane::new(w, h));
     for (k, &sigma) in SIGMAS.iter().enumerate().skip(1) {
@@ -114,8 +117,13 @@ fn for_each_band<T: Send>(
         // σ0 = 0: the finest low-pass is D itself.
         let finer = if k == 1 { &diff } else { &finer };
         let kernel = gaussian_kernel(sigma);
-        for (d, rows) in diff.iter().zip(&mut rows) {
-            convolve_rows_into(d, &kernel, rows);
+        if k % 2 == 1 {
+            let next = gaussian_kernel(SIGMAS[k + 1]);
+            for ((d, rows), next_rows) in diff.iter().zip(&mut rows).zip(&mut next_rows) {
+                convolve_rows_pair_into(d, &next, &kernel, next_rows, rows);
+            }
+        } else {
+            std::mem::swap(&mut rows, &mut next_rows);
         }
         let [r0, r1, r2] = &rows;
         let [c0, c1, c2] = &mut coarser;
