@@ -1,7 +1,13 @@
-//! Separable Gaussian low-pass filter LP(A, σ) (study eq. 5.13–5.14), shared by BPMSE and SSIM.
+//! Separable Gaussian low-pass filter LP(A, σ) (study eq. 5.13–5.14), shared by BPMSE and
+//! SSIM, and the separable convolution under it, which FLIP's filters use too.
 //!
 //! Kernel width ceil(3σ)·2 + 1, weights normalised to sum 1. Edges: **clamp-to-edge** (the
 //! nearest edge pixel repeats), the one edge mode used by every metric in strata.
+//!
+//! Every output sums its taps in order from 0, one multiply and one add each, so results
+//! equal the plain loop's bit for bit on every vector unit; speed comes from how the sums are
+//! laid out: blocks of outputs in registers, rows padded whole, the horizontal pass's rows on
+//! their own cache lines, the vertical pass in bands and strips that stay in L1.
 
 use rayon::prelude::*;
 
@@ -98,30 +104,13 @@ pub fn gaussian_blur(plane: &Plane, sigma: f64) -> Plane {
 /// `gaussian_blur` into `out` (the size of `plane`), with `scratch` for the horizontal
 /// pass, both reused across calls so that a pyramid of blurs allocates nothing.
 pub fn gaussian_blur_into(plane: &Plane, sigma: f64, scratch: &mut RowPass, out: &mut Plane) {
-    gaussian_blur_then(plane, sigma, scratch, out, |_, _| ());
-}
-
-/// `gaussian_blur_into` with `finish` run on each band of output rows, as in
-/// `convolve_columns_then`.
-pub fn gaussian_blur_then<T: Send>(
-    plane: &Plane,
-    sigma: f64,
-    scratch: &mut RowPass,
-    out: &mut Plane,
-    finish: impl Fn(usize, &[f32]) -> T + Sync,
-) -> Vec<T> {
     let kernel = gaussian_kernel(sigma);
     if kernel.len() == 1 {
         out.data.copy_from_slice(&plane.data);
-        return out
-            .data
-            .par_chunks(plane.width * BAND_ROWS)
-            .enumerate()
-            .map(|(band, rows)| finish(band * BAND_ROWS * plane.width, rows))
-            .collect();
+        return;
     }
     convolve_rows_into(plane, &kernel, scratch);
-    convolve_columns_then(scratch, &kernel, out, finish)
+    convolve_columns_into(scratch, &kernel, out);
 }
 
 /// `dst[i] = Σ_k kernel[k] · tap(k)[i]`, summed in tap order from 0 in blocks of `G`
@@ -353,22 +342,9 @@ pub fn convolve_columns_into(rows: &RowPass, kernel: &[f32], out: &mut Plane) {
     convolve_columns_on(vector_unit(), [rows], kernel, [out], |_, _| ());
 }
 
-/// `convolve_columns_into`, calling `finish(first, band)` on each band of finished output
-/// rows (`band` starts at pixel `first` of `out`) while they are still in the cache; the
-/// results come back in band order.
-pub fn convolve_columns_then<T: Send>(
-    rows: &RowPass,
-    kernel: &[f32],
-    out: &mut Plane,
-    finish: impl Fn(usize, &[f32]) -> T + Sync,
-) -> Vec<T> {
-    convolve_columns_on(vector_unit(), [rows], kernel, [out], |first, [band]| {
-        finish(first, band)
-    })
-}
-
-/// `convolve_columns_then` of N planes of one size at once: `finish` gets the same band of
-/// rows of every output, all still in the cache.
+/// `convolve_columns_into` of N planes of one size at once, calling `finish(first, bands)`
+/// on each band of finished output rows (starting at pixel `first`) of every output while
+/// they are still in the cache; the results come back in band order.
 pub fn convolve_columns_many_then<const N: usize, T: Send>(
     rows: [&RowPass; N],
     kernel: &[f32],
@@ -379,7 +355,7 @@ pub fn convolve_columns_many_then<const N: usize, T: Send>(
 }
 
 /// Output rows done together by the vertical pass.
-pub const BAND_ROWS: usize = 16;
+const BAND_ROWS: usize = 16;
 
 fn convolve_columns_on<const N: usize, T: Send>(
     unit: Vector,
