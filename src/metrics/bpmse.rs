@@ -3,7 +3,9 @@
 //! Band k is LP(σk) − LP(σk+1) with σ = 0, ½, 1, 2, 4, 8, 16; FRMSE_k is the RMSE of the
 //! band of the difference image (the filter is linear, so BP(A) − BP(B) = BP(A − B)), with
 //! the Euclidean distance over R, G, B per pixel; BPMSE = Σ W_k FRMSE_k over the six bands.
-//! The low-pass residual beyond σ = 16 is not used.
+//! The low-pass residual beyond σ = 16 is not used. Mono BPMSE compares Rec. 709 luminance;
+//! its bands are taken as the luminance of the three channels' bands (the same by
+//! linearity, up to rounding), so one pyramid serves both modes.
 
 use rayon::prelude::*;
 
