@@ -5,7 +5,9 @@
 use strata::analysis::dither::{DitherMethod, dither};
 use strata::image_io::Image;
 use strata::metrics::basic::{psqnr, quantisation_psnr, theoretical_psqnr};
-use strata::metrics::bpmse::{BANDS, ColourMode, SIGMAS, band_errors, bpmse, heatmap};
+use strata::metrics::bpmse::{
+    BANDS, ColourMode, SIGMAS, band_errors, bpmse, heatmap, heatmap_and_band_errors,
+};
 use strata::metrics::weights::{DEFAULT_F0, DEFAULT_PPD, csf_weights};
 use strata::metrics::{flip, ssim};
 use strata::sampling::Pcg32;
@@ -86,6 +88,34 @@ fn bpmse_of_identical_images_is_zero() {
     assert_eq!(bpmse(&a, &a, &w, ColourMode::Rgb).expect("bpmse"), 0.0);
     let map = heatmap(&a, &a, &w, ColourMode::Rgb).expect("heatmap");
     assert!(map.data.iter().all(|&v| v == 0.0));
+}
+
+#[test]
+fn heatmap_walk_gives_the_same_band_errors_and_the_mono_bands_are_the_luminance_ones() {
+    let (a, b) = (noise_image(75, 41, 4), noise_image(75, 41, 5));
+    let w = csf_weights(DEFAULT_PPD, DEFAULT_F0);
+    for mode in [ColourMode::Rgb, ColourMode::Mono] {
+        let (map, bands) = heatmap_and_band_errors(&a, &b, &w, mode).expect("heatmap");
+        assert_eq!(bands, band_errors(&a, &b, mode).expect("bands"), "{mode:?}");
+        assert_eq!(map, heatmap(&a, &b, &w, mode).expect("heatmap"), "{mode:?}");
+    }
+    // Mono from the channels' bands equals the direct definition on the luminance images.
+    let luminance = |image: &Image| {
+        let pixels = image
+            .pixels
+            .iter()
+            .map(|&p| [strata::image_io::luminance(p); 3])
+            .collect();
+        Image::new(image.width, image.height, pixels)
+    };
+    let mono = bpmse(&a, &b, &w, ColourMode::Mono).expect("mono");
+    // Three equal channels: the RGB Euclidean norm is √3 times the luminance band's.
+    let direct = direct_bpmse(&luminance(&a), &luminance(&b), &w) / 3.0f64.sqrt();
+    let rel = (mono - direct).abs() / direct;
+    assert!(
+        rel < 1e-6,
+        "mono {mono} vs direct {direct}: relative {rel:e}"
+    );
 }
 
 #[test]

@@ -218,9 +218,8 @@ pub fn band_errors_rgb_and_mono(a: &Image, b: &Image) -> Result<(BandErrors, Ban
             }
         },
     );
-    let n = a.pixels.len() as f64;
-    let frmse = |sums: [f64; BANDS]| BandErrors(sums.map(|s| (s / n).sqrt()));
-    Ok((frmse(rgb), frmse(mono)))
+    let n = a.pixels.len();
+    Ok((frmse(rgb, n), frmse(mono, n)))
 }
 
 /// FRMSE_k of A against B for all six bands.
@@ -240,10 +239,21 @@ pub fn bpmse(a: &Image, b: &Image, weights: &[f64; BANDS], mode: ColourMode) -> 
 /// Per-pixel weighted band error Σ_k W_k |BP_k(A − B)(p)| (Euclidean over channels): where
 /// in the image the BPMSE comes from. Its mean is not BPMSE (RMS is taken per band there).
 pub fn heatmap(a: &Image, b: &Image, weights: &[f64; BANDS], mode: ColourMode) -> Result<Plane> {
+    Ok(heatmap_and_band_errors(a, b, weights, mode)?.0)
+}
+
+/// [`heatmap`] and [`band_errors`] in `mode` from one pyramid (the viewer shows both).
+pub fn heatmap_and_band_errors(
+    a: &Image,
+    b: &Image,
+    weights: &[f64; BANDS],
+    mode: ColourMode,
+) -> Result<(Plane, BandErrors)> {
     check_same_size(a, b)?;
     let (w, h) = (a.width as usize, a.height as usize);
     // Squared band magnitude per pixel, summed over channels, for each band.
     let mut squared = vec![vec![0.0f32; w * h]; BANDS];
+    let (mut rgb, mut mono) = ([0.0f64; BANDS], [0.0f64; BANDS]);
     for_each_band(
         a,
         b,
@@ -254,11 +264,13 @@ pub fn heatmap(a: &Image, b: &Image, weights: &[f64; BANDS], mode: ColourMode) -
                     ColourMode::Mono => band.mono(i) * band.mono(i),
                 })
                 .collect();
-            (first, squares)
+            (first, squares, band_sums(band))
         },
         |k, _, runs| {
-            for (first, squares) in runs {
+            for (first, squares, (channels, luminance)) in runs {
                 squared[k][first..first + squares.len()].copy_from_slice(&squares);
+                rgb[k] += channels[0] + channels[1] + channels[2];
+                mono[k] += luminance;
             }
         },
     );
@@ -270,5 +282,14 @@ pub fn heatmap(a: &Image, b: &Image, weights: &[f64; BANDS], mode: ColourMode) -
                 .sum()
         })
         .collect();
-    Ok(Plane::new(w, h, data))
+    let sums = match mode {
+        ColourMode::Rgb => rgb,
+        ColourMode::Mono => mono,
+    };
+    Ok((Plane::new(w, h, data), frmse(sums, a.pixels.len())))
+}
+
+/// FRMSE_k from the sums of squared band values over `n` pixels.
+fn frmse(sums: [f64; BANDS], n: usize) -> BandErrors {
+    BandErrors(sums.map(|s| (s / n as f64).sqrt()))
 }

@@ -328,14 +328,12 @@ pub fn measure(
     mode: ColourMode,
     last: bool,
 ) -> strata::Result<(Plane, Errors, Option<Vec<f32>>)> {
-    let heatmap = bpmse::heatmap(reference, image, weights, mode)?;
+    let (heatmap, bands) = bpmse::heatmap_and_band_errors(reference, image, weights, mode)?;
     let flip_map = last.then(|| flip::flip_map(reference, image)).transpose()?;
     let errors = Errors {
-        bpmse: bpmse::bpmse(reference, image, weights, mode)?,
+        bpmse: bands.weighted(weights),
         psnr: basic::psnr(reference, image)?,
-        flip: flip_map
-            .as_ref()
-            .map(|m| m.iter().map(|&v| v as f64).sum::<f64>() / m.len().max(1) as f64),
+        flip: flip_map.as_deref().map(flip::mean),
     };
     Ok((heatmap, errors, flip_map))
 }
