@@ -118,6 +118,9 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
                 Err(why) => println!("{name:<12} {:>14} {ms:>10.1}  ({why})", "n/a"),
             }
         }
+        if several {
+            println!("(work metrics share is timed with the first that needs it)");
+        }
         let list: Vec<String> = bands.0.iter().map(|e| format!("{e:.6}")).collect();
         println!("FRMSE per band (σ ½…16): {}", list.join(" "));
     }
