@@ -172,7 +172,7 @@ fn bench_metrics(repeat: u32) -> Result<()> {
         println!("{:<12} {best:>10.1} {value:>14.6}", metric.name());
     }
     // What a study or `compare --metric all` pays: every metric of the pair, shared work
-    // (band errors, MSE, luminance, full-size SSIM terms) done once.
+    // (band errors, MSE, 8-bit codes, luminance, full-size SSIM terms) done once.
     let mut best = f64::INFINITY;
     for _ in 0..repeat.max(1) {
         let start = std::time::Instant::now();

@@ -6,12 +6,10 @@ use super::bpmse::check_same_size;
 use crate::error::Result;
 use crate::image_io::{Image, linear_to_srgb, to_srgb8};
 
-/// Mean over pixels and channels of the squared difference of `value` of each channel.
-/// Blocks of pixels are summed in parallel, then the block sums in order: the same value
-/// on any number of threads.
-fn mean_squared_difference(a: &Image, b: &Image, value: impl Fn(f32) -> f64 + Sync) -> Result<f64> {
+/// Mean over pixels and channels of the squared difference. Blocks of pixels are summed in
+/// parallel, then the block sums in order: the same value on any number of threads.
+pub fn mse(a: &Image, b: &Image) -> Result<f64> {
     check_same_size(a, b)?;
-    let value = &value;
     let blocks: Vec<f64> = a
         .pixels
         .par_chunks(4096)
@@ -19,16 +17,11 @@ fn mean_squared_difference(a: &Image, b: &Image, value: impl Fn(f32) -> f64 + Sy
         .map(|(pa, pb)| {
             pa.iter()
                 .zip(pb)
-                .flat_map(|(p, q)| (0..3).map(move |c| (value(p[c]) - value(q[c])).powi(2)))
+                .flat_map(|(p, q)| (0..3).map(move |c| (f64::from(p[c]) - f64::from(q[c])).powi(2)))
                 .sum()
         })
         .collect();
     Ok(blocks.iter().sum::<f64>() / (a.pixels.len() * 3) as f64)
-}
-
-/// Mean over pixels and channels of the squared difference.
-pub fn mse(a: &Image, b: &Image) -> Result<f64> {
-    mean_squared_difference(a, b, f64::from)
 }
 
 pub fn rmse(a: &Image, b: &Image) -> Result<f64> {

@@ -130,16 +130,7 @@ fn convolve_line<'a, const L: usize, const G: usize>(
         if out.len() == block {
             let mut acc = [[0.0f32; L]; G];
             for (k, &wk) in kernel.iter().enumerate() {
-                let s = &tap(k)[x..x + block];
-                for (g, acc) in acc.iter_mut().enumerate() {
-                    // A fixed-size array: one vector multiply and add.
-                    let Some(s) = s[g * L..].first_chunk::<L>() else {
-                        unreachable!("a block holds G groups")
-                    };
-                    for i in 0..L {
-                        acc[i] += wk * s[i];
-                    }
-                }
+                add_tap(&mut acc, wk, &tap(k)[x..x + block]);
             }
             for (out, acc) in out.chunks_exact_mut(L).zip(&acc) {
                 out.copy_from_slice(acc);
@@ -154,6 +145,20 @@ fn convolve_line<'a, const L: usize, const G: usize>(
                 }
             }
             out.copy_from_slice(acc);
+        }
+    }
+}
+
+/// `acc += w · s` for one tap of a block of G groups of L outputs (`s` holds L·G values):
+/// one vector multiply and one add per group, each group a fixed-size array.
+#[inline(always)]
+fn add_tap<const L: usize, const G: usize>(acc: &mut [[f32; L]; G], w: f32, s: &[f32]) {
+    for (g, acc) in acc.iter_mut().enumerate() {
+        let Some(s) = s[g * L..].first_chunk::<L>() else {
+            unreachable!("a block holds G groups")
+        };
+        for i in 0..L {
+            acc[i] += w * s[i];
         }
     }
 }
@@ -183,16 +188,7 @@ fn row_pair_line<const L: usize>(
     let load = |x: usize| -> &[f32] { &padded[x..x + block] };
     for x in (0..full).step_by(block) {
         let (mut acc_big, mut acc_small) = ([[0.0f32; L]; G], [[0.0f32; L]; G]);
-        let tap = |acc: &mut [[f32; L]; G], w: f32, s: &[f32]| {
-            for (g, acc) in acc.iter_mut().enumerate() {
-                let Some(s) = s[g * L..].first_chunk::<L>() else {
-                    unreachable!("a block holds G groups")
-                };
-                for i in 0..L {
-                    acc[i] += w * s[i];
-                }
-            }
-        };
+        let tap = add_tap::<L, G>;
         // Taps only the big kernel has, then those of both, then the big one's again.
         for (j, &wj) in big.iter().enumerate().take(o) {
             tap(&mut acc_big, wj, load(x + j));

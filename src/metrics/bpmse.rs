@@ -54,23 +54,20 @@ pub fn check_same_size(a: &Image, b: &Image) -> Result<()> {
 
 /// The difference planes A − B of the three channels, in one pass over the images.
 fn difference_planes(a: &Image, b: &Image) -> [ScratchPlane; 3] {
-    let (w, h) = (a.width as usize, a.height as usize);
-    let mut planes = [0, 1, 2].map(|_| ScratchPlane::new(w, h));
-    let [d0, d1, d2] = &mut planes;
     const RUN: usize = 4096;
-    d0.data
-        .par_chunks_mut(RUN)
-        .zip(d1.data.par_chunks_mut(RUN))
-        .zip(d2.data.par_chunks_mut(RUN))
-        .zip(a.pixels.par_chunks(RUN).zip(b.pixels.par_chunks(RUN)))
-        .for_each(|(((d0, d1), d2), (a, b))| {
-            for (i, (p, q)) in a.iter().zip(b).enumerate() {
-                d0[i] = p[0] - q[0];
-                d1[i] = p[1] - q[1];
-                d2[i] = p[2] - q[2];
-            }
-        });
-    planes
+    let (w, h) = (a.width as usize, a.height as usize);
+    ScratchPlane::three(w, h, RUN, |run, [d0, d1, d2]| {
+        let range = run * RUN..run * RUN + d0.len();
+        for (i, (p, q)) in a.pixels[range.clone()]
+            .iter()
+            .zip(&b.pixels[range])
+            .enumerate()
+        {
+            d0[i] = p[0] - q[0];
+            d1[i] = p[1] - q[1];
+            d2[i] = p[2] - q[2];
+        }
+    })
 }
 
 /// Rows of the two low-passes around one band of the pyramid, for the three channels:

@@ -266,24 +266,17 @@ fn ycxcz_planes(width: usize, height: usize, codes: &[u8]) -> [ScratchPlane; 3] 
     let linear: Vec<f32> = (0..=255u8)
         .map(|c| srgb_to_linear(f32::from(c) / 255.0))
         .collect();
-    let mut planes = [0, 1, 2].map(|_| ScratchPlane::new(width, height));
-    let [p0, p1, p2] = &mut planes;
-    p0.data
-        .par_chunks_mut(width)
-        .zip(p1.data.par_chunks_mut(width))
-        .zip(p2.data.par_chunks_mut(width))
-        .zip(codes.par_chunks(3 * width))
-        .for_each(|(((r0, r1), r2), codes)| {
-            for (x, c) in codes.chunks_exact(3).enumerate() {
-                let rgb = [
-                    linear[c[0] as usize],
-                    linear[c[1] as usize],
-                    linear[c[2] as usize],
-                ];
-                [r0[x], r1[x], r2[x]] = xyz_to_ycxcz(linear_rgb_to_xyz(rgb));
-            }
-        });
-    planes
+    ScratchPlane::three(width, height, width, |row, [r0, r1, r2]| {
+        let codes = &codes[3 * width * row..3 * width * (row + 1)];
+        for (x, c) in codes.chunks_exact(3).enumerate() {
+            let rgb = [
+                linear[c[0] as usize],
+                linear[c[1] as usize],
+                linear[c[2] as usize],
+            ];
+            [r0[x], r1[x], r2[x]] = xyz_to_ycxcz(linear_rgb_to_xyz(rgb));
+        }
+    })
 }
 
 /// `plane` filtered with `horizontal` along rows (into `rows`), then `vertical` along
@@ -313,37 +306,29 @@ fn filtered_lab(
     separable(&planes[1], &filters.cx, &filters.cx, rows, cx);
     separable(&planes[2], &filters.cz1, &filters.cz1, rows, cz1);
     separable(&planes[2], &filters.cz2, &filters.cz2, rows, cz2);
-    let mut lab = [0, 1, 2].map(|_| ScratchPlane::new(w, h));
-    let [l, a, b] = &mut lab;
     // Row by row in three loops: the arithmetic before and after the cube roots runs on
     // whole rows, which the compiler vectorises, around the cube roots' powf calls.
-    l.data
-        .par_chunks_mut(w)
-        .zip(a.data.par_chunks_mut(w))
-        .zip(b.data.par_chunks_mut(w))
-        .enumerate()
-        .for_each(|(row, ((l, a), b))| {
-            let range = row * w..(row + 1) * w;
-            let (y, cx) = (&y.data[range.clone()], &cx.data[range.clone()]);
-            let (cz1, cz2) = (&cz1.data[range.clone()], &cz2.data[range]);
-            // Filtered YCxCz → clamped linear RGB → XYZ relative to the white point.
-            for i in 0..w {
-                let ycxcz = [y[i], cx[i], cz1[i] + cz2[i]];
-                let [red, green, blue] = xyz_to_linear_rgb(ycxcz_to_xyz(ycxcz));
-                let clamp = |v| min(max(v, 0.0), 1.0);
-                let xyz = linear_rgb_to_xyz([clamp(red), clamp(green), clamp(blue)]);
-                l[i] = xyz[0] * INV_ILLUMINANT[0];
-                a[i] = xyz[1] * INV_ILLUMINANT[1];
-                b[i] = xyz[2] * INV_ILLUMINANT[2];
-            }
-            for v in l.iter_mut().chain(a.iter_mut()).chain(b.iter_mut()) {
-                *v = cielab_f(*v);
-            }
-            for i in 0..w {
-                [l[i], a[i], b[i]] = hunt(cielab_of_f([l[i], a[i], b[i]]));
-            }
-        });
-    lab
+    ScratchPlane::three(w, h, w, |row, [l, a, b]| {
+        let range = row * w..(row + 1) * w;
+        let (y, cx) = (&y.data[range.clone()], &cx.data[range.clone()]);
+        let (cz1, cz2) = (&cz1.data[range.clone()], &cz2.data[range]);
+        // Filtered YCxCz → clamped linear RGB → XYZ relative to the white point.
+        for i in 0..w {
+            let ycxcz = [y[i], cx[i], cz1[i] + cz2[i]];
+            let [red, green, blue] = xyz_to_linear_rgb(ycxcz_to_xyz(ycxcz));
+            let clamp = |v| min(max(v, 0.0), 1.0);
+            let xyz = linear_rgb_to_xyz([clamp(red), clamp(green), clamp(blue)]);
+            l[i] = xyz[0] * INV_ILLUMINANT[0];
+            a[i] = xyz[1] * INV_ILLUMINANT[1];
+            b[i] = xyz[2] * INV_ILLUMINANT[2];
+        }
+        for v in l.iter_mut().chain(a.iter_mut()).chain(b.iter_mut()) {
+            *v = cielab_f(*v);
+        }
+        for i in 0..w {
+            [l[i], a[i], b[i]] = hunt(cielab_of_f([l[i], a[i], b[i]]));
+        }
+    })
 }
 
 /// Stage 2: the colour error of every pixel, in [0, 1].

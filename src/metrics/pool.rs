@@ -6,6 +6,8 @@
 use std::ops::{Deref, DerefMut};
 use std::sync::Mutex;
 
+use rayon::prelude::*;
+
 use super::blur::Plane;
 
 /// Free buffers; the pool keeps at most this many bytes and drops the rest.
@@ -39,7 +41,10 @@ pub fn zeroed(len: usize) -> Vec<f32> {
 pub fn recycle(buffer: Vec<f32>) {
     let bytes = buffer.capacity() * std::mem::size_of::<f32>();
     let mut free = FREE.lock().unwrap_or_else(|e| e.into_inner());
-    let held: usize = free.iter().map(|b| b.capacity() * 4).sum();
+    let held: usize = free
+        .iter()
+        .map(|b| b.capacity() * std::mem::size_of::<f32>())
+        .sum();
     if bytes > 0 && held + bytes <= MAX_BYTES {
         free.push(buffer);
     }
@@ -51,6 +56,25 @@ pub struct ScratchPlane(Plane);
 impl ScratchPlane {
     pub fn new(width: usize, height: usize) -> Self {
         Self(Plane::new(width, height, zeroed(width * height)))
+    }
+
+    /// Three planes filled in parallel, `chunk` values at a time: `fill(i, [a, b, c])`
+    /// writes chunk i of each (the last may be shorter).
+    pub fn three(
+        width: usize,
+        height: usize,
+        chunk: usize,
+        fill: impl Fn(usize, [&mut [f32]; 3]) + Sync,
+    ) -> [Self; 3] {
+        let mut planes = [0, 1, 2].map(|_| Self::new(width, height));
+        let [a, b, c] = &mut planes;
+        a.data
+            .par_chunks_mut(chunk)
+            .zip(b.data.par_chunks_mut(chunk))
+            .zip(c.data.par_chunks_mut(chunk))
+            .enumerate()
+            .for_each(|(i, ((a, b), c))| fill(i, [a, b, c]));
+        planes
     }
 }
 
