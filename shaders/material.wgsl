@@ -9,13 +9,14 @@
 override MATERIAL_KINDS: u32 = 15u;
 override TEXTURE_FILTERS: u32 = 7u;
 
-fn has_kind(kind: u32) -> bool {
-    return (MATERIAL_KINDS & (1u << kind)) != 0u;
-}
-
-fn has_filter(mode: u32) -> bool {
-    return (TEXTURE_FILTERS & (1u << mode)) != 0u;
-}
+// Derived from the bit sets: overrides rather than functions, so that the host resolves them
+// and drops what they rule out (src/gpu/specialise.rs decides `if`s on constants only).
+override HAS_GRADIENT: bool = (MATERIAL_KINDS & (1u << MATERIAL_GRADIENT)) != 0u;
+override HAS_CHECKER: bool = (MATERIAL_KINDS & (1u << MATERIAL_CHECKER)) != 0u;
+override HAS_TEXTURE: bool = (MATERIAL_KINDS & (1u << MATERIAL_TEXTURE)) != 0u;
+override HAS_NEAREST: bool = (TEXTURE_FILTERS & (1u << FILTER_NEAREST)) != 0u;
+override HAS_BILINEAR: bool = (TEXTURE_FILTERS & (1u << FILTER_BILINEAR)) != 0u;
+override HAS_TRILINEAR: bool = (TEXTURE_FILTERS & (1u << FILTER_TRILINEAR)) != 0u;
 
 // Mip levels of every texture, and their linear RGBA texels row by row.
 @group(0) @binding(13) var<storage, read> texture_levels: array<TextureLevel>;
@@ -64,14 +65,14 @@ fn bilinear(level: TextureLevel, st: vec2<f32>, wrap: u32) -> vec4<f32> {
 // The texture at st with level of detail `lod` (log2 of the footprint in level-0 texels).
 fn sample_texture(tex: TextureRef, st: vec2<f32>, lod: f32) -> vec4<f32> {
     let level0 = texture_levels[tex.first_level];
-    if has_filter(FILTER_NEAREST) && tex.filter_mode == FILTER_NEAREST {
+    if HAS_NEAREST && tex.filter_mode == FILTER_NEAREST {
         let p = floor(st * vec2<f32>(f32(level0.width), f32(level0.height)));
         return texel_at(level0, i32(p.x), i32(p.y), tex.wrap);
     }
-    if has_filter(FILTER_BILINEAR) && tex.filter_mode == FILTER_BILINEAR {
+    if HAS_BILINEAR && tex.filter_mode == FILTER_BILINEAR {
         return bilinear(level0, st, tex.wrap);
     }
-    if !has_filter(FILTER_TRILINEAR) {
+    if !HAS_TRILINEAR {
         return vec4<f32>(0.0);
     }
     let l = clamp(lod, 0.0, f32(tex.levels - 1u));
@@ -140,15 +141,15 @@ fn surface(local: u32, b: vec2<f32>, ray: LensRay) -> vec4<f32> {
     let m = materials[triangles[local].material];
     let u = bary.x * uv0.x + bary.y * uv1.x + bary.z * uv2.x;
     let v = bary.x * uv0.y + bary.y * uv1.y + bary.z * uv2.y;
-    if TEXTURES && has_kind(MATERIAL_TEXTURE) && m.kind == MATERIAL_TEXTURE {
+    if TEXTURES && HAS_TEXTURE && m.kind == MATERIAL_TEXTURE {
         var lod = 0.0;
-        if has_filter(FILTER_TRILINEAR) && m.texture.filter_mode == FILTER_TRILINEAR {
+        if HAS_TRILINEAR && m.texture.filter_mode == FILTER_TRILINEAR {
             lod = texture_lod(local, m.texture, bary, ray);
         }
         let texel = sample_texture(m.texture, vec2<f32>(u, v) * m.texture.scale, lod);
         return vec4<f32>(m.a.xyz * texel.xyz, m.a.w * texel.w);
     }
-    if has_kind(MATERIAL_GRADIENT) && m.kind == MATERIAL_GRADIENT {
+    if HAS_GRADIENT && m.kind == MATERIAL_GRADIENT {
         var w = v;
         if m.axis == 0u {
             w = u;
@@ -157,7 +158,7 @@ fn surface(local: u32, b: vec2<f32>, ray: LensRay) -> vec4<f32> {
         return vec4<f32>(m.a.x + (m.b.x - m.a.x) * w, m.a.y + (m.b.y - m.a.y) * w,
                          m.a.z + (m.b.z - m.a.z) * w, m.a.w);
     }
-    if has_kind(MATERIAL_CHECKER) && m.kind == MATERIAL_CHECKER {
+    if HAS_CHECKER && m.kind == MATERIAL_CHECKER {
         let cells = f32(m.cells);
         let parity = (i32(floor(u * cells)) + i32(floor(v * cells))) & 1;
         if parity == 0 {
@@ -298,17 +299,17 @@ fn texture_coverage4(cov: Cover, b1: vec4<f32>, b2: vec4<f32>,
     let s = (b0 * uv0.x + b1 * uv1.x + b2 * uv2.x) * tex.scale.x;
     let t = (b0 * uv0.y + b1 * uv1.y + b2 * uv2.y) * tex.scale.y;
     let first = vec4<u32>(tex.first_level);
-    if has_filter(FILTER_NEAREST) && tex.filter_mode == FILTER_NEAREST {
+    if HAS_NEAREST && tex.filter_mode == FILTER_NEAREST {
         let l = cov.level0;
         let x = vec4<i32>(floor(s * f32(l.width)));
         let y = vec4<i32>(floor(t * f32(l.height)));
         return cov.opacity * texel_alpha4(vec4<u32>(l.offset), vec4<i32>(i32(l.width)),
                                           vec4<i32>(i32(l.height)), x, y, tex.wrap);
     }
-    if has_filter(FILTER_BILINEAR) && tex.filter_mode == FILTER_BILINEAR {
+    if HAS_BILINEAR && tex.filter_mode == FILTER_BILINEAR {
         return cov.opacity * bilinear_alpha4(first, s, t, tex.wrap);
     }
-    if !has_filter(FILTER_TRILINEAR) {
+    if !HAS_TRILINEAR {
         return vec4<f32>(cov.opacity);
     }
     // c_i = (p_j − o) × (p_k − o); the lens origin has z = 0.

@@ -307,10 +307,10 @@ fn outside4(r: Rays4, slabs: array<vec4<f32>, 4>, coc: vec2<f32>) -> vec4<bool> 
 }
 
 fn vertex4(a: vec4<f32>, b: vec4<f32>, t: vec4<f32>, moving: bool) -> P4 {
-    if !MOTION || !moving {
-        return P4(vec4<f32>(a.x), vec4<f32>(a.y), vec4<f32>(a.z));
+    if MOTION && moving {
+        return P4(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.z + t * (b.z - a.z));
     }
-    return P4(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.z + t * (b.z - a.z));
+    return P4(vec4<f32>(a.x), vec4<f32>(a.y), vec4<f32>(a.z));
 }
 
 fn pick(a: vec4<f32>, b: vec4<f32>, c: vec4<f32>, k: vec4<u32>) -> vec4<f32> {

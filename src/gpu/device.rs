@@ -74,6 +74,25 @@ impl Device {
             })
     }
 
+    /// The compute pipeline of `entry` in a module without overrides, with an explicit layout.
+    pub fn pipeline_with_layout(
+        &self,
+        module: &wgpu::ShaderModule,
+        entry: &str,
+        layout: &wgpu::PipelineLayout,
+    ) -> wgpu::ComputePipeline {
+        self.ctx
+            .device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(&format!("strata.{entry}")),
+                layout: Some(layout),
+                module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+    }
+
     /// A storage buffer holding `items`, checked against the binding limit.
     pub fn storage<T: bytemuck::Pod>(
         &self,

@@ -141,7 +141,7 @@ impl GpuRenderer {
             variant = variant.unspecialised();
         }
         let start = Instant::now();
-        let pipelines = self.raster.get(&self.device, variant);
+        let pipelines = self.raster.get(&self.device, variant)?;
         spent.timings.compile_ms = seconds_ms(start);
         let device = &self.device;
         let work = device.validated(|| {

@@ -18,6 +18,7 @@ pub mod plan;
 mod raster;
 mod resolve;
 pub mod shaders;
+mod specialise;
 
 pub use context::{ADAPTER_ENV, GpuContext, adapter_names};
 pub use frame::GpuFrame;
@@ -83,7 +84,7 @@ impl GpuRenderer {
             env_switch(SAMPLE_BOUNDS_ENV).unwrap_or(ctx.info.device_type != wgpu::DeviceType::Cpu);
         let device = Device { ctx, limits };
         let (pipelines, raster) =
-            device.validated(|| Ok((Pipelines::new(&device), RasterCache::new(&device))))?;
+            device.validated(|| Ok((Pipelines::new(&device), RasterCache::new()?)))?;
         Ok(Self {
             device,
             pipelines,
@@ -184,9 +185,10 @@ impl GpuRenderer {
             wgpu::BufferUsages::COPY_SRC,
         )?;
         let constants = [("HASH_SAMPLER", source.shader_kind() as f64)];
-        let pipeline = self
-            .device
-            .pipeline(self.raster.module(), "dump_samples", &constants);
+        let pipeline = self.device.validated(|| {
+            self.raster
+                .pipeline(&self.device, "dump_samples", &constants)
+        })?;
         let bg = self.device.bind_group(
             &layout::bindings::DUMP_SAMPLES,
             &pipeline,

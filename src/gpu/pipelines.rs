@@ -11,6 +11,8 @@ const ALL_TEXTURE_FILTERS: u32 = 0b111;
 
 use super::device::Device;
 use super::shaders;
+use super::specialise::GenericModule;
+use crate::error::{Error, Result};
 
 /// The passes every frame runs the same way.
 pub struct Pipelines {
@@ -128,39 +130,126 @@ pub fn needs_axis_permutation(cam: &CameraParams, defocus: bool) -> bool {
     film + lens >= 0.999
 }
 
-/// Raster variants compiled on first use.
+/// Raster variants compiled on first use, each from a module specialised on the host
+/// (`specialise.rs`).
 pub struct RasterCache {
-    module: wgpu::ShaderModule,
+    generic: GenericModule,
+    /// Per entry point, the layout of every binding the unspecialised entry point uses:
+    /// specialisation drops bindings only dead code used, and the bind groups, built from the
+    /// binding tables, keep them.
+    layouts: HashMap<&'static str, wgpu::PipelineLayout>,
     variants: HashMap<RasterVariant, RasterPipelines>,
 }
 
 impl RasterCache {
-    pub fn new(device: &Device) -> Self {
-        Self {
-            module: device.shader_module("raster", shaders::RASTER),
+    pub fn new() -> Result<Self> {
+        let generic = GenericModule::parse("raster.wgsl", &shaders::stage_source(shaders::RASTER))
+            .map_err(|e| Error::Device(format!("internal error: {e}")))?;
+        Ok(Self {
+            generic,
+            layouts: HashMap::new(),
             variants: HashMap::new(),
+        })
+    }
+
+    /// The pipeline of raster.wgsl's `entry` with `constants`, specialised on the host.
+    pub fn pipeline(
+        &mut self,
+        device: &Device,
+        entry: &'static str,
+        constants: &[(&str, f64)],
+    ) -> Result<wgpu::ComputePipeline> {
+        let generic = &self.generic;
+        let layout = self
+            .layouts
+            .entry(entry)
+            .or_insert_with(|| entry_layout(device, generic, entry));
+        let module = generic
+            .specialise(entry, constants)
+            .map_err(|e| Error::Device(format!("internal error: raster.wgsl {e}")))?;
+        let module = device
+            .wgpu()
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(&format!("strata.{entry}")),
+                source: wgpu::ShaderSource::Naga(std::borrow::Cow::Owned(module)),
+            });
+        Ok(device.pipeline_with_layout(&module, entry, layout))
+    }
+
+    pub fn get(&mut self, device: &Device, variant: RasterVariant) -> Result<RasterPipelines> {
+        if let Some(pipelines) = self.variants.get(&variant) {
+            return Ok(pipelines.clone());
         }
+        let constants = variant.constants();
+        let cells = variant.cell_lanes > 0;
+        let raster = if cells { "raster_cells" } else { "raster" };
+        let pipelines = RasterPipelines {
+            raster: self.pipeline(device, raster, &constants)?,
+            shade: match variant.fused_shade {
+                true => None,
+                false => Some(self.pipeline(device, "shade_samples", &constants)?),
+            },
+            order: match cells {
+                true => Some(self.pipeline(device, "order_samples", &constants)?),
+                false => None,
+            },
+        };
+        self.variants.insert(variant, pipelines.clone());
+        Ok(pipelines)
     }
+}
 
-    pub fn module(&self) -> &wgpu::ShaderModule {
-        &self.module
+/// The pipeline layout of every binding `entry` uses in the generic module, with the access
+/// each variable declares (as wgpu derives it).
+fn entry_layout(device: &Device, generic: &GenericModule, entry: &str) -> wgpu::PipelineLayout {
+    let module = &generic.module;
+    let index = module
+        .entry_points
+        .iter()
+        .position(|e| e.name == entry)
+        .unwrap_or_else(|| panic!("raster.wgsl has no entry point {entry}"));
+    let uses = generic.info.get_entry_point(index);
+    let mut groups: Vec<Vec<wgpu::BindGroupLayoutEntry>> = Vec::new();
+    for (handle, var) in module.global_variables.iter() {
+        let Some(binding) = var.binding.as_ref().filter(|_| !uses[handle].is_empty()) else {
+            continue;
+        };
+        let ty = match var.space {
+            naga::AddressSpace::Uniform => wgpu::BufferBindingType::Uniform,
+            naga::AddressSpace::Storage { access } => wgpu::BufferBindingType::Storage {
+                read_only: !access.contains(naga::StorageAccess::STORE),
+            },
+            space => panic!("raster.wgsl binds {:?} in {space:?}", var.name),
+        };
+        let group = binding.group as usize;
+        if groups.len() <= group {
+            groups.resize_with(group + 1, Vec::new);
+        }
+        groups[group].push(wgpu::BindGroupLayoutEntry {
+            binding: binding.binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        });
     }
-
-    pub fn get(&mut self, device: &Device, variant: RasterVariant) -> RasterPipelines {
-        let module = &self.module;
-        self.variants
-            .entry(variant)
-            .or_insert_with(|| {
-                let constants = variant.constants();
-                let cells = variant.cell_lanes > 0;
-                let raster = if cells { "raster_cells" } else { "raster" };
-                RasterPipelines {
-                    raster: device.pipeline(module, raster, &constants),
-                    shade: (!variant.fused_shade)
-                        .then(|| device.pipeline(module, "shade_samples", &constants)),
-                    order: cells.then(|| device.pipeline(module, "order_samples", &constants)),
-                }
+    let wgpu = device.wgpu();
+    let layouts: Vec<wgpu::BindGroupLayout> = groups
+        .iter()
+        .map(|entries| {
+            wgpu.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some(&format!("strata.{entry}")),
+                entries,
             })
-            .clone()
-    }
+        })
+        .collect();
+    let refs: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().map(Some).collect();
+    wgpu.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(&format!("strata.{entry}")),
+        bind_group_layouts: &refs,
+        immediate_size: 0,
+    })
 }
