@@ -1,6 +1,6 @@
 // resolve: adds one chunk's per-pixel colour sums into the frame's running totals, which
 // stay on the device across chunks; the host reads them only for checkpoints, and reads the
-// finished image (`finish_image`) for snapshots and at the end. Colours accumulate as
+// image for snapshots (`finish_image`) and at the end (written by the last chunk's resolve). Colours accumulate as
 // compensated f32 pairs (Neumaier's variant of Kahan summation: sum + compensation carries
 // about twice f32's precision, so 16384 spp in many chunks keep ~1e-7 relative accuracy);
 // exact tests and hits accumulate into frame-wide 64-bit counters.
@@ -18,40 +18,68 @@
 // The image: the mean of each pixel's samples so far, RGB.
 @group(0) @binding(15) var<storage, read_write> image: array<f32>;
 
-var<workgroup> group_tests: atomic<u32>;
-var<workgroup> group_hits: atomic<u32>;
-
 // Adds `x` to the 64-bit counter at words (low, low + 1): a carry out of the low word's
 // atomic add shows as a sum below the old value.
 fn add_u64(low: u32, x: u32) {
+    if x == 0u {
+        return;
+    }
     let old = atomicAdd(&frame_counts[low], x);
     if old + x < old {
         atomicAdd(&frame_counts[low + 1u], 1u);
     }
 }
 
-@compute @workgroup_size(8, 8)
-fn resolve(@builtin(global_invocation_id) gid: vec3<u32>,
-           @builtin(local_invocation_index) lid: u32) {
-    let inside = gid.x < frame.width && gid.y < frame.height;
-    let pixel = gid.y * frame.width + gid.x;
-    if inside {
-        let old = total_sums[pixel];
-        let x = pixel_sums[pixel];
-        let sum = old + x;
-        // Whichever addend is larger lost no bits; the rounding error of the other is exact.
-        let big = abs(old) >= abs(x);
-        total_compensations[pixel] += select((x - sum) + old, (old - sum) + x, big);
-        total_sums[pixel] = sum;
-        // A tile's counts fit u32 (the host checks a chunk's tests per pixel).
-        atomicAdd(&group_tests, pixel_counts[pixel * 2u]);
-        atomicAdd(&group_hits, pixel_counts[pixel * 2u + 1u]);
+// Pixels one invocation resolves, down a column: its counts are summed in registers and
+// added to the frame's once, with no workgroup barrier (which llvmpipe pays for by switching
+// between the workgroup's SIMD rows).
+const RESOLVE_ROWS: u32 = 8u;
+
+// `work.fresh` = 1: the totals are still zero (the frame's first chunk), so they are written,
+// not read. `work.sample_count` > 0: the frame's last chunk, which also writes the image of
+// that many samples per pixel (what `finish_image` would), saving a pass over the totals.
+@compute @workgroup_size(64)
+fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
+    var tests = 0u;
+    var hits = 0u;
+    if gid.x < frame.width {
+        let n = f32(max(work.sample_count, 1u));
+        for (var row = 0u; row < RESOLVE_ROWS; row++) {
+            let y = gid.y * RESOLVE_ROWS + row;
+            if y >= frame.height {
+                break;
+            }
+            let pixel = y * frame.width + gid.x;
+            var old = vec4<f32>(0.0);
+            var compensation = vec4<f32>(0.0);
+            if work.fresh == 0u {
+                old = total_sums[pixel];
+                compensation = total_compensations[pixel];
+            }
+            let x = pixel_sums[pixel];
+            let sum = old + x;
+            // Whichever addend is larger lost no bits; the rounding error of the other is exact.
+            let big = abs(old) >= abs(x);
+            compensation += select((x - sum) + old, (old - sum) + x, big);
+            total_compensations[pixel] = compensation;
+            total_sums[pixel] = sum;
+            if work.sample_count > 0u {
+                write_mean(pixel, (sum + compensation) / n);
+            }
+            // An 8×8 tile's counts fit u32 (the host checks a chunk's tests per pixel), so do
+            // eight pixels'.
+            tests += pixel_counts[pixel * 2u];
+            hits += pixel_counts[pixel * 2u + 1u];
+        }
     }
-    workgroupBarrier();
-    if lid == 0u {
-        add_u64(0u, atomicLoad(&group_tests));
-        add_u64(2u, atomicLoad(&group_hits));
-    }
+    add_u64(0u, tests);
+    add_u64(2u, hits);
+}
+
+fn write_mean(pixel: u32, mean: vec4<f32>) {
+    image[pixel * 3u] = mean.x;
+    image[pixel * 3u + 1u] = mean.y;
+    image[pixel * 3u + 2u] = mean.z;
 }
 
 // The image after `work.sample_count` samples per pixel: (sum + compensation) / count, in
@@ -63,8 +91,5 @@ fn finish_image(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let pixel = gid.y * frame.width + gid.x;
     let n = f32(max(work.sample_count, 1u));
-    let mean = (total_sums[pixel] + total_compensations[pixel]) / n;
-    image[pixel * 3u] = mean.x;
-    image[pixel * 3u + 1u] = mean.y;
-    image[pixel * 3u + 2u] = mean.z;
+    write_mean(pixel, (total_sums[pixel] + total_compensations[pixel]) / n);
 }

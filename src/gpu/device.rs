@@ -52,13 +52,8 @@ impl Device {
             })
     }
 
-    /// The compute pipeline of `entry`, with WGSL `override` constants.
-    pub fn pipeline(
-        &self,
-        module: &wgpu::ShaderModule,
-        entry: &str,
-        constants: &[(&str, f64)],
-    ) -> wgpu::ComputePipeline {
+    /// The compute pipeline of `entry`, its layout derived from what it uses.
+    pub fn pipeline(&self, module: &wgpu::ShaderModule, entry: &str) -> wgpu::ComputePipeline {
         self.ctx
             .device
             .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -66,10 +61,7 @@ impl Device {
                 layout: None,
                 module,
                 entry_point: Some(entry),
-                compilation_options: wgpu::PipelineCompilationOptions {
-                    constants,
-                    ..Default::default()
-                },
+                compilation_options: Default::default(),
                 cache: None,
             })
     }

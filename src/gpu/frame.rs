@@ -327,7 +327,10 @@ impl GpuFrame<'_> {
             Device::record(&mut encoder, "strata.shade", &shade);
             let shaded = device.submit(encoder);
             let mut encoder = device.encoder("strata.resolve");
-            let resolve = [self.totals.add_chunk(&gpu.pipelines)];
+            let last = chunk + 1 == self.plan.chunks;
+            let finish_spp = last.then_some(self.uniform.spp);
+            let resolve_work = self.totals.next_chunk(device, &gpu.pipelines, finish_spp);
+            let resolve = [self.totals.add_chunk(&gpu.pipelines, &resolve_work)];
             Device::record(&mut encoder, "strata.resolve", &resolve);
             let resolved = device.submit(encoder);
             for (index, steps) in pending {

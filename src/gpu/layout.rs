@@ -184,6 +184,7 @@ pub mod bindings {
             (12, "total_sums"),
             (13, "total_compensations"),
             (14, "frame_counts"),
+            (15, "image"),
         ],
     };
     pub const FINISH_IMAGE: Bindings = Bindings {

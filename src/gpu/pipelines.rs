@@ -30,12 +30,12 @@ impl Pipelines {
         let bin = device.shader_module("bin", shaders::BIN);
         let resolve = device.shader_module("resolve", shaders::RESOLVE);
         Self {
-            setup: device.pipeline(&setup, "setup", &[]),
-            bin_count: device.pipeline(&bin, "bin_count", &[]),
-            bin_scan: device.pipeline(&bin, "bin_scan", &[]),
-            bin_scatter: device.pipeline(&bin, "bin_scatter", &[]),
-            resolve: device.pipeline(&resolve, "resolve", &[]),
-            finish_image: device.pipeline(&resolve, "finish_image", &[]),
+            setup: device.pipeline(&setup, "setup"),
+            bin_count: device.pipeline(&bin, "bin_count"),
+            bin_scan: device.pipeline(&bin, "bin_scan"),
+            bin_scatter: device.pipeline(&bin, "bin_scatter"),
+            resolve: device.pipeline(&resolve, "resolve"),
+            finish_image: device.pipeline(&resolve, "finish_image"),
         }
     }
 }

@@ -30,8 +30,18 @@ pub struct Totals {
     resources: wgpu::BindGroup,
     finish_resources: wgpu::BindGroup,
     pixels: u64,
+    /// Whether the totals are still zero (no chunk added, nothing resumed).
+    zero: bool,
+    /// The samples per pixel of the image in `image`, when the last resolve wrote it.
+    image_spp: Option<u32>,
+    /// Workgroups of `finish_image` (8 × 8 pixels) and of `resolve` (64 columns of
+    /// `RESOLVE_ROWS` pixels).
     workgroups: (u32, u32),
+    resolve_workgroups: (u32, u32),
 }
+
+/// Pixels one `resolve` invocation adds, down a column (resolve.wgsl `RESOLVE_ROWS`).
+const RESOLVE_ROWS: u32 = 8;
 
 fn count_words(tests: u64, hits: u64) -> [u32; 4] {
     [
@@ -81,6 +91,7 @@ impl Totals {
                 &sums,
                 &compensations,
                 &counts,
+                &image,
             ],
         );
         let finish_resources = device.bind_group(
@@ -97,17 +108,44 @@ impl Totals {
             resources,
             finish_resources,
             pixels,
+            zero: resumed.is_none(),
+            image_spp: None,
             workgroups: (size[0].div_ceil(tile), size[1].div_ceil(tile)),
+            resolve_workgroups: (size[0].div_ceil(64), size[1].div_ceil(RESOLVE_ROWS)),
         })
     }
 
-    /// The dispatch adding the chunk in `pixel_sums` and `pixel_counts` to the totals.
-    pub fn add_chunk<'a>(&'a self, pipelines: &'a Pipelines) -> Dispatch<'a> {
+    /// The pass parameters of the next chunk's resolve: whether the totals are still zero,
+    /// and on the last chunk (`finish_spp`, the frame's samples per pixel) that it also
+    /// writes the image. Call once per chunk, then record `add_chunk` with its group.
+    pub fn next_chunk(
+        &mut self,
+        device: &Device,
+        pipelines: &Pipelines,
+        finish_spp: Option<u32>,
+    ) -> wgpu::BindGroup {
+        let table = device.pass_table(&[PassParams {
+            sample_count: finish_spp.unwrap_or(0),
+            fresh: self.zero as u32,
+            ..PassParams::default()
+        }]);
+        self.zero = false;
+        self.image_spp = finish_spp;
+        device.pass_group(&pipelines.resolve, &table, 0)
+    }
+
+    /// The dispatch adding the chunk in `pixel_sums` and `pixel_counts` to the totals, with
+    /// the parameters `next_chunk` made.
+    pub fn add_chunk<'a>(
+        &'a self,
+        pipelines: &'a Pipelines,
+        work: &'a wgpu::BindGroup,
+    ) -> Dispatch<'a> {
         Dispatch {
             pipeline: &pipelines.resolve,
             resources: &self.resources,
-            work: None,
-            workgroups: (self.workgroups.0, self.workgroups.1, 1),
+            work: Some(work),
+            workgroups: (self.resolve_workgroups.0, self.resolve_workgroups.1, 1),
             indirect: None,
         }
     }
@@ -141,23 +179,26 @@ impl Totals {
         Ok((state, 2 * size + 16))
     }
 
-    /// The mean of each pixel's `spp_done` samples and the frame's counts.
+    /// The mean of each pixel's `spp_done` samples and the frame's counts (the last chunk's
+    /// resolve wrote that image already; otherwise `finish_image` writes it).
     pub fn image(&self, device: &Device, pipelines: &Pipelines, spp_done: u32) -> Result<Finished> {
-        let table = device.pass_table(&[PassParams {
-            sample_count: spp_done,
-            ..PassParams::default()
-        }]);
-        let work = device.pass_group(&pipelines.finish_image, &table, 0);
-        device.run(
-            "strata.finish_image",
-            &[Dispatch {
-                pipeline: &pipelines.finish_image,
-                resources: &self.finish_resources,
-                work: Some(&work),
-                workgroups: (self.workgroups.0, self.workgroups.1, 1),
-                indirect: None,
-            }],
-        )?;
+        if self.image_spp != Some(spp_done) {
+            let table = device.pass_table(&[PassParams {
+                sample_count: spp_done,
+                ..PassParams::default()
+            }]);
+            let work = device.pass_group(&pipelines.finish_image, &table, 0);
+            device.run(
+                "strata.finish_image",
+                &[Dispatch {
+                    pipeline: &pipelines.finish_image,
+                    resources: &self.finish_resources,
+                    work: Some(&work),
+                    workgroups: (self.workgroups.0, self.workgroups.1, 1),
+                    indirect: None,
+                }],
+            )?;
+        }
         let bytes = device.read_back(&self.image, self.pixels * 12)?;
         let (tests, hits) = self.counts(device)?;
         Ok(Finished {
