@@ -187,22 +187,34 @@ fn mul_q30(a: u32, b: u32) -> u32 {
     return hi * 4u + (mid >> 14u) + (((mid & 0x3fffu) + (lo >> 16u)) >> 14u);
 }
 
+// One step of the long division below: (floor(num / d), num % d) for d < 2^25 and a
+// quotient below 2^7. CPUs have no vector integer division (llvmpipe divides lane by lane),
+// so the quotient comes from an f32 division — within 1e-4 of the exact one even at Vulkan's
+// 2.5 ulp, so its floor is at most one off — and is then corrected exactly in integers
+// (q·d < 2^32 for q <= 2^7). src/sampling/disk.rs checks the same steps against u64 division.
+fn div_step_q7(num: u32, d: u32) -> vec2<u32> {
+    var q = u32(f32(num) / f32(d));
+    q -= select(0u, 1u, q * d > num);
+    var r = num - q * d;
+    let over = r >= d;
+    q += select(0u, 1u, over);
+    r -= select(0u, d, over);
+    return vec2<u32>(q, r);
+}
+
 // floor(n * 2^28 / d) for n <= d < 2^25: long division, 7 bits a step.
 fn ratio_q28(n: u32, d: u32) -> u32 {
-    var q = n / d;
-    var r = n % d;
-    r <<= 7u;
-    q = (q << 7u) | (r / d);
-    r %= d;
-    r <<= 7u;
-    q = (q << 7u) | (r / d);
-    r %= d;
-    r <<= 7u;
-    q = (q << 7u) | (r / d);
-    r %= d;
-    r <<= 7u;
-    q = (q << 7u) | (r / d);
-    return q;
+    // n <= d: the integer part is 1 only for n = d.
+    let q = select(0u, 1u, n >= d);
+    // Written out, not looped: llvmpipe's loop budget counts every iteration (plan.rs).
+    let s1 = div_step_q7((n - q * d) << 7u, d);
+    let s2 = div_step_q7(s1.y << 7u, d);
+    let s3 = div_step_q7(s2.y << 7u, d);
+    let s4 = div_step_q7(s3.y << 7u, d);
+    let q1 = (q << 7u) | s1.x;
+    let q2 = (q1 << 7u) | s2.x;
+    let q3 = (q2 << 7u) | s3.x;
+    return (q3 << 7u) | s4.x;
 }
 
 fn horner_q30(t2: u32, d: vec4<u32>, last: u32) -> u32 {
@@ -227,25 +239,23 @@ fn cos_sin(x_q28: u32) -> vec2<f32> {
 }
 
 // The map of (u, v) = (hu >> 8, hv >> 8) / 2^24, the top 24 bits of two hash values.
+// Branch-free (a CPU Vulkan runs both sides of a branch): the octant pair picks the operands
+// of one cos_sin and where its results go.
 fn concentric_disk_bits(hu: u32, hv: u32) -> vec2<f32> {
     let a = 2 * i32(hu >> 8u) - 16777216;
     let b = 2 * i32(hv >> 8u) - 16777216;
-    if a == 0 && b == 0 {
-        return vec2<f32>(0.0);
-    }
     let scale = 1.0 / 16777216.0;
     let ua = u32(abs(a));
     let ub = u32(abs(b));
     // The sign of the ratio b/a (or a/b), which the sine takes.
     let negative = (a < 0) != (b < 0);
-    if ua > ub {
-        let cs = cos_sin(ratio_q28(ub, ua));
-        let r = f32(a) * scale;
-        return vec2<f32>(r * cs.x, r * select(cs.y, -cs.y, negative));
-    }
-    let cs = cos_sin(ratio_q28(ua, ub));
-    let r = f32(b) * scale;
-    return vec2<f32>(r * select(cs.y, -cs.y, negative), r * cs.x);
+    let a_major = ua > ub;
+    let cs = cos_sin(ratio_q28(min(ua, ub), max(ua, ub)));
+    let r = f32(select(b, a, a_major)) * scale;
+    let sine = r * select(cs.y, -cs.y, negative);
+    let p = select(vec2<f32>(sine, r * cs.x), vec2<f32>(r * cs.x, sine), a_major);
+    // The centre (where the ratio is 0 / 0).
+    return select(p, vec2<f32>(0.0), (a | b) == 0);
 }
 
 // The `random` sampler: independent hash values per dimension; mirrored in src/sampling/mod.rs.

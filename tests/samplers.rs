@@ -347,3 +347,168 @@ fn every_sampler_gives_bit_identical_samples_on_gpu_and_cpu() {
         }
     }
 }
+
+/// The shader's disk map (`concentric_disk_bits` in common.wgsl, branch-free and with f32
+/// quotients corrected in integers) gives the CPU's lens points bit for bit where the
+/// sampler test above rarely lands: the centre, both axes, the diagonals |u − ½| = |v − ½|,
+/// the ends of the range, and 100 000 pseudo-random pairs.
+#[test]
+fn shader_disk_map_equals_the_cpu_one_on_edge_cases() {
+    use wgpu::util::DeviceExt;
+    let software = strata::gpu::adapter_names()
+        .into_iter()
+        .find(|n| n.contains("llvmpipe"))
+        .filter(|_| std::env::var_os(strata::gpu::ADAPTER_ENV).is_none());
+    let ctx = strata::gpu::GpuContext::new(software.as_deref()).expect("a Vulkan adapter");
+    let mut inputs: Vec<[u32; 2]> = Vec::new();
+    let centre = 1u32 << 23;
+    let edges = [
+        0,
+        1,
+        2,
+        centre - 1,
+        centre,
+        centre + 1,
+        (1 << 24) - 2,
+        (1 << 24) - 1,
+    ];
+    for &u in &edges {
+        for &v in &edges {
+            inputs.push([u, v]);
+        }
+    }
+    for k in [1u32, 2, 3, 1000, 1 << 20, centre - 1] {
+        for (u, v) in [
+            (centre + k, centre + k),
+            (centre + k, centre - k),
+            (centre - k, centre + k),
+        ] {
+            inputs.push([u, v]);
+        }
+    }
+    let mut inputs: Vec<[u32; 2]> = inputs
+        .iter()
+        .map(|&[u, v]| [u << 8, v << 8 | 0xab])
+        .collect();
+    // The ratio's f32 quotients alone, uncorrected, are wrong for some pairs: keep those
+    // (and as many others) among 2 M pseudo-random ones.
+    let uncorrected_is_wrong = |hu: u32, hv: u32| {
+        let axis = |h: u32| (2 * (h >> 8) as i32 - (1 << 24)).unsigned_abs();
+        let (n, d) = (axis(hu).min(axis(hv)), axis(hu).max(axis(hv)));
+        if d == 0 {
+            return false;
+        }
+        let exact = ((n as u64) << 28) / d as u64;
+        let (mut q, mut r) = ((n >= d) as u32, n % d);
+        for _ in 0..4 {
+            let num = r << 7;
+            let step = (num as f32 / d as f32) as u32;
+            q = (q << 7) | (step & 0x7f);
+            r = num.wrapping_sub(step.wrapping_mul(d));
+        }
+        q as u64 != exact
+    };
+    let (mut wrong, mut others) = (0, 0);
+    let mut x = 0x9e37_79b9_u32;
+    for _ in 0..2_000_000 {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        let pair = [x, x.rotate_left(13) ^ 0x5bd1_e995];
+        if uncorrected_is_wrong(pair[0], pair[1]) {
+            wrong += 1;
+            inputs.push(pair);
+        } else if others < 100_000 {
+            others += 1;
+            inputs.push(pair);
+        }
+    }
+    assert!(wrong > 10, "only {wrong} pairs need the correction");
+    let source = format!(
+        "{}\n{}",
+        strata::gpu::shaders::COMMON,
+        "@group(0) @binding(0) var<storage, read> inputs: array<vec2<u32>>;
+         @group(0) @binding(1) var<storage, read_write> outputs: array<vec2<f32>>;
+         @compute @workgroup_size(64)
+         fn main(@builtin(global_invocation_id) g: vec3<u32>) {
+             if g.x < arrayLength(&inputs) {
+                 outputs[g.x] = concentric_disk_bits(inputs[g.x].x, inputs[g.x].y);
+             }
+         }"
+    );
+    let device = &ctx.device;
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("disk map test"),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: None,
+        layout: None,
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let input = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(&inputs),
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let size = (inputs.len() * 8) as u64;
+    let output = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let staging = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: input.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: output.as_entire_binding(),
+            },
+        ],
+    });
+    let mut encoder = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &group, &[]);
+        pass.dispatch_workgroups((inputs.len() as u32).div_ceil(64), 1, 1);
+    }
+    encoder.copy_buffer_to_buffer(&output, 0, &staging, 0, size);
+    ctx.queue.submit([encoder.finish()]);
+    staging
+        .slice(..)
+        .map_async(wgpu::MapMode::Read, |r| r.expect("map"));
+    device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .expect("GPU wait");
+    let view = staging.slice(..).get_mapped_range().expect("mapped");
+    let outputs: Vec<[f32; 2]> = bytemuck::pod_collect_to_vec(&view);
+    let differ: Vec<_> = inputs
+        .iter()
+        .zip(&outputs)
+        .filter(|&(&[hu, hv], out)| {
+            strata::sampling::concentric_disk_bits(hu, hv).map(f32::to_bits)
+                != out.map(f32::to_bits)
+        })
+        .take(5)
+        .collect();
+    assert!(
+        differ.is_empty(),
+        "GPU and CPU lens points differ: {differ:?}"
+    );
+}

@@ -85,6 +85,78 @@ pub fn concentric_disk_bits(hu: u32, hv: u32) -> [f32; 2] {
 mod tests {
     use super::*;
 
+    /// The shader's long-division step (`div_step_q7` in shaders/common.wgsl): an f32
+    /// quotient, here `ulps` off the correctly rounded one, corrected in integers.
+    fn shader_div_step(num: u32, d: u32, ulps: i64) -> (u32, u32) {
+        let f = num as f32 / d as f32;
+        let f = f32::from_bits((f.to_bits() as i64 + ulps).max(0) as u32);
+        let mut q = f as u32;
+        // The shader's u32 products wrap; the argument says they never need to.
+        if q.checked_mul(d).expect("q·d fits u32") > num {
+            q -= 1;
+        }
+        let mut r = num - q * d;
+        if r >= d {
+            q += 1;
+            r -= d;
+        }
+        (q, r)
+    }
+
+    fn shader_ratio_q28(n: u32, d: u32, ulps: i64) -> u32 {
+        let q = (n >= d) as u32;
+        let (mut q, mut r) = (q, n - q * d);
+        for _ in 0..4 {
+            let (step, rest) = shader_div_step(r << 7, d, ulps);
+            (q, r) = ((q << 7) | step, rest);
+        }
+        q
+    }
+
+    /// The shader's ratio (f32 quotients corrected in integers, since CPU Vulkan divides
+    /// integers lane by lane) equals the exact u64 quotient, also when the f32 division is up
+    /// to 3 ulps off (Vulkan allows 2.5): at the ends of the range, near every kind of
+    /// remainder boundary, and on 200 000 pseudo-random pairs.
+    #[test]
+    fn shader_ratio_steps_equal_the_exact_quotient() {
+        let mut pairs = Vec::new();
+        for d in [
+            1u32,
+            2,
+            3,
+            7,
+            127,
+            128,
+            129,
+            255,
+            65_537,
+            1 << 24,
+            (1 << 25) - 1,
+        ] {
+            for n in [0, 1, d / 3, d / 2, d.saturating_sub(1), d] {
+                pairs.push((n.min(d), d));
+            }
+        }
+        let mut x = 0x2545_f491_u32;
+        for _ in 0..200_000 {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            let d = 1 + (x >> 7) % ((1 << 25) - 1);
+            let n = x.rotate_left(11) % (d + 1);
+            pairs.push((n, d));
+        }
+        for (n, d) in pairs {
+            for ulps in -3..=3 {
+                assert_eq!(
+                    shader_ratio_q28(n, d, ulps),
+                    ratio_q28(n, d),
+                    "n {n}, d {d}, f32 quotient {ulps} ulps off"
+                );
+            }
+        }
+    }
+
     #[test]
     fn fixed_point_map_is_the_concentric_map_to_f32_precision() {
         let mut worst = 0.0f64;
