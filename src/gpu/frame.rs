@@ -83,7 +83,7 @@ impl GpuRenderer {
         let device = &self.device;
         let start = Instant::now();
         let mut uniform = layout::frame_uniform(frame, source, settings.spp, &plan);
-        let shared = device.validated(|| {
+        let mut shared = device.validated(|| {
             SharedBuffers::new(device, frame, source, &plan, &uniform, settings.record_ids)
         })?;
         spent.timings.upload_ms = seconds_ms(start);
@@ -139,6 +139,9 @@ impl GpuRenderer {
         };
         if settings.force_effects {
             variant = variant.unspecialised();
+        }
+        if !variant.fused_shade {
+            device.validated(|| shared.allocate_hit_state(device, &plan))?;
         }
         let start = Instant::now();
         let pipelines = self.raster.get(&self.device, variant)?;

@@ -21,7 +21,8 @@ pub struct SharedBuffers {
     pub texture_levels: wgpu::Buffer,
     pub texels: wgpu::Buffer,
     pub samples: wgpu::Buffer,
-    /// Nearest hit per chunk sample: (depth, id), and barycentrics.
+    /// Nearest hit per chunk sample: (depth, id), and barycentrics. One placeholder sample
+    /// until `allocate_hit_state`: a raster that shades itself never touches them.
     pub hit_depth_ids: wgpu::Buffer,
     pub hit_barycentrics: wgpu::Buffer,
     /// Per pixel: the chunk's colour sum, and its exact tests and hits.
@@ -44,11 +45,7 @@ impl SharedBuffers {
         use wgpu::util::DeviceExt;
         let pixels = plan.pixels;
         let read = wgpu::BufferUsages::COPY_SRC;
-        let hit_state = |label: &str| {
-            let samples = pixels * plan.chunk_spp as u64;
-            let none = wgpu::BufferUsages::empty();
-            device.zeroed(label, samples, "samples", HIT_STATE_BYTES, none)
-        };
+        let hit_state = |label: &str| hit_state_buffer(device, label, 1);
         let id_words = if record_ids {
             pixels * uniform.spp as u64
         } else {
@@ -99,6 +96,23 @@ impl SharedBuffers {
             sample_ids: device.zeroed("recorded sample ids", id_words, "samples", 4, read)?,
             id_words,
         })
+    }
+}
+
+fn hit_state_buffer(device: &Device, label: &str, samples: u64) -> Result<wgpu::Buffer> {
+    let none = wgpu::BufferUsages::empty();
+    device.zeroed(label, samples, "samples", HIT_STATE_BYTES, none)
+}
+
+impl SharedBuffers {
+    /// The per-sample hit state of a chunk, for rasters that do not shade themselves:
+    /// allocated only then, since wgpu zero-fills a buffer before its first use (200 MB, a
+    /// fifth of a 16-spp 1024×768 billboard frame, for state a fused raster never touches).
+    pub fn allocate_hit_state(&mut self, device: &Device, plan: &FramePlan) -> Result<()> {
+        let samples = plan.pixels * plan.chunk_spp as u64;
+        self.hit_depth_ids = hit_state_buffer(device, "per-sample hit state", samples)?;
+        self.hit_barycentrics = hit_state_buffer(device, "per-sample hit barycentrics", samples)?;
+        Ok(())
     }
 }
 
