@@ -5,7 +5,7 @@
 //! Why: naga's SPIR-V writer emits both sides of an `if` whose condition is a constant, and
 //! lavapipe (Mesa 22.3) translates and optimises the dead side before it folds it, so a
 //! static in-focus variant paid for the motion, defocus, texture and transparency code it
-//! never runs (measured: that code was a third of its pipeline creation). The images do not
+//! never runs (measured: four fifths of its pipeline creation, 373–425 ms → 67–80 ms). The images do not
 //! change — the same operations run on the same values — which the specialised-vs-
 //! `--force-effects` and GPU-vs-oracle tests check.
 
@@ -53,7 +53,7 @@ impl GenericModule {
             entry_points,
             ..
         } = &mut module;
-        let decided = |expressions: &naga::Arena<Expression>, c| match expressions[c] {
+        let decided = |expressions: &Arena<Expression>, c| match expressions[c] {
             Expression::Constant(c) => constant_bool(&global_expressions[constants[c].init]),
             ref e => constant_bool(e),
         };
