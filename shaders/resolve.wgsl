@@ -1,7 +1,7 @@
 // resolve: adds one chunk's per-pixel colour sums into the frame's running totals, which
 // stay on the device across chunks; the host reads them only for checkpoints, and reads the
-// image for snapshots (`finish_image`) and at the end (written by the last chunk's resolve). Colours accumulate as
-// compensated f32 pairs (Neumaier's variant of Kahan summation: sum + compensation carries
+// image for snapshots (`finish_image`) and at the end (written by the last chunk's resolve).
+// Colours accumulate as compensated f32 pairs (Neumaier's variant of Kahan summation: sum + compensation carries
 // about twice f32's precision, so 16384 spp in many chunks keep ~1e-7 relative accuracy);
 // exact tests and hits accumulate into frame-wide 64-bit counters.
 

@@ -52,32 +52,19 @@ impl Device {
             })
     }
 
-    /// The compute pipeline of `entry`, its layout derived from what it uses.
-    pub fn pipeline(&self, module: &wgpu::ShaderModule, entry: &str) -> wgpu::ComputePipeline {
-        self.ctx
-            .device
-            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(&format!("strata.{entry}")),
-                layout: None,
-                module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-    }
-
-    /// The compute pipeline of `entry` in a module without overrides, with an explicit layout.
-    pub fn pipeline_with_layout(
+    /// The compute pipeline of `entry`: with `layout`, or with the one wgpu derives from what
+    /// the entry point uses.
+    pub fn pipeline(
         &self,
         module: &wgpu::ShaderModule,
         entry: &str,
-        layout: &wgpu::PipelineLayout,
+        layout: Option<&wgpu::PipelineLayout>,
     ) -> wgpu::ComputePipeline {
         self.ctx
             .device
             .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(&format!("strata.{entry}")),
-                layout: Some(layout),
+                layout,
                 module,
                 entry_point: Some(entry),
                 compilation_options: Default::default(),

@@ -421,5 +421,10 @@ mod tests {
         }
         let batch = crate::gpu::plan::RASTER_BATCH;
         assert!(shaders::RASTER.contains(&format!("const BATCH: u32 = {batch}u;")));
+        use crate::gpu::resolve::{RESOLVE_COLUMNS, RESOLVE_ROWS};
+        assert!(shaders::RESOLVE.contains(&format!("const RESOLVE_ROWS: u32 = {RESOLVE_ROWS}u;")));
+        assert!(
+            shaders::RESOLVE.contains(&format!("@workgroup_size({RESOLVE_COLUMNS})\nfn resolve("))
+        );
     }
 }

@@ -30,12 +30,12 @@ impl Pipelines {
         let bin = device.shader_module("bin", shaders::BIN);
         let resolve = device.shader_module("resolve", shaders::RESOLVE);
         Self {
-            setup: device.pipeline(&setup, "setup"),
-            bin_count: device.pipeline(&bin, "bin_count"),
-            bin_scan: device.pipeline(&bin, "bin_scan"),
-            bin_scatter: device.pipeline(&bin, "bin_scatter"),
-            resolve: device.pipeline(&resolve, "resolve"),
-            finish_image: device.pipeline(&resolve, "finish_image"),
+            setup: device.pipeline(&setup, "setup", None),
+            bin_count: device.pipeline(&bin, "bin_count", None),
+            bin_scan: device.pipeline(&bin, "bin_scan", None),
+            bin_scatter: device.pipeline(&bin, "bin_scatter", None),
+            resolve: device.pipeline(&resolve, "resolve", None),
+            finish_image: device.pipeline(&resolve, "finish_image", None),
         }
     }
 }
@@ -173,7 +173,7 @@ impl RasterCache {
                 label: Some(&format!("strata.{entry}")),
                 source: wgpu::ShaderSource::Naga(std::borrow::Cow::Owned(module)),
             });
-        Ok(device.pipeline_with_layout(&module, entry, layout))
+        Ok(device.pipeline(&module, entry, Some(layout)))
     }
 
     pub fn get(&mut self, device: &Device, variant: RasterVariant) -> Result<RasterPipelines> {

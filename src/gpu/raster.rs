@@ -45,7 +45,7 @@ impl SharedBuffers {
         use wgpu::util::DeviceExt;
         let pixels = plan.pixels;
         let read = wgpu::BufferUsages::COPY_SRC;
-        let hit_state = |label: &str| hit_state_buffer(device, label, 1);
+        let (hit_depth_ids, hit_barycentrics) = hit_state_buffers(device, 1)?;
         let id_words = if record_ids {
             pixels * uniform.spp as u64
         } else {
@@ -83,8 +83,8 @@ impl SharedBuffers {
                 source.table_samples(),
                 Zeroable::zeroed(),
             )?,
-            hit_depth_ids: hit_state("per-sample hit state")?,
-            hit_barycentrics: hit_state("per-sample hit barycentrics")?,
+            hit_depth_ids,
+            hit_barycentrics,
             pixel_sums: device.zeroed("pixel sums", pixels, "pixels", 16, read)?,
             pixel_counts: device.zeroed(
                 "pixel counts",
@@ -97,23 +97,27 @@ impl SharedBuffers {
             id_words,
         })
     }
-}
 
-fn hit_state_buffer(device: &Device, label: &str, samples: u64) -> Result<wgpu::Buffer> {
-    let none = wgpu::BufferUsages::empty();
-    device.zeroed(label, samples, "samples", HIT_STATE_BYTES, none)
-}
-
-impl SharedBuffers {
     /// The per-sample hit state of a chunk, for rasters that do not shade themselves:
     /// allocated only then, since wgpu zero-fills a buffer before its first use (200 MB, a
     /// fifth of a 16-spp 1024×768 billboard frame, for state a fused raster never touches).
     pub fn allocate_hit_state(&mut self, device: &Device, plan: &FramePlan) -> Result<()> {
-        let samples = plan.pixels * plan.chunk_spp as u64;
-        self.hit_depth_ids = hit_state_buffer(device, "per-sample hit state", samples)?;
-        self.hit_barycentrics = hit_state_buffer(device, "per-sample hit barycentrics", samples)?;
+        (self.hit_depth_ids, self.hit_barycentrics) =
+            hit_state_buffers(device, plan.pixels * plan.chunk_spp as u64)?;
         Ok(())
     }
+}
+
+/// The two hit-state buffers (depth and id, barycentrics) for `samples` chunk samples.
+fn hit_state_buffers(device: &Device, samples: u64) -> Result<(wgpu::Buffer, wgpu::Buffer)> {
+    let buffer = |label| {
+        let none = wgpu::BufferUsages::empty();
+        device.zeroed(label, samples, "samples", HIT_STATE_BYTES, none)
+    };
+    Ok((
+        buffer("per-sample hit state")?,
+        buffer("per-sample hit barycentrics")?,
+    ))
 }
 
 /// The bind groups of one chunk's dispatches, built once per render: (batch, pass) for each

@@ -34,14 +34,16 @@ pub struct Totals {
     zero: bool,
     /// The samples per pixel of the image in `image`, when the last resolve wrote it.
     image_spp: Option<u32>,
-    /// Workgroups of `finish_image` (8 × 8 pixels) and of `resolve` (64 columns of
-    /// `RESOLVE_ROWS` pixels).
+    /// Workgroups of `finish_image` (8 × 8 pixels) and of `resolve` (`RESOLVE_COLUMNS`
+    /// columns of `RESOLVE_ROWS` pixels).
     workgroups: (u32, u32),
     resolve_workgroups: (u32, u32),
 }
 
-/// Pixels one `resolve` invocation adds, down a column (resolve.wgsl `RESOLVE_ROWS`).
-const RESOLVE_ROWS: u32 = 8;
+/// Pixels one `resolve` invocation adds, down a column, and invocations (columns) per
+/// workgroup (resolve.wgsl `RESOLVE_ROWS`, `@workgroup_size`).
+pub(super) const RESOLVE_ROWS: u32 = 8;
+pub(super) const RESOLVE_COLUMNS: u32 = 64;
 
 fn count_words(tests: u64, hits: u64) -> [u32; 4] {
     [
@@ -111,7 +113,10 @@ impl Totals {
             zero: resumed.is_none(),
             image_spp: None,
             workgroups: (size[0].div_ceil(tile), size[1].div_ceil(tile)),
-            resolve_workgroups: (size[0].div_ceil(64), size[1].div_ceil(RESOLVE_ROWS)),
+            resolve_workgroups: (
+                size[0].div_ceil(RESOLVE_COLUMNS),
+                size[1].div_ceil(RESOLVE_ROWS),
+            ),
         })
     }
 
