@@ -38,12 +38,16 @@ const RESOLVE_ROWS: u32 = 8u;
 // `work.fresh` = 1: the totals are still zero (the frame's first chunk), so they are written,
 // not read. `work.sample_count` > 0: the frame's last chunk, which also writes the image of
 // that many samples per pixel (what `finish_image` would), saving a pass over the totals.
+// Both: the frame's only chunk, whose image is all the totals would ever give, so they are
+// not written (the host binds placeholders: 25 MB at 1024×768 not cleared, paged in and
+// written).
 @compute @workgroup_size(64)
 fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
     var tests = 0u;
     var hits = 0u;
     if gid.x < frame.width {
         let n = f32(max(work.sample_count, 1u));
+        let keep_totals = work.fresh == 0u || work.sample_count == 0u;
         for (var row = 0u; row < RESOLVE_ROWS; row++) {
             let y = gid.y * RESOLVE_ROWS + row;
             if y >= frame.height {
@@ -61,8 +65,10 @@ fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
             // Whichever addend is larger lost no bits; the rounding error of the other is exact.
             let big = abs(old) >= abs(x);
             compensation += select((x - sum) + old, (old - sum) + x, big);
-            total_compensations[pixel] = compensation;
-            total_sums[pixel] = sum;
+            if keep_totals {
+                total_compensations[pixel] = compensation;
+                total_sums[pixel] = sum;
+            }
             if work.sample_count > 0u {
                 write_mean(pixel, (sum + compensation) / n);
             }

@@ -69,6 +69,32 @@ fn snapshots_are_the_renders_of_the_samples_so_far() {
     });
 }
 
+/// Before its first chunk a frame's snapshot is black with no samples, whether the frame keeps
+/// running totals (several chunks) or writes its one chunk's image directly; afterwards the
+/// one-chunk frame gives the render's image.
+#[test]
+fn snapshots_before_the_first_chunk_are_black() {
+    let scene = scene("03-billboard-defocus");
+    let s = settings(SamplerKind::Random, 8, [24, 16]);
+    for (cap, chunks) in [(None, 1), (Some(4), 2)] {
+        with_chunks(cap, |gpu| {
+            let mut frame = gpu.begin(&scene, &s, &NoProgress).expect("begin");
+            assert_eq!(frame.status().chunks, chunks);
+            let empty = frame.snapshot().expect("snapshot");
+            assert_eq!(empty.stats.spp, 0, "{chunks} chunks");
+            assert!(
+                empty.pixels.iter().all(|p| *p == [0.0; 3]),
+                "{chunks} chunks"
+            );
+            let image = frame.finish(&NoProgress).expect("finish");
+            assert!(
+                image.pixels.iter().any(|p| *p != [0.0; 3]),
+                "{chunks} chunks"
+            );
+        });
+    }
+}
+
 /// The CPU backend streams the same way; chunking changes only the order of its f64 sums.
 #[test]
 fn cpu_frames_refine_to_the_one_piece_image() {

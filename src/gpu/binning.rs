@@ -225,9 +225,11 @@ fn bin(
     );
     device.submit(encoder);
     // Only the total, the longest tile and the estimate come back.
-    let lengths = device.read_back_range(&tile_offsets, lists * 4, 12)?;
-    spent.readback_bytes += lengths.len() as u64;
-    let [entries, longest_list, estimate]: [u32; 3] = bytemuck::pod_read_unaligned(&lengths);
+    let lengths: Vec<u32> = device.read_back_range(&tile_offsets, lists * 4, 12)?;
+    spent.readback_bytes += 12;
+    let [entries, longest_list, estimate] = lengths[..] else {
+        unreachable!("12 bytes are three words")
+    };
     let entries = entries as u64;
     timings.setup_ms += seconds_ms(start);
 

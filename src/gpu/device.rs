@@ -251,19 +251,20 @@ impl Device {
         self.wait(Some(index))
     }
 
-    /// Copies the first `size` bytes of `buffer` into host memory, after all queued work.
-    pub fn read_back(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+    /// The first `size` bytes of `buffer` as values of `T`, after all queued work.
+    pub fn read_back<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<T>> {
         self.read_back_range(buffer, 0, size)
     }
 
-    /// Copies `size` bytes of `buffer` from `offset` into host memory (a separate MAP_READ
-    /// buffer, since storage buffers cannot be mapped), after all queued work.
-    pub fn read_back_range(
+    /// `size` bytes of `buffer` from `offset` as values of `T` (copied through a separate
+    /// MAP_READ buffer, since storage buffers cannot be mapped), after all queued work. The
+    /// values are collected straight from the mapping: one copy of what can be megabytes.
+    pub fn read_back_range<T: bytemuck::Pod>(
         &self,
         buffer: &wgpu::Buffer,
         offset: u64,
         size: u64,
-    ) -> Result<Vec<u8>> {
+    ) -> Result<Vec<T>> {
         let staging = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("strata.readback"),
             size,
@@ -282,11 +283,12 @@ impl Device {
         rx.recv()
             .map_err(|e| Error::Device(format!("readback lost: {e}")))?
             .map_err(|e| Error::Device(format!("readback failed: {e}")))?;
-        let bytes = slice
+        let view = slice
             .get_mapped_range()
-            .map_err(|e| Error::Device(format!("readback mapping failed: {e}")))?
-            .to_vec();
+            .map_err(|e| Error::Device(format!("readback mapping failed: {e}")))?;
+        let values = bytemuck::pod_collect_to_vec::<u8, T>(&view[..]);
+        drop(view);
         staging.unmap();
-        Ok(bytes)
+        Ok(values)
     }
 }

@@ -178,8 +178,16 @@ impl GpuRenderer {
             Some(Loaded::Nothing) | None => None,
         };
         let size = [frame.camera.width, frame.camera.height];
-        let totals = device
-            .validated(|| Totals::new(device, &self.pipelines, &shared, size, resumed.as_ref()))?;
+        let totals = device.validated(|| {
+            Totals::new(
+                device,
+                &self.pipelines,
+                &shared,
+                size,
+                plan.chunks,
+                resumed.as_ref(),
+            )
+        })?;
         let resumed_chunks = resumed.map_or(0, |a| a.chunks_done);
         base_stats.tile_list_entries = entries;
         base_stats.time_cells = cells.time;
@@ -358,9 +366,13 @@ impl GpuFrame<'_> {
         Ok(())
     }
 
-    /// Writes the checkpoint now (no-op without one, or before the first chunk).
+    /// Writes the checkpoint now (no-op without one, before the first chunk, or when every
+    /// chunk is done: nothing is left to resume).
     pub fn save_checkpoint(&mut self) -> Result<bool> {
-        if self.checkpoint.is_none() || self.chunks_done == 0 {
+        if self.checkpoint.is_none()
+            || self.chunks_done == 0
+            || self.chunks_done == self.plan.chunks
+        {
             return Ok(false);
         }
         let start = Instant::now();
@@ -386,12 +398,12 @@ impl GpuFrame<'_> {
         let sample_ids = if self.record_ids {
             let start = Instant::now();
             let words = self.shared.id_words;
-            let bytes = self
+            let ids: Vec<u32> = self
                 .device()
                 .read_back(&self.shared.sample_ids, words * 4)?;
-            self.spent.readback_bytes += bytes.len() as u64;
+            self.spent.readback_bytes += words * 4;
             self.spent.timings.readback_ms += seconds_ms(start);
-            Some(bytemuck::pod_collect_to_vec(&bytes))
+            Some(ids)
         } else {
             None
         };

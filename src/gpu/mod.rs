@@ -204,9 +204,7 @@ impl GpuRenderer {
                 indirect: None,
             }],
         )?;
-        let bytes = self
-            .device
-            .read_back(&out, out_count * size_of::<Sample>() as u64)?;
-        Ok(bytemuck::cast_slice(&bytes).to_vec())
+        self.device
+            .read_back(&out, out_count * size_of::<Sample>() as u64)
     }
 }

@@ -55,22 +55,26 @@ fn count_words(tests: u64, hits: u64) -> [u32; 4] {
 }
 
 impl Totals {
-    /// Totals for `size` pixels, starting from `resumed` (a checkpoint) or zero.
+    /// Totals for `size` pixels over `chunks` chunks, starting from `resumed` (a checkpoint)
+    /// or zero. A fresh frame of one chunk keeps no totals: its resolve writes the image
+    /// straight from the chunk's sums (resolve.wgsl), and placeholders stand in for them.
     pub fn new(
         device: &Device,
         pipelines: &Pipelines,
         shared: &SharedBuffers,
         size: [u32; 2],
+        chunks: u32,
         resumed: Option<&Accumulation>,
     ) -> Result<Self> {
         let pixels = size[0] as u64 * size[1] as u64;
+        let kept = if chunks > 1 { pixels } else { 1 };
         let read = wgpu::BufferUsages::COPY_SRC;
         let buffer = |label: &str, part: fn(&PixelTotal) -> [f32; 4]| match resumed {
             Some(state) => {
                 let words: Vec<[f32; 4]> = state.totals.iter().map(part).collect();
                 device.storage(label, "pixels", &words, [0.0; 4])
             }
-            None => device.zeroed(label, pixels, "pixels", 16, read),
+            None => device.zeroed(label, kept, "pixels", 16, read),
         };
         let sums = buffer("pixel totals", |t| t.sum)?;
         let compensations = buffer("pixel total compensations", |t| t.compensation)?;
@@ -156,7 +160,7 @@ impl Totals {
     }
 
     fn counts(&self, device: &Device) -> Result<(u64, u64)> {
-        let words: [u32; 4] = bytemuck::pod_read_unaligned(&device.read_back(&self.counts, 16)?);
+        let words: Vec<u32> = device.read_back(&self.counts, 16)?;
         let u64_of = |lo: u32, hi: u32| lo as u64 | (hi as u64) << 32;
         Ok((u64_of(words[0], words[1]), u64_of(words[2], words[3])))
     }
@@ -165,9 +169,7 @@ impl Totals {
     /// the bytes read back.
     pub fn download(&self, device: &Device, chunks_done: u32) -> Result<(Accumulation, u64)> {
         let size = self.pixels * 16;
-        let read = |b: &wgpu::Buffer| -> Result<Vec<[f32; 4]>> {
-            Ok(bytemuck::pod_collect_to_vec(&device.read_back(b, size)?))
-        };
+        let read = |b: &wgpu::Buffer| -> Result<Vec<[f32; 4]>> { device.read_back(b, size) };
         let (sums, compensations) = (read(&self.sums)?, read(&self.compensations)?);
         let (tests, hits) = self.counts(device)?;
         let totals = sums
@@ -187,6 +189,15 @@ impl Totals {
     /// The mean of each pixel's `spp_done` samples and the frame's counts (the last chunk's
     /// resolve wrote that image already; otherwise `finish_image` writes it).
     pub fn image(&self, device: &Device, pipelines: &Pipelines, spp_done: u32) -> Result<Finished> {
+        if spp_done == 0 {
+            // Nothing rendered (and a one-chunk frame has no totals to finish).
+            return Ok(Finished {
+                image: vec![[0.0; 3]; self.pixels as usize],
+                tests: 0,
+                hits: 0,
+                bytes: 0,
+            });
+        }
         if self.image_spp != Some(spp_done) {
             let table = device.pass_table(&[PassParams {
                 sample_count: spp_done,
@@ -204,13 +215,13 @@ impl Totals {
                 }],
             )?;
         }
-        let bytes = device.read_back(&self.image, self.pixels * 12)?;
+        let image = device.read_back(&self.image, self.pixels * 12)?;
         let (tests, hits) = self.counts(device)?;
         Ok(Finished {
-            image: bytemuck::pod_collect_to_vec(&bytes),
+            image,
             tests,
             hits,
-            bytes: bytes.len() as u64 + 16,
+            bytes: self.pixels * 12 + 16,
         })
     }
 }
