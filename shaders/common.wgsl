@@ -170,10 +170,9 @@ fn unit_float(h: u32) -> f32 {
 
 // Concentric square-to-disk map (Shirley & Chiu), study §3.8, in integer arithmetic so
 // that every device gives the CPU's lens points bit for bit (sin, cos and division may
-// differ in their last bits between devices; integer ops and one f32 product of exactly
-// representable values do not). Mirrored in src/sampling/disk.rs.
-const QUARTER_PI_Q30: u32 = 843314857u;
-const ONE_Q30: u32 = 1073741824u;
+// differ in their last bits between devices; integer ops, f32 estimates corrected exactly,
+// and one f32 product of exactly representable values do not). Mirrored in
+// src/sampling/disk.rs.
 
 // floor(a * b / 2^30) for a, b <= 2^30, from 16-bit limbs (WGSL has no 64-bit integers).
 fn mul_q30(a: u32, b: u32) -> u32 {
@@ -187,70 +186,61 @@ fn mul_q30(a: u32, b: u32) -> u32 {
     return hi * 4u + (mid >> 14u) + (((mid & 0x3fffu) + (lo >> 16u)) >> 14u);
 }
 
-// One step of the long division below: (floor(num / d), num % d) for d < 2^25 and a
-// quotient below 2^7. CPUs have no vector integer division (llvmpipe divides lane by lane),
-// so the quotient comes from an f32 division — within 1e-4 of the exact one even at Vulkan's
-// 2.5 ulp, so its floor is at most one off — and is then corrected exactly in integers
-// (q·d < 2^32 for q <= 2^7). src/sampling/disk.rs checks the same steps against u64 division.
-fn div_step_q7(num: u32, d: u32) -> vec2<u32> {
-    var q = u32(f32(num) / f32(d));
-    q -= select(0u, 1u, q * d > num);
-    var r = num - q * d;
-    let over = r >= d;
-    q += select(0u, 1u, over);
-    r -= select(0u, d, over);
-    return vec2<u32>(q, r);
+// floor(n * 2^24 / d) for n <= d <= 2^23. CPUs have no vector integer division (llvmpipe
+// divides lane by lane), so the quotient comes from an f32 reciprocal: with Vulkan's 2.5 ulp
+// it is within 6 of the floor, so the remainder n·2^24 − q·d is below 2^26 in magnitude and
+// exact in wrapping u32 arithmetic read as i32; one f32 step takes it to within one of the
+// floor and one exact step each way finishes. src/sampling/disk.rs checks these steps with
+// the reciprocal 3 ulps off. (The centre, d = 0, is the caller's.)
+fn ratio_q24(n: u32, d: u32) -> u32 {
+    let inv = 1.0 / f32(max(d, 1u));
+    var q = u32(f32(n) * inv * 16777216.0);
+    var r = bitcast<i32>((n << 24u) - q * d);
+    let c = i32(floor(f32(r) * inv));
+    q = bitcast<u32>(bitcast<i32>(q) + c);
+    r -= c * i32(d);
+    let low = r < 0;
+    q -= select(0u, 1u, low);
+    r += select(0, i32(d), low);
+    q += select(0u, 1u, r >= i32(d));
+    return q;
 }
 
-// floor(n * 2^28 / d) for n <= d < 2^25: long division, 7 bits a step.
-fn ratio_q28(n: u32, d: u32) -> u32 {
-    // n <= d: the integer part is 1 only for n = d.
-    let q = select(0u, 1u, n >= d);
-    // Written out, not looped: llvmpipe's loop budget counts every iteration (plan.rs).
-    let s1 = div_step_q7((n - q * d) << 7u, d);
-    let s2 = div_step_q7(s1.y << 7u, d);
-    let s3 = div_step_q7(s2.y << 7u, d);
-    let s4 = div_step_q7(s3.y << 7u, d);
-    let q1 = (q << 7u) | s1.x;
-    let q2 = (q1 << 7u) | s2.x;
-    let q3 = (q2 << 7u) | s3.x;
-    return (q3 << 7u) | s4.x;
-}
-
-fn horner_q30(t2: u32, d: vec4<u32>, last: u32) -> u32 {
-    var y = ONE_Q30 - mul_q30(t2 / d.x, ONE_Q30);
-    y = ONE_Q30 - mul_q30(t2 / d.y, y);
-    y = ONE_Q30 - mul_q30(t2 / d.z, y);
-    y = ONE_Q30 - mul_q30(t2 / d.w, y);
-    return ONE_Q30 - mul_q30(t2 / last, y);
+// Minimax polynomials in s = x² (src/sampling/disk.rs COS_Q30, SIN_Q30): every bracket is
+// positive, so unsigned 2.30 fixed point holds each step.
+fn horner_q30(s: u32, c: vec4<u32>) -> u32 {
+    var y = c.z - mul_q30(s, c.w);
+    y = c.y - mul_q30(s, y);
+    return c.x - mul_q30(s, y);
 }
 
 fn q30_to_f32(v: u32) -> f32 {
     return f32((v + 32u) >> 6u) * (1.0 / 16777216.0);
 }
 
-// cos and sin of pi/4 * x for x = x_q28 / 2^28 in [0, 1], rounded to 24 bits.
-fn cos_sin(x_q28: u32) -> vec2<f32> {
-    let theta = mul_q30(QUARTER_PI_Q30, x_q28 << 2u);
-    let t2 = mul_q30(theta, theta);
-    let c = horner_q30(t2, vec4<u32>(90u, 56u, 30u, 12u), 2u);
-    let s = mul_q30(theta, horner_q30(t2, vec4<u32>(110u, 72u, 42u, 20u), 6u));
-    return vec2<f32>(q30_to_f32(c), q30_to_f32(s));
+// cos and sin of pi/4 * x for x = x_q24 / 2^24 in [0, 1], rounded to 24 bits.
+fn cos_sin(x_q24: u32) -> vec2<f32> {
+    let x = x_q24 << 6u;
+    let s = mul_q30(x, x);
+    let c = horner_q30(s, vec4<u32>(1073741794u, 331168021u, 17018717u, 342395u));
+    let sine = mul_q30(x, horner_q30(s, vec4<u32>(843314854u, 86699750u, 2673625u, 38606u)));
+    return vec2<f32>(q30_to_f32(c), q30_to_f32(sine));
 }
 
 // The map of (u, v) = (hu >> 8, hv >> 8) / 2^24, the top 24 bits of two hash values.
 // Branch-free (a CPU Vulkan runs both sides of a branch): the octant pair picks the operands
 // of one cos_sin and where its results go.
 fn concentric_disk_bits(hu: u32, hv: u32) -> vec2<f32> {
-    let a = 2 * i32(hu >> 8u) - 16777216;
-    let b = 2 * i32(hv >> 8u) - 16777216;
-    let scale = 1.0 / 16777216.0;
+    // 2u − 1 and 2v − 1 in units of 2^-23.
+    let a = i32(hu >> 8u) - 8388608;
+    let b = i32(hv >> 8u) - 8388608;
+    let scale = 1.0 / 8388608.0;
     let ua = u32(abs(a));
     let ub = u32(abs(b));
     // The sign of the ratio b/a (or a/b), which the sine takes.
     let negative = (a < 0) != (b < 0);
     let a_major = ua > ub;
-    let cs = cos_sin(ratio_q28(min(ua, ub), max(ua, ub)));
+    let cs = cos_sin(ratio_q24(min(ua, ub), max(ua, ub)));
     let r = f32(select(b, a, a_major)) * scale;
     let sine = r * select(cs.y, -cs.y, negative);
     let p = select(vec2<f32>(sine, r * cs.x), vec2<f32>(r * cs.x, sine), a_major);

@@ -348,10 +348,10 @@ fn every_sampler_gives_bit_identical_samples_on_gpu_and_cpu() {
     }
 }
 
-/// The shader's disk map (`concentric_disk_bits` in common.wgsl, branch-free and with f32
-/// quotients corrected in integers) gives the CPU's lens points bit for bit where the
+/// The shader's disk map (`concentric_disk_bits` in common.wgsl, branch-free and with an f32
+/// quotient corrected in integers) gives the CPU's lens points bit for bit where the
 /// sampler test above rarely lands: the centre, both axes, the diagonals |u − ½| = |v − ½|,
-/// the ends of the range, and 100 000 pseudo-random pairs.
+/// the ends of the range, 100 000 pairs whose uncorrected quotient is wrong and 100 000 others.
 #[test]
 fn shader_disk_map_equals_the_cpu_one_on_edge_cases() {
     use wgpu::util::DeviceExt;
@@ -390,23 +390,17 @@ fn shader_disk_map_equals_the_cpu_one_on_edge_cases() {
         .iter()
         .map(|&[u, v]| [u << 8, v << 8 | 0xab])
         .collect();
-    // The ratio's f32 quotients alone, uncorrected, are wrong for some pairs: keep those
-    // (and as many others) among 2 M pseudo-random ones.
+    // The ratio's f32 quotient alone, uncorrected, is wrong for many pairs: keep 100 000 of
+    // those and as many others among 2 M pseudo-random ones.
     let uncorrected_is_wrong = |hu: u32, hv: u32| {
-        let axis = |h: u32| (2 * (h >> 8) as i32 - (1 << 24)).unsigned_abs();
+        let axis = |h: u32| ((h >> 8) as i32 - (1 << 23)).unsigned_abs();
         let (n, d) = (axis(hu).min(axis(hv)), axis(hu).max(axis(hv)));
         if d == 0 {
             return false;
         }
-        let exact = ((n as u64) << 28) / d as u64;
-        let (mut q, mut r) = ((n >= d) as u32, n % d);
-        for _ in 0..4 {
-            let num = r << 7;
-            let step = (num as f32 / d as f32) as u32;
-            q = (q << 7) | (step & 0x7f);
-            r = num.wrapping_sub(step.wrapping_mul(d));
-        }
-        q as u64 != exact
+        let exact = ((n as u64) << 24) / d as u64;
+        let estimate = (n as f32 * (1.0 / d as f32) * 16_777_216.0) as u64;
+        estimate != exact
     };
     let (mut wrong, mut others) = (0, 0);
     let mut x = 0x9e37_79b9_u32;
@@ -416,8 +410,10 @@ fn shader_disk_map_equals_the_cpu_one_on_edge_cases() {
         x ^= x << 5;
         let pair = [x, x.rotate_left(13) ^ 0x5bd1_e995];
         if uncorrected_is_wrong(pair[0], pair[1]) {
-            wrong += 1;
-            inputs.push(pair);
+            if wrong < 100_000 {
+                wrong += 1;
+                inputs.push(pair);
+            }
         } else if others < 100_000 {
             others += 1;
             inputs.push(pair);
