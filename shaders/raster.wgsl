@@ -35,6 +35,12 @@ override FUSED_SHADE: bool = false;
 // and some material reads a texture (material.wgsl).
 override TRANSPARENCY: bool = true;
 override TEXTURES: bool = true;
+// The raster runs only on tiles some triangle reaches, listed by `order_tiles`, and
+// `fill_empty_tiles` writes the background sums of the others: on a billboard most tiles are
+// empty, and software Vulkan pays for every invocation, whatever it does. For fused rasters
+// (the one list slice and sample batch of every pixel make the sums final) without recorded
+// ids.
+override COMPACT_TILES: bool = false;
 // Groups of four samples a batch holds, 1 … 4 (from the chunk's samples per pixel): the
 // groups a chunk cannot fill are compiled out, so 4 spp costs a quarter of 16.
 override GROUPS: u32 = 4u;
@@ -63,6 +69,11 @@ const BATCH: u32 = 16u;
 // Per pixel: exact tests and hits of the chunk.
 @group(0) @binding(9) var<storage, read_write> pixel_counts: array<atomic<u32>>;
 @group(0) @binding(10) var<storage, read_write> sample_ids: array<u32>;
+// Compact rasters: the busy tile count, then the busy tiles and the empty ones, each in tile
+// order (`order_tiles`), and the indirect workgroup counts of the raster and of
+// `fill_empty_tiles`.
+@group(0) @binding(18) var<storage, read_write> tile_order: array<u32>;
+@group(0) @binding(19) var<storage, read_write> tile_groups: array<u32, 6>;
 @group(1) @binding(0) var<uniform> work: Pass;
 
 struct SampleRay {
@@ -167,13 +178,14 @@ struct PixelSlot {
     table_base: u32,
 }
 
-fn pixel_slot(wg: vec3<u32>, lid: vec3<u32>) -> PixelSlot {
+// The pixel of invocation `lid` in tile (x, y) = `tile`.
+fn pixel_slot(tile: vec2<u32>, lid: vec3<u32>) -> PixelSlot {
     var slot: PixelSlot;
-    slot.px = wg.x * TILE_SIZE + lid.x;
-    slot.py = wg.y * TILE_SIZE + lid.y;
+    slot.px = tile.x * TILE_SIZE + lid.x;
+    slot.py = tile.y * TILE_SIZE + lid.y;
     slot.valid = slot.px < frame.width && slot.py < frame.height;
     slot.pixel = slot.py * frame.width + slot.px;
-    slot.tile = wg.y * frame.tiles_x + wg.x;
+    slot.tile = tile.y * frame.tiles_x + tile.x;
     let n = frame.table_tile;
     slot.table_base = ((slot.py % n) * n + slot.px % n) * frame.spp;
     return slot;
@@ -583,7 +595,11 @@ fn count_tests(pixel: u32, counts: vec2<u32>) {
 
 @compute @workgroup_size(8, 8)
 fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
-    let slot = pixel_slot(wg, lid);
+    var tile = wg.xy;
+    if COMPACT_TILES {
+        tile = tile_xy(tile_order[1u + wg.x]);
+    }
+    let slot = pixel_slot(tile, lid);
     let first = wg.z * BATCH;
     if !slot.valid || first >= frame.chunk_spp {
         return;
@@ -634,6 +650,78 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     count_tests(slot.pixel, counts);
 }
 
+fn tile_xy(tile: u32) -> vec2<u32> {
+    return vec2<u32>(tile % frame.tiles_x, tile / frame.tiles_x);
+}
+
+fn tile_is_busy(tile: u32) -> bool {
+    return tile_offsets[tile + 1u] > tile_offsets[tile];
+}
+
+const ORDER_THREADS: u32 = 256u;
+var<workgroup> busy_scan: array<u32, ORDER_THREADS>;
+
+// Compact rasters, once per frame after binning (one workgroup): the tiles whose list is not
+// empty, then the others, each in tile order, and the workgroup counts that dispatch the
+// raster over the first and `fill_empty_tiles` over the second. Each invocation takes a run
+// of at most 256 tiles (the host enables this for up to 65 535 tiles, a dispatch's limit).
+@compute @workgroup_size(256)
+fn order_tiles(@builtin(local_invocation_index) lid: u32) {
+    let tiles = frame.tiles_x * frame.tiles_y;
+    let per = (tiles + ORDER_THREADS - 1u) / ORDER_THREADS;
+    let begin = min(lid * per, tiles);
+    let end = min(begin + per, tiles);
+    var busy = 0u;
+    for (var t = begin; t < end; t++) {
+        busy += select(0u, 1u, tile_is_busy(t));
+    }
+    busy_scan[lid] = busy;
+    workgroupBarrier();
+    // Hillis–Steele inclusive scan of the runs' busy counts.
+    for (var offset = 1u; offset < ORDER_THREADS; offset <<= 1u) {
+        var add = 0u;
+        if lid >= offset {
+            add = busy_scan[lid - offset];
+        }
+        workgroupBarrier();
+        busy_scan[lid] += add;
+        workgroupBarrier();
+    }
+    let total = busy_scan[ORDER_THREADS - 1u];
+    // This run's first busy slot, and its first empty one (after every busy tile).
+    var b = busy_scan[lid] - busy;
+    var e = total + begin - b;
+    for (var t = begin; t < end; t++) {
+        if tile_is_busy(t) {
+            tile_order[1u + b] = t;
+            b++;
+        } else {
+            tile_order[1u + e] = t;
+            e++;
+        }
+    }
+    if lid == 0u {
+        tile_order[0] = total;
+        tile_groups = array<u32, 6>(total, 1u, 1u, tiles - total, 1u, 1u);
+    }
+}
+
+// Compact rasters: each pixel of a tile no triangle reaches sums the chunk's samples of the
+// background one by one, as `shade_best` adds them, so its bits are those of the raster.
+@compute @workgroup_size(8, 8)
+fn fill_empty_tiles(@builtin(workgroup_id) wg: vec3<u32>,
+                    @builtin(local_invocation_id) lid: vec3<u32>) {
+    let slot = pixel_slot(tile_xy(tile_order[1u + tile_order[0] + wg.x]), lid);
+    if !slot.valid {
+        return;
+    }
+    var sum = vec3<f32>(0.0);
+    for (var k = 0u; k < frame.chunk_spp; k++) {
+        sum += frame.background.xyz;
+    }
+    pixel_sums[slot.pixel] = vec4<f32>(sum, 0.0);
+}
+
 // Time cells: frames with motion and many small triangles. The pixel batches above test
 // every sample of a pixel against the tile's whole list, which over the shutter holds every
 // triangle that sweeps the tile. Here `order_samples` sorts each tile's chunk samples by
@@ -677,7 +765,7 @@ fn tile_order_base(tile: u32) -> u32 {
 @compute @workgroup_size(8, 8)
 fn order_samples(@builtin(workgroup_id) wg: vec3<u32>,
                  @builtin(local_invocation_id) lid: vec3<u32>) {
-    let slot = pixel_slot(wg, lid);
+    let slot = pixel_slot(wg.xy, lid);
     let lp = lid.y * TILE_SIZE + lid.x;
     let cells = frame.time_cells;
     let spp = frame.chunk_spp;
@@ -742,7 +830,7 @@ struct CellRay {
 fn cell_ray(wg: vec3<u32>, entry: u32) -> CellRay {
     let lp = entry >> 8u;
     let k = entry & 0xffu;
-    let slot = pixel_slot(wg, vec3<u32>(lp % TILE_SIZE, lp / TILE_SIZE, 0u));
+    let slot = pixel_slot(wg.xy, vec3<u32>(lp % TILE_SIZE, lp / TILE_SIZE, 0u));
     let index = frame.sample_offset + k;
     var out: CellRay;
     out.ray = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base, index));
@@ -814,7 +902,7 @@ fn raster_cells(@builtin(workgroup_id) wg: vec3<u32>,
 @compute @workgroup_size(8, 8)
 fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
                  @builtin(local_invocation_id) lid: vec3<u32>) {
-    let slot = pixel_slot(wg, lid);
+    let slot = pixel_slot(wg.xy, lid);
     if !slot.valid {
         return;
     }
@@ -856,7 +944,7 @@ fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
 @compute @workgroup_size(8, 8)
 fn dump_samples(@builtin(workgroup_id) wg: vec3<u32>,
                 @builtin(local_invocation_id) lid: vec3<u32>) {
-    let slot = pixel_slot(wg, lid);
+    let slot = pixel_slot(wg.xy, lid);
     if !slot.valid {
         return;
     }

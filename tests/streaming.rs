@@ -211,6 +211,8 @@ fn forcing_every_effect_gives_the_same_image() {
             },
             false,
         );
-        assert_eq!(bits(&specialised), bits(&forced), "{name}");
+        let (a, b) = (bits(&specialised), bits(&forced));
+        let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+        assert_eq!(differ, 0, "{name}: {differ} of {} values differ", a.len());
     }
 }

@@ -21,8 +21,9 @@ pub struct Dispatch<'a> {
     pub resources: &'a wgpu::BindGroup,
     pub work: Option<&'a wgpu::BindGroup>,
     pub workgroups: (u32, u32, u32),
-    /// Workgroup counts a pass wrote on the device (three u32), instead of `workgroups`.
-    pub indirect: Option<&'a wgpu::Buffer>,
+    /// Workgroup counts a pass wrote on the device (three u32 at this byte offset), instead
+    /// of `workgroups`.
+    pub indirect: Option<(&'a wgpu::Buffer, u64)>,
 }
 
 impl Device {
@@ -207,7 +208,7 @@ impl Device {
                 pass.set_bind_group(1, work, &[]);
             }
             match d.indirect {
-                Some(counts) => pass.dispatch_workgroups_indirect(counts, 0),
+                Some((counts, offset)) => pass.dispatch_workgroups_indirect(counts, offset),
                 None => {
                     let (x, y, z) = d.workgroups;
                     pass.dispatch_workgroups(x, y, z);

@@ -123,6 +123,7 @@ impl GpuRenderer {
             sample_bounds: self.sample_bounds,
             permute_axes: needs_axis_permutation(&frame.camera, frame.effects.defocus),
             fused_shade,
+            compact_tiles: plan.compact_tiles(fused_shade, settings.record_ids),
             cell_lanes: if cells != SampleCells::ONE {
                 cells.lanes(plan.chunk_spp)
             } else {

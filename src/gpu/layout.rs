@@ -126,7 +126,21 @@ pub mod bindings {
             (12, "hit_barycentrics"),
             (13, "texture_levels"),
             (14, "texels"),
+            (18, "tile_order"),
         ],
+    };
+    pub const ORDER_TILES: Bindings = Bindings {
+        entry: "order_tiles",
+        slots: &[
+            (0, "frame"),
+            (3, "tile_offsets"),
+            (18, "tile_order"),
+            (19, "tile_groups"),
+        ],
+    };
+    pub const FILL_EMPTY_TILES: Bindings = Bindings {
+        entry: "fill_empty_tiles",
+        slots: &[(0, "frame"), (8, "pixel_sums"), (18, "tile_order")],
     };
     pub const ORDER_SAMPLES: Bindings = Bindings {
         entry: "order_samples",
@@ -345,6 +359,8 @@ mod tests {
             (shaders::RASTER, RASTER),
             (shaders::RASTER, RASTER_CELLS),
             (shaders::RASTER, ORDER_SAMPLES),
+            (shaders::RASTER, ORDER_TILES),
+            (shaders::RASTER, FILL_EMPTY_TILES),
             (shaders::RASTER, SHADE),
             (shaders::RASTER, DUMP_SAMPLES),
             (shaders::RESOLVE, RESOLVE),

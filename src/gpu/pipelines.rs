@@ -48,6 +48,8 @@ pub struct RasterPipelines {
     pub raster: wgpu::ComputePipeline,
     pub shade: Option<wgpu::ComputePipeline>,
     pub order: Option<wgpu::ComputePipeline>,
+    /// A compact raster's `order_tiles` and `fill_empty_tiles`.
+    pub tiles: Option<(wgpu::ComputePipeline, wgpu::ComputePipeline)>,
 }
 
 /// What a raster pipeline is specialised on (WGSL `override` constants in raster.wgsl).
@@ -60,6 +62,8 @@ pub struct RasterVariant {
     pub sample_bounds: bool,
     pub permute_axes: bool,
     pub fused_shade: bool,
+    /// The raster runs only on busy tiles (raster.wgsl `COMPACT_TILES`; needs `fused_shade`).
+    pub compact_tiles: bool,
     /// Invocations per workgroup of batches of sorted samples through per-cell lists
     /// (raster.wgsl `raster_cells`, `CELL_LANES`); 0: pixel batches.
     pub cell_lanes: u32,
@@ -91,13 +95,14 @@ impl RasterVariant {
             effects: Effects::ALL,
             permute_axes: true,
             fused_shade: false,
+            compact_tiles: false,
             material_kinds: ALL_MATERIAL_KINDS,
             texture_filters: ALL_TEXTURE_FILTERS,
             ..self
         }
     }
 
-    fn constants(&self) -> [(&'static str, f64); 13] {
+    fn constants(&self) -> [(&'static str, f64); 14] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
@@ -109,6 +114,7 @@ impl RasterVariant {
             ("SAMPLE_BOUNDS", flag(self.sample_bounds)),
             ("PERMUTE_AXES", flag(self.permute_axes)),
             ("FUSED_SHADE", flag(self.fused_shade)),
+            ("COMPACT_TILES", flag(self.compact_tiles)),
             ("GROUPS", self.groups as f64),
             ("CELL_LANES", self.cell_lanes.max(1) as f64),
             ("MATERIAL_KINDS", self.material_kinds as f64),
@@ -191,6 +197,13 @@ impl RasterCache {
             },
             order: match cells {
                 true => Some(self.pipeline(device, "order_samples", &constants)?),
+                false => None,
+            },
+            tiles: match variant.compact_tiles {
+                true => Some((
+                    self.pipeline(device, "order_tiles", &constants)?,
+                    self.pipeline(device, "fill_empty_tiles", &constants)?,
+                )),
                 false => None,
             },
         };

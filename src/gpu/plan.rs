@@ -189,7 +189,12 @@ pub struct FramePlan {
     /// Samples per pixel one shade dispatch handles.
     pub shade_samples: u32,
     pub loop_budget: u64,
+    /// Workgroups one dispatch dimension may have.
+    pub max_workgroups: u32,
 }
+
+/// Most tiles `order_tiles` (raster.wgsl) orders: 256 invocations of at most 256 tiles each.
+const MAX_ORDERED_TILES: u64 = 256 * 256;
 
 impl FramePlan {
     pub fn new(
@@ -296,6 +301,7 @@ impl FramePlan {
             raster_slice: raster_slice.min(device.slice_cap.max(1) as u64) as u32,
             shade_samples: shade_samples.min(MAX_CHUNK_SPP as u64) as u32,
             loop_budget: budget,
+            max_workgroups: device.max_workgroups,
         })
     }
 
@@ -349,6 +355,14 @@ impl FramePlan {
             && self.batches.len() <= 1
             && self.raster_slices(longest_list) <= 1
             && self.raster_sample_groups() == 1
+    }
+
+    /// Whether the raster runs only on the tiles some triangle reaches (raster.wgsl
+    /// `COMPACT_TILES`): a raster that shades itself and records no ids, with every tile in
+    /// one dispatch dimension and within what `order_tiles` orders.
+    pub fn compact_tiles(&self, fused_shade: bool, record_ids: bool) -> bool {
+        let tiles = self.tiles() as u64;
+        fused_shade && !record_ids && tiles <= MAX_ORDERED_TILES.min(self.max_workgroups as u64)
     }
 
     /// Shade dispatches per batch and chunk.

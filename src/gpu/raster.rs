@@ -130,6 +130,58 @@ pub struct ChunkWork {
     /// With sample cells: the sort's bind group, and its sorted order, scratch and the
     /// raster's workgroup counts (which the sort writes).
     order: Option<(wgpu::BindGroup, [wgpu::Buffer; 3])>,
+    /// With compact tiles: the workgroup counts of the raster and of `fill_empty_tiles`
+    /// (which `order_tiles` wrote), and the fill's bind group.
+    compact: Option<(wgpu::Buffer, wgpu::BindGroup)>,
+}
+
+/// A compact raster's tile order, written once per frame: `order_tiles` is queued here,
+/// after the binning it reads. Returns the order (a one-word placeholder for other rasters,
+/// whose binding table names it too) and, when compact, the workgroup counts and the fill's
+/// bind group.
+fn order_tiles(
+    device: &Device,
+    plan: &FramePlan,
+    batches: &[Batch],
+    pipelines: &RasterPipelines,
+    shared: &SharedBuffers,
+) -> Result<(wgpu::Buffer, Option<(wgpu::Buffer, wgpu::BindGroup)>)> {
+    let none = wgpu::BufferUsages::empty();
+    let Some((order_pipeline, fill_pipeline)) = &pipelines.tiles else {
+        return Ok((device.zeroed("tile order", 1, "tiles", 4, none)?, None));
+    };
+    let tiles = plan.tiles() as u64;
+    let order = device.zeroed("tile order", tiles + 1, "tiles", 4, none)?;
+    let groups = device.zeroed(
+        "tile workgroups",
+        6,
+        "counts",
+        4,
+        wgpu::BufferUsages::INDIRECT,
+    )?;
+    let resources = device.bind_group(
+        &bindings::ORDER_TILES,
+        order_pipeline,
+        &[&shared.frame, &batches[0].tile_offsets, &order, &groups],
+    );
+    device.submit({
+        let mut encoder = device.encoder("strata.order_tiles");
+        let dispatch = Dispatch {
+            pipeline: order_pipeline,
+            resources: &resources,
+            work: None,
+            workgroups: (1, 1, 1),
+            indirect: None,
+        };
+        Device::record(&mut encoder, "strata.order_tiles", &[dispatch]);
+        encoder
+    });
+    let fill = device.bind_group(
+        &bindings::FILL_EMPTY_TILES,
+        fill_pipeline,
+        &[&shared.frame, &shared.pixel_sums, &order],
+    );
+    Ok((order, Some((groups, fill))))
 }
 
 impl ChunkWork {
@@ -228,20 +280,24 @@ impl ChunkWork {
         };
         let s = shared;
         let sorted = order.as_ref().map(|o| &o.1[0]);
+        let (tile_order, compact) = order_tiles(device, plan, batches, pipelines, s)?;
+        let raster_resources =
+            Self::raster_resources(device, batches, pipelines, s, sorted, &tile_order);
         let Some(shade_pipeline) = &pipelines.shade else {
             assert!(shade.is_empty(), "a fused variant has no shade pass");
             return Ok(Self {
                 raster: groups(&pipelines.raster, &raster),
                 shade: Vec::new(),
-                raster_resources: Self::raster_resources(device, batches, pipelines, s, sorted),
+                raster_resources,
                 shade_resources: Vec::new(),
                 order,
+                compact,
             });
         };
         Ok(Self {
             raster: groups(&pipelines.raster, &raster),
             shade: groups(shade_pipeline, &shade),
-            raster_resources: Self::raster_resources(device, batches, pipelines, s, sorted),
+            raster_resources,
             shade_resources: batches
                 .iter()
                 .map(|batch| {
@@ -264,6 +320,7 @@ impl ChunkWork {
                 })
                 .collect(),
             order,
+            compact,
         })
     }
 
@@ -275,6 +332,7 @@ impl ChunkWork {
         pipelines: &RasterPipelines,
         s: &SharedBuffers,
         sorted: Option<&wgpu::Buffer>,
+        tile_order: &wgpu::Buffer,
     ) -> Vec<wgpu::BindGroup> {
         let table = match sorted {
             Some(_) => &bindings::RASTER_CELLS,
@@ -299,6 +357,7 @@ impl ChunkWork {
                     "texture_levels" => &s.texture_levels,
                     "texels" => &s.texels,
                     "sample_order" => sorted.expect("a cells table has the sample order"),
+                    "tile_order" => tile_order,
                     other => panic!("no raster buffer for binding {other}"),
                 };
                 let buffers: Vec<&wgpu::Buffer> =
@@ -343,9 +402,25 @@ impl ChunkWork {
                 resources: &self.raster_resources[*b],
                 work: Some(work),
                 workgroups: (x, y, plan.raster_sample_groups()),
-                indirect: self.order.as_ref().map(|o| &o.1[2]),
+                indirect: match (&self.order, &self.compact) {
+                    (Some(order), _) => Some((&order.1[2], 0)),
+                    (None, Some((groups, _))) => Some((groups, 0)),
+                    (None, None) => None,
+                },
             })
             .collect();
+        if let (Some((groups, fill)), Some((_, fill_pipeline))) = (&self.compact, &pipelines.tiles)
+        {
+            // The empty tiles' background sums are the chunk's whole shading.
+            let fill = Dispatch {
+                pipeline: fill_pipeline,
+                resources: fill,
+                work: None,
+                workgroups: (0, 0, 0),
+                indirect: Some((groups, 12)),
+            };
+            return (order, raster, vec![fill]);
+        }
         let shade = self
             .shade
             .iter()

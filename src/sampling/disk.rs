@@ -19,8 +19,6 @@ pub fn concentric_disk(u: f64, v: f64) -> [f64; 2] {
     [r * phi.cos(), r * phi.sin()]
 }
 
-const ONE_Q30: u32 = 1 << 30;
-
 /// ⌊a·b / 2³⁰⌋ for a, b ≤ 2³⁰. The shader computes the same floor from 16-bit limbs.
 fn mul_q30(a: u32, b: u32) -> u32 {
     ((a as u64 * b as u64) >> 30) as u32
@@ -90,6 +88,8 @@ pub fn concentric_disk_bits(hu: u32, hv: u32) -> [f32; 2] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const ONE_Q30: u32 = 1 << 30;
 
     /// The shader's ratio (`ratio_q24` in shaders/common.wgsl): an f32 quotient from a
     /// reciprocal, here `ulps` off the correctly rounded one, corrected in integers.
