@@ -44,6 +44,10 @@ override COMPACT_TILES: bool = false;
 // Groups of four samples a batch holds, 1 … 4 (from the chunk's samples per pixel): the
 // groups a chunk cannot fill are compiled out, so 4 spp costs a quarter of 16.
 override GROUPS: u32 = 4u;
+// Pixels per group of four samples: 4 at one sample per pixel in a chunk, 2 at two, else 1.
+// Such chunks would leave three or two of a group's lanes idle, so the raster's workgroup
+// covers its tile with 64 / PACK invocations of PACK pixel rows each (`raster_packed`).
+override PACK: u32 = 1u;
 // Invocations of a `raster_cells` workgroup: one tile's cell holds about this many batches
 // (plan.rs), so few lanes idle.
 override CELL_LANES: u32 = 64u;
@@ -593,11 +597,117 @@ fn count_tests(pixel: u32, counts: vec2<u32>) {
     }
 }
 
-@compute @workgroup_size(8, 8)
+// Packed groups (PACK > 1): lane `lane` takes sample lane % (4 / PACK) of the pixel in row
+// lane / (4 / PACK) of the invocation's PACK rows.
+fn packed_slot(tile: vec2<u32>, lid: vec3<u32>, lane: u32) -> PixelSlot {
+    return pixel_slot(tile, vec3<u32>(lid.x, lid.y * PACK + lane / (4u / PACK), 0u));
+}
+
+fn packed_samples() -> vec4<u32> {
+    return vec4<u32>(0u, 1u, 2u, 3u) % (4u / PACK);
+}
+
+// The group of a packed invocation; lanes of pixels past the image are not live.
+fn packed_rays4(tile: vec2<u32>, lid: vec3<u32>) -> Rays4 {
+    let s0 = packed_slot(tile, lid, 0u);
+    let s1 = packed_slot(tile, lid, 1u);
+    let s2 = packed_slot(tile, lid, 2u);
+    let s3 = packed_slot(tile, lid, 3u);
+    let k = packed_samples();
+    let index = frame.sample_offset + k;
+    var r = pack4(sample_ray(s0.px, s0.py, sample_at(s0.px, s0.py, s0.table_base, index.x)),
+                  sample_ray(s1.px, s1.py, sample_at(s1.px, s1.py, s1.table_base, index.y)),
+                  sample_ray(s2.px, s2.py, sample_at(s2.px, s2.py, s2.table_base, index.z)),
+                  sample_ray(s3.px, s3.py, sample_at(s3.px, s3.py, s3.table_base, index.w)));
+    r.index = index;
+    r.at = vec4<u32>(s0.pixel, s1.pixel, s2.pixel, s3.pixel) * frame.chunk_spp + k;
+    r.seed = vec4<u32>(0u);
+    if TRANSPARENCY {
+        r.seed = vec4<u32>(transparency_seed(s0.px, s0.py), transparency_seed(s1.px, s1.py),
+                           transparency_seed(s2.px, s2.py), transparency_seed(s3.px, s3.py));
+    }
+    r.live = vec4<bool>(s0.valid, s1.valid, s2.valid, s3.valid);
+    return r;
+}
+
+fn write_pixel_sum(slot: PixelSlot, sum: vec3<f32>) {
+    if slot.valid {
+        pixel_sums[slot.pixel] = vec4<f32>(sum, 0.0);
+    }
+}
+
+// A fused packed raster's pixel sums: each pixel's samples added in sample order from zero,
+// as `shade_best` adds them (0 + x is x), so packing changes no bit.
+fn shade_packed(tile: vec2<u32>, lid: vec3<u32>, r: Rays4, best: Best4) {
+    let s0 = packed_slot(tile, lid, 0u);
+    let s1 = packed_slot(tile, lid, 1u);
+    let s2 = packed_slot(tile, lid, 2u);
+    let s3 = packed_slot(tile, lid, 3u);
+    let k = packed_samples();
+    var c0 = vec3<f32>(0.0);
+    var c1 = vec3<f32>(0.0);
+    var c2 = vec3<f32>(0.0);
+    var c3 = vec3<f32>(0.0);
+    if r.live.x {
+        c0 += shade_one(s0, k.x, best.id.x, best.b1.x, best.b2.x, lens_ray4(r, 0u));
+    }
+    if r.live.y {
+        c1 += shade_one(s1, k.y, best.id.y, best.b1.y, best.b2.y, lens_ray4(r, 1u));
+    }
+    if r.live.z {
+        c2 += shade_one(s2, k.z, best.id.z, best.b1.z, best.b2.z, lens_ray4(r, 2u));
+    }
+    if r.live.w {
+        c3 += shade_one(s3, k.w, best.id.w, best.b1.w, best.b2.w, lens_ray4(r, 3u));
+    }
+    if PACK == 4u {
+        write_pixel_sum(s0, c0);
+        write_pixel_sum(s1, c1);
+        write_pixel_sum(s2, c2);
+        write_pixel_sum(s3, c3);
+    } else {
+        write_pixel_sum(s0, c0 + c1);
+        write_pixel_sum(s2, c2 + c3);
+    }
+}
+
+// A chunk of one or two samples per pixel: one group of four samples from PACK pixels.
+fn raster_packed(tile: vec2<u32>, lid: vec3<u32>) {
+    let slot = packed_slot(tile, lid, 0u);
+    if !slot.valid {
+        return;
+    }
+    let list_begin = tile_offsets[slot.tile];
+    let list_len = tile_offsets[slot.tile + 1u] - list_begin;
+    let begin = list_begin + min(work.list_begin, list_len);
+    let end = list_begin + min(work.list_begin + work.list_count, list_len);
+    let r0 = packed_rays4(tile, lid);
+    // GROUPS is 1: the other groups are compiled out.
+    var r1: Rays4;
+    var r2: Rays4;
+    var r3: Rays4;
+    var b0 = load_best(r0);
+    var b1 = load_best(r1);
+    var b2 = load_best(r2);
+    var b3 = load_best(r3);
+    let counts = test_list(begin, end, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
+    if FUSED_SHADE {
+        shade_packed(tile, lid, r0, b0);
+    } else {
+        store_batch(r0, r1, r2, r3, b0, b1, b2, b3);
+    }
+    count_tests(slot.pixel, counts);
+}
+
+@compute @workgroup_size(8u, 8u / PACK)
 fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     var tile = wg.xy;
     if COMPACT_TILES {
         tile = tile_xy(tile_order[1u + wg.x]);
+    }
+    if PACK > 1u {
+        raster_packed(tile, lid);
+        return;
     }
     let slot = pixel_slot(tile, lid);
     let first = wg.z * BATCH;

@@ -188,8 +188,9 @@ fn readback_is_independent_of_the_chunk_count() {
 }
 
 /// `force_effects` compiles motion, defocus, transparency, textures, every material kind and
-/// filter and the axis permutation in and the raster's own shading out: the same image from
-/// the general pipeline, on scenes that use none or some.
+/// filter and the axis permutation in, and the raster's own shading, the skipping of empty
+/// tiles and the packing of pixels at 1–2 spp out: the same image from the general pipeline,
+/// on scenes that use none or some.
 #[test]
 fn forcing_every_effect_gives_the_same_image() {
     for name in [
@@ -201,18 +202,26 @@ fn forcing_every_effect_gives_the_same_image() {
         "20-car-defocus",
     ] {
         let scene = scene(name);
-        let s = settings(SamplerKind::Stratified, 16, [32, 24]);
-        let specialised = render_gpu_with_bounds(&scene, &s, false);
-        let forced = render_gpu_with_bounds(
-            &scene,
-            &RenderSettings {
-                force_effects: true,
-                ..s.clone()
-            },
-            false,
-        );
-        let (a, b) = (bits(&specialised), bits(&forced));
-        let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
-        assert_eq!(differ, 0, "{name}: {differ} of {} values differ", a.len());
+        // 1 and 2 spp: the specialised raster packs pixels into its sample groups.
+        for spp in [1, 2, 16] {
+            let s = settings(SamplerKind::Stratified, spp, [32, 24]);
+            let specialised = render_gpu_with_bounds(&scene, &s, false);
+            let forced = render_gpu_with_bounds(
+                &scene,
+                &RenderSettings {
+                    force_effects: true,
+                    ..s.clone()
+                },
+                false,
+            );
+            let (a, b) = (bits(&specialised), bits(&forced));
+            let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+            assert_eq!(
+                differ,
+                0,
+                "{name} {spp} spp: {differ} of {} values differ",
+                a.len()
+            );
+        }
     }
 }

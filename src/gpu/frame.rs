@@ -135,6 +135,10 @@ impl GpuRenderer {
             } else {
                 plan.chunk_spp.min(plan::RASTER_BATCH).div_ceil(4)
             },
+            pack: match plan.chunk_spp {
+                1 | 2 if cells == SampleCells::ONE => 4 / plan.chunk_spp,
+                _ => 1,
+            },
             material_kinds,
             texture_filters,
         };

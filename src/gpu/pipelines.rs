@@ -69,6 +69,8 @@ pub struct RasterVariant {
     pub cell_lanes: u32,
     /// Groups of four samples per raster batch (raster.wgsl `GROUPS`).
     pub groups: u32,
+    /// Pixels per group at one or two samples per pixel in a chunk (raster.wgsl `PACK`).
+    pub pack: u32,
     /// Bit k: the frame has a material of kind k / a texture filtered by mode k
     /// (material.wgsl `MATERIAL_KINDS`, `TEXTURE_FILTERS`).
     pub material_kinds: u32,
@@ -89,20 +91,22 @@ pub fn material_bits(materials: &[Material]) -> (u32, u32) {
 
 impl RasterVariant {
     /// The variant that simulates every effect whatever the frame uses (`--force-effects`):
-    /// what specialisation is measured against. Same samples, same results.
+    /// what specialisation is measured against — every tile, one pixel per sample group, a
+    /// separate shade pass. Same samples, same results.
     pub fn unspecialised(self) -> Self {
         Self {
             effects: Effects::ALL,
             permute_axes: true,
             fused_shade: false,
             compact_tiles: false,
+            pack: 1,
             material_kinds: ALL_MATERIAL_KINDS,
             texture_filters: ALL_TEXTURE_FILTERS,
             ..self
         }
     }
 
-    fn constants(&self) -> [(&'static str, f64); 14] {
+    fn constants(&self) -> [(&'static str, f64); 15] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
@@ -116,6 +120,7 @@ impl RasterVariant {
             ("FUSED_SHADE", flag(self.fused_shade)),
             ("COMPACT_TILES", flag(self.compact_tiles)),
             ("GROUPS", self.groups as f64),
+            ("PACK", self.pack as f64),
             ("CELL_LANES", self.cell_lanes.max(1) as f64),
             ("MATERIAL_KINDS", self.material_kinds as f64),
             ("TEXTURE_FILTERS", self.texture_filters as f64),
