@@ -1,9 +1,10 @@
 // raster: stochastic visibility in bounded dispatches. One workgroup per 8×8-pixel tile, one
-// invocation per pixel and batch of BATCH samples (workgroup z): test the samples against
-// one slice of the tile's triangle list (`work.list_begin`, `work.list_count`) and keep the
-// nearest hit per sample in the hit state, which persists across slices and batches. Then
-// `shade_samples` (or, for a frame one dispatch settles, the raster itself) turns each
-// sample's winner into a colour and sums the chunk per pixel.
+// invocation per pixel and batch of BATCH samples (workgroup z; at 1–2 spp per chunk, per
+// PACK pixels): test the samples against one slice of the tile's triangle list
+// (`work.list_begin`, `work.list_count`) and keep the nearest hit per sample in the hit
+// state, which persists across slices and batches. Then `shade_samples` (or, for a frame one
+// dispatch settles, the raster itself, on busy tiles only) turns each sample's winner into a
+// colour and sums the chunk per pixel.
 // The CPU oracle (src/cpu/raster.rs) decides visibility its own way, in f64.
 //
 // llvmpipe (lavapipe) silently ends every loop of an invocation after 65 535 iterations in

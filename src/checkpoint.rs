@@ -16,7 +16,9 @@ use crate::error::{Error, Result};
 use crate::gpu::layout::PixelTotal;
 use crate::image_io::write_atomically;
 
-const MAGIC: &[u8; 16] = b"strata-resume-2\n";
+/// The format and sample definitions: 3 since the hashed samplers' lens map changed (its
+/// points moved by up to 10⁻⁷), so older checkpoints, of other samples, start afresh.
+const MAGIC: &[u8; 16] = b"strata-resume-3\n";
 /// Magic, key, chunks, chunks done, pixels, tests, hits.
 const HEADER: usize = MAGIC.len() + 8 + 4 + 4 + 8 + 8 + 8;
 /// Checkpoints are written at most this often (a 1024×768 one is 25 MB).
