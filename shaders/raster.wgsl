@@ -672,45 +672,17 @@ fn shade_packed(tile: vec2<u32>, lid: vec3<u32>, r: Rays4, best: Best4) {
     }
 }
 
-// A chunk of one or two samples per pixel: one group of four samples from PACK pixels.
-fn raster_packed(tile: vec2<u32>, lid: vec3<u32>) {
-    let slot = packed_slot(tile, lid, 0u);
-    if !slot.valid {
-        return;
-    }
-    let list_begin = tile_offsets[slot.tile];
-    let list_len = tile_offsets[slot.tile + 1u] - list_begin;
-    let begin = list_begin + min(work.list_begin, list_len);
-    let end = list_begin + min(work.list_begin + work.list_count, list_len);
-    let r0 = packed_rays4(tile, lid);
-    // GROUPS is 1: the other groups are compiled out.
-    var r1: Rays4;
-    var r2: Rays4;
-    var r3: Rays4;
-    var b0 = load_best(r0);
-    var b1 = load_best(r1);
-    var b2 = load_best(r2);
-    var b3 = load_best(r3);
-    let counts = test_list(begin, end, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
-    if FUSED_SHADE {
-        shade_packed(tile, lid, r0, b0);
-    } else {
-        store_batch(r0, r1, r2, r3, b0, b1, b2, b3);
-    }
-    count_tests(slot.pixel, counts);
-}
-
 @compute @workgroup_size(8u, 8u / PACK)
 fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     var tile = wg.xy;
     if COMPACT_TILES {
         tile = tile_xy(tile_order[1u + wg.x]);
     }
+    // Packed (PACK > 1): one group of four samples from PACK pixel rows; `slot` is the first.
+    var slot = pixel_slot(tile, lid);
     if PACK > 1u {
-        raster_packed(tile, lid);
-        return;
+        slot = packed_slot(tile, lid, 0u);
     }
-    let slot = pixel_slot(tile, lid);
     let first = wg.z * BATCH;
     if !slot.valid || first >= frame.chunk_spp {
         return;
@@ -724,7 +696,12 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     let list_len = tile_offsets[slot.tile + 1u] - list_begin;
     let begin = list_begin + min(work.list_begin, list_len);
     let end = list_begin + min(work.list_begin + work.list_count, list_len);
-    let r0 = rays4(slot, first, count);
+    var r0: Rays4;
+    if PACK > 1u {
+        r0 = packed_rays4(tile, lid);
+    } else {
+        r0 = rays4(slot, first, count);
+    }
     // Groups past GROUPS stay empty (nothing live) and their code is compiled out.
     var r1: Rays4;
     var r2: Rays4;
@@ -743,7 +720,9 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     var b2 = load_best(r2);
     var b3 = load_best(r3);
     let counts = test_list(begin, end, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
-    if FUSED_SHADE {
+    if FUSED_SHADE && PACK > 1u {
+        shade_packed(tile, lid, r0, b0);
+    } else if FUSED_SHADE {
         var sum = shade_best(vec3<f32>(0.0), slot, first, r0, b0);
         if GROUPS > 1u {
             sum = shade_best(sum, slot, first + 4u, r1, b1);
@@ -769,6 +748,7 @@ fn tile_is_busy(tile: u32) -> bool {
     return tile_offsets[tile + 1u] > tile_offsets[tile];
 }
 
+// Invocations of `order_tiles`, as of bin.wgsl's `bin_scan` (plan.rs `SCAN_THREADS`).
 const ORDER_THREADS: u32 = 256u;
 var<workgroup> busy_scan: array<u32, ORDER_THREADS>;
 
@@ -776,7 +756,7 @@ var<workgroup> busy_scan: array<u32, ORDER_THREADS>;
 // empty, then the others, each in tile order, and the workgroup counts that dispatch the
 // raster over the first and `fill_empty_tiles` over the second. Each invocation takes a run
 // of at most 256 tiles (the host enables this for up to 65 535 tiles, a dispatch's limit).
-@compute @workgroup_size(256)
+@compute @workgroup_size(ORDER_THREADS)
 fn order_tiles(@builtin(local_invocation_index) lid: u32) {
     let tiles = frame.tiles_x * frame.tiles_y;
     let per = (tiles + ORDER_THREADS - 1u) / ORDER_THREADS;
@@ -788,7 +768,8 @@ fn order_tiles(@builtin(local_invocation_index) lid: u32) {
     }
     busy_scan[lid] = busy;
     workgroupBarrier();
-    // Hillis–Steele inclusive scan of the runs' busy counts.
+    // Hillis–Steele inclusive scan of the runs' busy counts (as bin_scan's; naga takes no
+    // workgroup pointers as arguments, so it is written out here).
     for (var offset = 1u; offset < ORDER_THREADS; offset <<= 1u) {
         var add = 0u;
         if lid >= offset {

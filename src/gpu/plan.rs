@@ -41,7 +41,8 @@ pub const MAX_CHUNK_SPP: u32 = 256;
 pub const HIT_STATE_BYTES: u64 = 8;
 /// Largest triangle count a frame may have (32-bit ids with NO_HIT reserved; host memory).
 pub const MAX_TRIANGLES: u64 = crate::scene::MAX_SCENE_TRIANGLES;
-/// Threads of the one-workgroup tile scan (`SCAN_THREADS` in bin.wgsl).
+/// Threads of the one-workgroup tile scans (`SCAN_THREADS` in bin.wgsl, `ORDER_THREADS` in
+/// raster.wgsl).
 const SCAN_THREADS: u64 = 256;
 /// Most sample cells per tile (`MAX_CELLS` in raster.wgsl: workgroup memory of the sort).
 pub const MAX_CELLS: u32 = 32;
@@ -193,8 +194,9 @@ pub struct FramePlan {
     pub max_workgroups: u32,
 }
 
-/// Most tiles `order_tiles` (raster.wgsl) orders: 256 invocations of at most 256 tiles each.
-const MAX_ORDERED_TILES: u64 = 256 * 256;
+/// Most tiles `order_tiles` (raster.wgsl) orders: `SCAN_THREADS` invocations of at most 256
+/// tiles each.
+const MAX_ORDERED_TILES: u64 = SCAN_THREADS * 256;
 
 impl FramePlan {
     pub fn new(
