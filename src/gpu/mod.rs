@@ -184,11 +184,10 @@ impl GpuRenderer {
             size_of::<Sample>() as u64,
             wgpu::BufferUsages::COPY_SRC,
         )?;
-        let constants = [("HASH_SAMPLER", source.shader_kind() as f64)];
-        let pipeline = self.device.validated(|| {
-            self.raster
-                .pipeline(&self.device, "dump_samples", &constants)
-        })?;
+        let kind = source.shader_kind();
+        let pipeline = self
+            .device
+            .validated(|| self.raster.dump(&self.device, kind))?;
         let bg = self.device.bind_group(
             &layout::bindings::DUMP_SAMPLES,
             &pipeline,

@@ -150,6 +150,8 @@ pub struct RasterCache {
     /// binding tables, keep them.
     layouts: HashMap<&'static str, wgpu::PipelineLayout>,
     variants: HashMap<RasterVariant, RasterPipelines>,
+    /// `dump_samples` per sampler kind (`HASH_SAMPLER`).
+    dumps: HashMap<u32, wgpu::ComputePipeline>,
 }
 
 impl RasterCache {
@@ -160,6 +162,7 @@ impl RasterCache {
             generic,
             layouts: HashMap::new(),
             variants: HashMap::new(),
+            dumps: HashMap::new(),
         })
     }
 
@@ -185,6 +188,17 @@ impl RasterCache {
                 source: wgpu::ShaderSource::Naga(std::borrow::Cow::Owned(module)),
             });
         Ok(device.pipeline(&module, entry, Some(layout)))
+    }
+
+    /// `dump_samples` for the sampler kind `hash_sampler` (0: a table), compiled once.
+    pub fn dump(&mut self, device: &Device, hash_sampler: u32) -> Result<wgpu::ComputePipeline> {
+        if let Some(pipeline) = self.dumps.get(&hash_sampler) {
+            return Ok(pipeline.clone());
+        }
+        let constants = [("HASH_SAMPLER", hash_sampler as f64)];
+        let pipeline = self.pipeline(device, "dump_samples", &constants)?;
+        self.dumps.insert(hash_sampler, pipeline.clone());
+        Ok(pipeline)
     }
 
     pub fn get(&mut self, device: &Device, variant: RasterVariant) -> Result<RasterPipelines> {
