@@ -113,6 +113,22 @@ fn transparency_and_textures_on_the_gpu_equal_the_oracle() {
     }
 }
 
+/// At 1 and 2 spp per chunk the raster packs 4 or 2 pixels into a group of four samples:
+/// each sample still hits the oracle's triangle, through transparency, with ids recorded.
+#[test]
+fn packed_sample_groups_equal_the_oracle() {
+    let scene = scene("transparent-layers");
+    for spp in [1, 2] {
+        let s = RenderSettings {
+            record_ids: true,
+            ..settings(SamplerKind::Random, spp, SIZE)
+        };
+        let gpu = render_gpu(&scene, &s);
+        let cpu = render_cpu(&scene, &s);
+        assert_agrees_with_oracle(&format!("{spp} spp"), &gpu, &cpu, 0.02);
+    }
+}
+
 /// The glTF asset's three quads: the opaque checker hides the wall, the mask's holes show
 /// it, and the ramp blends between the wall at its left and the texture at its right.
 #[test]
