@@ -47,7 +47,7 @@ override COMPACT_TILES: bool = false;
 override GROUPS: u32 = 4u;
 // Pixels per group of four samples: 4 at one sample per pixel in a chunk, 2 at two, else 1.
 // Such chunks would leave three or two of a group's lanes idle, so the raster's workgroup
-// covers its tile with 64 / PACK invocations of PACK pixel rows each (`raster_packed`).
+// covers its tile with 64 / PACK invocations of PACK pixel rows each (`packed_rays4`).
 override PACK: u32 = 1u;
 // Invocations of a `raster_cells` workgroup: one tile's cell holds about this many batches
 // (plan.rs), so few lanes idle.
@@ -678,16 +678,15 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     if COMPACT_TILES {
         tile = tile_xy(tile_order[1u + wg.x]);
     }
-    // Packed (PACK > 1): one group of four samples from PACK pixel rows; `slot` is the first.
-    var slot = pixel_slot(tile, lid);
-    if PACK > 1u {
-        slot = packed_slot(tile, lid, 0u);
-    }
+    // Packed (PACK > 1): one group of four samples from PACK pixel rows; `slot` is the first
+    // (with PACK = 1, the invocation's pixel).
+    let slot = packed_slot(tile, lid, 0u);
     let first = wg.z * BATCH;
     if !slot.valid || first >= frame.chunk_spp {
         return;
     }
-    if TRANSPARENCY {
+    // Packed groups take a seed per lane (`packed_rays4`).
+    if TRANSPARENCY && PACK == 1u {
         pixel_seed = transparency_seed(slot.px, slot.py);
     }
     let count = frame.chunk_spp;
