@@ -10,7 +10,8 @@
 // llvmpipe (lavapipe) silently ends every loop of an invocation after 65 535 iterations in
 // total, so no loop here depends on the scene: the host sizes list slices and shaded sample
 // ranges so that each invocation stays under the device's loop budget (src/gpu/plan.rs).
-// The raster loops once per list entry and nowhere else (sample generation aside); the
+// The raster loops once per list entry and once per block of entries its lanes load
+// together, and nowhere else (sample generation aside); the
 // time-cell sort (`order_samples`) loops over a pixel's chunk samples and the cells.
 
 // Specialisation: a scene without motion or defocus compiles to a plain multisample
@@ -284,10 +285,6 @@ fn rays4(slot: PixelSlot, first: u32, count: u32) -> Rays4 {
     return r;
 }
 
-fn live_count(r: Rays4) -> u32 {
-    return dot(select(vec4<u32>(0u), vec4<u32>(1u), r.live), vec4<u32>(1u));
-}
-
 // Cheap reject for four samples: the pinhole bounds of each sample's time slab, moved by its
 // lens offset (−l·c for c in the triangle's circle-of-confusion range, interval
 // arithmetic). Lens shifts can be millions of pixels (a huge aperture against a tiny focal
@@ -347,16 +344,21 @@ fn project4(p: P4, r: Rays4) -> P4 {
     return P4(pick(dx, dy, p.z, r.kx) - r.sx * z, pick(dx, dy, p.z, r.ky) - r.sy * z, r.sz * z);
 }
 
-// Top-left fill rule: of two triangles sharing an edge exactly one owns it.
-fn owns4(dx: vec4<f32>, dy: vec4<f32>) -> vec4<bool> {
-    return (dy > vec4<f32>(0.0)) | ((dy == vec4<f32>(0.0)) & (dx < vec4<f32>(0.0)));
+// Whether a ray is inside one edge, top-left fill rule included: of two triangles sharing
+// an edge exactly one owns it. The edge function e and the edge's direction (dx, dy) arrive
+// with the determinant's sign folded in (`flip4`, and `neg_dx` = −dx), so one test serves
+// both windings: inside when e > 0, or e = 0 on an owned edge — dy > 0, or dy = 0 and
+// dx < 0. Written as the sign of one value chosen by selects (a zero or NaN goes to the
+// next tie-breaker, a NaN compares false), which is cheaper than the and-or of compares.
+fn inside4(e: vec4<f32>, neg_dx: vec4<f32>, dy: vec4<f32>) -> vec4<bool> {
+    let zero = vec4<f32>(0.0);
+    let owner = select(neg_dx, dy, dy != zero);
+    return select(owner, e, e != zero) > zero;
 }
 
-fn inside4(e: vec4<f32>, dx: vec4<f32>, dy: vec4<f32>, positive: vec4<bool>) -> vec4<bool> {
-    let zero = vec4<f32>(0.0);
-    let pos = (e > zero) | ((e == zero) & owns4(dx, dy));
-    let neg = (e < zero) | ((e == zero) & owns4(-dx, -dy));
-    return select(neg, pos, positive);
+// x with the sign bits of `sign` toggled: exact negation where the sign is set.
+fn flip4(x: vec4<f32>, sign: vec4<u32>) -> vec4<f32> {
+    return bitcast<vec4<f32>>(bitcast<vec4<u32>>(x) ^ sign);
 }
 
 // This invocation's pixel's transparency seed (set once by `raster`).
@@ -397,10 +399,15 @@ fn test4(v: Corners, r: Rays4, moving: bool, cov: Cover, id: u32, flags: u32,
     let e1 = c.x * a.y - c.y * a.x;
     let e2 = a.x * b.y - a.y * b.x;
     let det = e0 + e1 + e2;
-    let positive = det > vec4<f32>(0.0);
-    let inside = (det != vec4<f32>(0.0)) & inside4(e0, c.x - b.x, c.y - b.y, positive)
-        & inside4(e1, a.x - c.x, a.y - c.y, positive)
-        & inside4(e2, b.x - a.x, b.y - a.y, positive);
+    // A negative determinant (clockwise) negates every edge function and direction; the
+    // sign of zero or NaN does not matter, as det = 0 is refused and a NaN from inf − inf
+    // leaves edges of both signs, which no winding passes.
+    let sign = bitcast<vec4<u32>>(det) & vec4<u32>(0x80000000u);
+    let neg = sign ^ vec4<u32>(0x80000000u);
+    let inside = (det != vec4<f32>(0.0))
+        & inside4(flip4(e0, sign), flip4(c.x - b.x, neg), flip4(c.y - b.y, sign))
+        & inside4(flip4(e1, sign), flip4(a.x - c.x, neg), flip4(a.y - c.y, sign))
+        & inside4(flip4(e2, sign), flip4(b.x - a.x, neg), flip4(b.y - a.y, sign));
     // The ray parameter is the hit's depth (origin z = 0, direction z = 1). The near-plane
     // rule, shared with setup and the oracle: a hit counts when its depth, clamped to the
     // vertices' depth range it lies in, exceeds near; so a triangle whose vertices are all
@@ -515,64 +522,133 @@ fn shade_best(sum: vec3<f32>, slot: PixelSlot, first: u32, r: Rays4, best: Best4
 // hits).
 fn test_group(v: Corners, r: Rays4, passing: vec4<bool>, moving: bool, cov: Cover, id: u32,
               flags: u32, best: ptr<function, Best4>) -> vec2<u32> {
+    let tests = dot(select(vec4<u32>(0u), vec4<u32>(1u), passing), vec4<u32>(1u));
     var tested = r;
     tested.live = passing;
-    return vec2<u32>(live_count(tested), test4(v, tested, moving, cov, id, flags, best));
+    return vec2<u32>(tests, test4(v, tested, moving, cov, id, flags, best));
+}
+
+// What every sample test of one tile-list entry reads: its triangle (batch-local index),
+// setup flags, Triangle.flags (with TRANSPARENCY), corners and (with SAMPLE_BOUNDS) bounds.
+struct ListEntry {
+    local: u32,
+    setup_flags: u32,
+    flags: u32,
+    corners: Corners,
+    slab0: vec4<f32>,
+    slab1: vec4<f32>,
+    slab2: vec4<f32>,
+    slab3: vec4<f32>,
+    coc: vec2<f32>,
+}
+
+fn load_entry(j: u32) -> ListEntry {
+    var e: ListEntry;
+    e.local = tile_lists[j];
+    e.setup_flags = setups[e.local].flags;
+    if TRANSPARENCY {
+        e.flags = triangles[e.local].flags;
+    }
+    e.corners = load_corners(e.local);
+    if SAMPLE_BOUNDS {
+        e.slab0 = setups[e.local].slabs[0];
+        e.slab1 = setups[e.local].slabs[1];
+        e.slab2 = setups[e.local].slabs[2];
+        e.slab3 = setups[e.local].slabs[3];
+        e.coc = setups[e.local].coc;
+    }
+    return e;
+}
+
+// Lane k's entry (lanes.wgsl).
+fn share_entry(e: ListEntry, k: u32) -> ListEntry {
+    var out: ListEntry;
+    out.local = share_u32(e.local, k);
+    out.setup_flags = share_u32(e.setup_flags, k);
+    if TRANSPARENCY {
+        out.flags = share_u32(e.flags, k);
+    }
+    out.corners.open0 = share_vec4(e.corners.open0, k);
+    out.corners.open1 = share_vec4(e.corners.open1, k);
+    out.corners.open2 = share_vec4(e.corners.open2, k);
+    if MOTION {
+        out.corners.close0 = share_vec4(e.corners.close0, k);
+        out.corners.close1 = share_vec4(e.corners.close1, k);
+        out.corners.close2 = share_vec4(e.corners.close2, k);
+    }
+    if SAMPLE_BOUNDS {
+        out.slab0 = share_vec4(e.slab0, k);
+        out.slab1 = share_vec4(e.slab1, k);
+        out.slab2 = share_vec4(e.slab2, k);
+        out.slab3 = share_vec4(e.slab3, k);
+        out.coc = share_vec4(vec4<f32>(e.coc, 0.0, 0.0), k).xy;
+    }
+    return out;
 }
 
 // Tests the batch's four groups against tile-list entries [begin, end) of this dispatch's
-// triangle batch, keeping the nearest hits; returns (exact tests, geometric hits).
+// triangle batch, keeping the nearest hits; returns (exact tests, geometric hits). Every
+// lane of a subgroup walks the same list (one tile, and cell), so the entries are loaded
+// in blocks, one per lane, and each is shared with the others (lanes.wgsl): on llvmpipe a
+// load whose address is not a constant runs lane by lane, so a load every lane made of the
+// same entry cost eight where the block's costs one per lane.
 fn test_list(begin: u32, end: u32, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
              b0: ptr<function, Best4>, b1: ptr<function, Best4>, b2: ptr<function, Best4>,
              b3: ptr<function, Best4>) -> vec2<u32> {
     var counts = vec2<u32>(0u);
-    for (var j = begin; j < end; j++) {
-        let local = tile_lists[j];
-        let id = work.id_base + local;
-        let moving = (setups[local].flags & FLAG_MOVING) != 0u;
-        var flags = 0u;
-        var cov: Cover;
-        if TRANSPARENCY {
-            flags = triangles[local].flags;
-            if (flags & TRIANGLE_COVERAGE) != 0u {
-                cov = load_cover(local);
-            }
+    for (var block = begin; block < end; block += lane_count) {
+        let mine = load_entry(min(block + lane_index, end - 1u));
+        let entries = min(lane_count, end - block);
+        for (var k = 0u; k < entries; k++) {
+            counts += test_entry(share_entry(mine, k), r0, r1, r2, r3, b0, b1, b2, b3);
         }
-        let corners = load_corners(local);
-        // Groups of four skip the test when none of their live samples can hit: with
-        // SAMPLE_BOUNDS, none inside the triangle's bounds for its time slab and lens offset
-        // (GPUs skip the branch; CPU Vulkan runs it anyway, which is why the bounds are off
-        // there). Each group's test is written once, so the compiler inlines it four times.
-        var pass0 = r0.live;
-        var pass1 = r1.live;
-        var pass2 = r2.live;
-        var pass3 = r3.live;
-        if SAMPLE_BOUNDS {
-            let slabs = setups[local].slabs;
-            let coc = setups[local].coc;
-            pass0 &= !outside4(r0, slabs, coc);
-            if GROUPS > 1u {
-                pass1 &= !outside4(r1, slabs, coc);
-            }
-            if GROUPS > 2u {
-                pass2 &= !outside4(r2, slabs, coc);
-            }
-            if GROUPS > 3u {
-                pass3 &= !outside4(r3, slabs, coc);
-            }
+    }
+    return counts;
+}
+
+// Tests the batch's four groups against one entry.
+fn test_entry(e: ListEntry, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
+              b0: ptr<function, Best4>, b1: ptr<function, Best4>, b2: ptr<function, Best4>,
+              b3: ptr<function, Best4>) -> vec2<u32> {
+    var counts = vec2<u32>(0u);
+    let id = work.id_base + e.local;
+    let moving = (e.setup_flags & FLAG_MOVING) != 0u;
+    var cov: Cover;
+    if TRANSPARENCY && (e.flags & TRIANGLE_COVERAGE) != 0u {
+        cov = load_cover(e.local);
+    }
+    // Groups of four skip the test when none of their live samples can hit: with
+    // SAMPLE_BOUNDS, none inside the triangle's bounds for its time slab and lens offset
+    // (GPUs skip the branch; CPU Vulkan runs it anyway, which is why the bounds are off
+    // there). Each group's test is written once, so the compiler inlines it four times.
+    var pass0 = r0.live;
+    var pass1 = r1.live;
+    var pass2 = r2.live;
+    var pass3 = r3.live;
+    if SAMPLE_BOUNDS {
+        let slabs = array<vec4<f32>, 4>(e.slab0, e.slab1, e.slab2, e.slab3);
+        pass0 &= !outside4(r0, slabs, e.coc);
+        if GROUPS > 1u {
+            pass1 &= !outside4(r1, slabs, e.coc);
         }
-        if any(pass0) {
-            counts += test_group(corners, r0, pass0, moving, cov, id, flags, b0);
+        if GROUPS > 2u {
+            pass2 &= !outside4(r2, slabs, e.coc);
         }
-        if GROUPS > 1u && any(pass1) {
-            counts += test_group(corners, r1, pass1, moving, cov, id, flags, b1);
+        if GROUPS > 3u {
+            pass3 &= !outside4(r3, slabs, e.coc);
         }
-        if GROUPS > 2u && any(pass2) {
-            counts += test_group(corners, r2, pass2, moving, cov, id, flags, b2);
-        }
-        if GROUPS > 3u && any(pass3) {
-            counts += test_group(corners, r3, pass3, moving, cov, id, flags, b3);
-        }
+    }
+    if any(pass0) {
+        counts += test_group(e.corners, r0, pass0, moving, cov, id, e.flags, b0);
+    }
+    if GROUPS > 1u && any(pass1) {
+        counts += test_group(e.corners, r1, pass1, moving, cov, id, e.flags, b1);
+    }
+    if GROUPS > 2u && any(pass2) {
+        counts += test_group(e.corners, r2, pass2, moving, cov, id, e.flags, b2);
+    }
+    if GROUPS > 3u && any(pass3) {
+        counts += test_group(e.corners, r3, pass3, moving, cov, id, e.flags, b3);
     }
     return counts;
 }
@@ -674,6 +750,7 @@ fn shade_packed(tile: vec2<u32>, lid: vec3<u32>, r: Rays4, best: Best4) {
 
 @compute @workgroup_size(8u, 8u / PACK)
 fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    init_lanes();
     var tile = wg.xy;
     if COMPACT_TILES {
         tile = tile_xy(tile_order[1u + wg.x]);
@@ -682,14 +759,17 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     // (with PACK = 1, the invocation's pixel).
     let slot = packed_slot(tile, lid, 0u);
     let first = wg.z * BATCH;
-    if !slot.valid || first >= frame.chunk_spp {
+    // The whole workgroup returns or none of it: every lane shares the list's entries
+    // (`test_list`), so pixels past the image stay, with nothing live.
+    if first >= frame.chunk_spp {
         return;
     }
     // Packed groups take a seed per lane (`packed_rays4`).
     if TRANSPARENCY && PACK == 1u {
         pixel_seed = transparency_seed(slot.px, slot.py);
     }
-    let count = frame.chunk_spp;
+    // Pixels past the image test nothing (packed groups check their pixels themselves).
+    let count = select(0u, frame.chunk_spp, slot.valid || PACK > 1u);
     // This dispatch's slice of the tile's list.
     let list_begin = tile_offsets[slot.tile];
     let list_len = tile_offsets[slot.tile + 1u] - list_begin;
@@ -732,7 +812,7 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
         if GROUPS > 3u {
             sum = shade_best(sum, slot, first + 12u, r3, b3);
         }
-        pixel_sums[slot.pixel] = vec4<f32>(sum, 0.0);
+        write_pixel_sum(slot, sum);
     } else {
         store_batch(r0, r1, r2, r3, b0, b1, b2, b3);
     }
@@ -935,9 +1015,9 @@ fn cell_ray(wg: vec3<u32>, entry: u32) -> CellRay {
 }
 
 // Sorted entries [first, first + 4) of the batch at `order_at` with `count` live (the rays
-// of the others repeat the batch's first sample).
+// of the others repeat the batch's last sample, or with none live, its first slot).
 fn cell_rays4(wg: vec3<u32>, order_at: u32, first: u32, count: u32) -> Rays4 {
-    let last = count - 1u;
+    let last = max(count, 1u) - 1u;
     let a = cell_ray(wg, sample_order[order_at + min(first, last)]);
     let b = cell_ray(wg, sample_order[order_at + min(first + 1u, last)]);
     let c = cell_ray(wg, sample_order[order_at + min(first + 2u, last)]);
@@ -956,6 +1036,7 @@ fn cell_rays4(wg: vec3<u32>, order_at: u32, first: u32, count: u32) -> Rays4 {
 @compute @workgroup_size(CELL_LANES)
 fn raster_cells(@builtin(workgroup_id) wg: vec3<u32>,
                 @builtin(local_invocation_index) lane: u32) {
+    init_lanes();
     let tile = wg.y * frame.tiles_x + wg.x;
     let cells = frame.time_cells;
     let cell = wg.z % cells;
@@ -963,10 +1044,9 @@ fn raster_cells(@builtin(workgroup_id) wg: vec3<u32>,
     let cell_begin = sample_order[base + cell];
     let cell_end = sample_order[base + cell + 1u];
     let first = cell_begin + ((wg.z / cells) * CELL_LANES + lane) * BATCH;
-    if first >= cell_end {
-        return;
-    }
-    let count = min(BATCH, cell_end - first);
+    // Lanes past the cell's samples stay, with nothing live: every lane shares the list's
+    // entries (`test_list`).
+    let count = select(0u, min(BATCH, cell_end - first), first < cell_end);
     let order_at = base + cells + 1u + first;
     let list = tile * cells + cell;
     let list_begin = tile_offsets[list];

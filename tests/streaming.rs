@@ -225,3 +225,56 @@ fn forcing_every_effect_gives_the_same_image() {
         }
     }
 }
+
+/// Lanes sharing the tile-list entries they load (subgroup operations, raster.wgsl
+/// `test_list`) give the image of single lanes bit for bit: on partial tiles (the pixels past
+/// the image stay in the loop with nothing live), time cells (lanes past a cell's samples
+/// likewise), packed groups at 1–2 spp, transparency, and lists cut into slices that end
+/// inside a block of entries.
+#[test]
+fn shared_entries_give_the_image_of_single_lanes() {
+    let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
+    let cases = [
+        ("01-billboard-motion", 16, None),
+        ("02-billboard-motion-defocus", 8, Some(3)),
+        ("03-billboard-defocus", 1, None),
+        ("transparent-layers", 2, None),
+        ("17-forest", 4, None),
+        ("17-forest", 16, Some(5)),
+        ("18-car-defocus-motion", 16, None),
+    ];
+    let mut render = |subgroups: bool| -> Option<Vec<Vec<u32>>> {
+        let mut images = Vec::new();
+        for &(name, spp, slice_cap) in &cases {
+            if let Renderer::Gpu(g) = &mut *gpu {
+                g.set_subgroups(subgroups)
+                    .expect("switch the raster's lanes");
+                if subgroups && !g.subgroups() {
+                    eprintln!("skipped: {} has no subgroup operations", g.adapter_name());
+                    return None;
+                }
+                g.set_raster_slice_cap(slice_cap);
+            }
+            let s = settings(SamplerKind::Random, spp, [27, 21]);
+            let image = gpu.render(&scene(name), &s, &NoProgress);
+            if let Renderer::Gpu(g) = &mut *gpu {
+                g.set_raster_slice_cap(None);
+            }
+            images.push(bits(&image.expect("render")));
+        }
+        Some(images)
+    };
+    let single = render(false).expect("single lanes always render");
+    let Some(shared) = render(true) else {
+        return;
+    };
+    for ((name, spp, _), (a, b)) in cases.iter().zip(single.iter().zip(&shared)) {
+        let differ = a.iter().zip(b).filter(|(x, y)| x != y).count();
+        assert_eq!(
+            differ,
+            0,
+            "{name} {spp} spp: {differ} of {} values differ",
+            a.len()
+        );
+    }
+}

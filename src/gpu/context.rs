@@ -81,9 +81,11 @@ impl GpuContext {
         // The adapter's own limits: lavapipe allows 128 MiB storage bindings and 2 GiB buffers,
         // far above the WebGPU defaults that would cap tile lists and sample tables.
         let limits = adapter.limits();
+        // Subgroup operations where the adapter has them: the raster's lanes then share the
+        // triangles they load (raster.wgsl `test_list`).
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("strata.device"),
-            required_features: wgpu::Features::empty(),
+            required_features: adapter.features() & wgpu::Features::SUBGROUP,
             required_limits: limits.clone(),
             memory_hints: wgpu::MemoryHints::Performance,
             ..Default::default()

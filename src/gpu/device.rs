@@ -31,6 +31,14 @@ impl Device {
         &self.ctx.device
     }
 
+    /// Whether the device has subgroup operations (requested wherever the adapter has them).
+    pub fn has_subgroups(&self) -> bool {
+        self.ctx
+            .device
+            .features()
+            .contains(wgpu::Features::SUBGROUP)
+    }
+
     /// Runs `f` in a validation error scope: a wgpu validation error becomes an `Err`.
     pub fn validated<T>(&self, f: impl FnOnce() -> Result<T>) -> Result<T> {
         let scope = self

@@ -371,7 +371,7 @@ mod tests {
             let module = naga::front::wgsl::parse_str(&source).expect("parses");
             let info = naga::valid::Validator::new(
                 naga::valid::ValidationFlags::all(),
-                naga::valid::Capabilities::default(),
+                naga::valid::Capabilities::default() | naga::valid::Capabilities::SUBGROUP,
             )
             .validate(&module)
             .expect("validates");
@@ -409,7 +409,7 @@ mod tests {
                 .unwrap_or_else(|e| panic!("{name}.wgsl: {}", e.emit_to_string(&source)));
             naga::valid::Validator::new(
                 naga::valid::ValidationFlags::all(),
-                naga::valid::Capabilities::default(),
+                naga::valid::Capabilities::default() | naga::valid::Capabilities::SUBGROUP,
             )
             .validate(&module)
             .unwrap_or_else(|e| panic!("{name}.wgsl: {e:?}"));

@@ -50,6 +50,10 @@ pub struct GpuRenderer {
 /// Environment variable forcing the per-sample bounds on (1) or off (0).
 pub const SAMPLE_BOUNDS_ENV: &str = "STRATA_SAMPLE_BOUNDS";
 
+/// Environment variable turning the raster's subgroup operations off (0) on a device that has
+/// them: for measurements and tests (images are the same).
+pub const SUBGROUPS_ENV: &str = "STRATA_SUBGROUPS";
+
 /// Environment variable forcing sample-cell binning on (1) or off (0).
 pub const SAMPLE_CELLS_ENV: &str = "STRATA_SAMPLE_CELLS";
 
@@ -83,8 +87,9 @@ impl GpuRenderer {
         let sample_bounds =
             env_switch(SAMPLE_BOUNDS_ENV).unwrap_or(ctx.info.device_type != wgpu::DeviceType::Cpu);
         let device = Device { ctx, limits };
+        let subgroups = device.has_subgroups() && env_switch(SUBGROUPS_ENV) != Some(false);
         let (pipelines, raster) =
-            device.validated(|| Ok((Pipelines::new(&device), RasterCache::new()?)))?;
+            device.validated(|| Ok((Pipelines::new(&device), RasterCache::new(subgroups)?)))?;
         Ok(Self {
             device,
             pipelines,
@@ -98,6 +103,22 @@ impl GpuRenderer {
     /// pays). Images are the same either way; for tests and measurements.
     pub fn set_sample_cells(&mut self, on: Option<bool>) {
         self.sample_cells = on;
+    }
+
+    /// Whether the raster's lanes share the tile-list entries they load (subgroup
+    /// operations; raster.wgsl `test_list`).
+    pub fn subgroups(&self) -> bool {
+        self.raster.subgroups()
+    }
+
+    /// Turns the raster's subgroup operations on (where the device has them) or off; the
+    /// raster variants compile again. Images are the same either way.
+    pub fn set_subgroups(&mut self, on: bool) -> Result<()> {
+        let on = on && self.device.has_subgroups();
+        if on != self.raster.subgroups() {
+            self.raster = self.device.validated(|| RasterCache::new(on))?;
+        }
+        Ok(())
     }
 
     /// Whether the raster rejects samples by per-sample (time-slab, lens) bounds.

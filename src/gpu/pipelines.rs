@@ -145,6 +145,8 @@ pub fn needs_axis_permutation(cam: &CameraParams, defocus: bool) -> bool {
 /// (`specialise.rs`).
 pub struct RasterCache {
     generic: GenericModule,
+    /// Built from `shaders::RASTER_SUBGROUPS`.
+    subgroups: bool,
     /// Per entry point, the layout of every binding the unspecialised entry point uses:
     /// specialisation drops bindings only dead code used, and the bind groups, built from the
     /// binding tables, keep them.
@@ -155,15 +157,23 @@ pub struct RasterCache {
 }
 
 impl RasterCache {
-    pub fn new() -> Result<Self> {
-        let generic = GenericModule::parse("raster.wgsl", &shaders::stage_source(shaders::RASTER))
+    /// With `subgroups`, the variant whose lanes share tile-list entries (the device must
+    /// have `wgpu::Features::SUBGROUP`).
+    pub fn new(subgroups: bool) -> Result<Self> {
+        let source = shaders::stage_source(shaders::raster(subgroups));
+        let generic = GenericModule::parse("raster.wgsl", &source)
             .map_err(|e| Error::Device(format!("internal error: {e}")))?;
         Ok(Self {
             generic,
+            subgroups,
             layouts: HashMap::new(),
             variants: HashMap::new(),
             dumps: HashMap::new(),
         })
+    }
+
+    pub fn subgroups(&self) -> bool {
+        self.subgroups
     }
 
     /// The pipeline of raster.wgsl's `entry` with `constants`, specialised on the host.

@@ -278,9 +278,10 @@ impl FramePlan {
             .map(|b| (b * batch) as u32..((b + 1) * batch).min(triangles) as u32)
             .collect();
 
-        // Raster: sample generation for a batch of samples, then one iteration per list
-        // entry (the batch's four groups of four are written out, not looped); half the
-        // rest of the budget, for loops a compiler may add.
+        // Raster: sample generation for a batch of samples, then per list entry one
+        // iteration and, per block of entries its lanes load together (raster.wgsl
+        // `test_list`), one more — two per entry where a lane is its own block (the batch's
+        // four groups of four are written out, not looped).
         let g = sample_loop_iterations(hash_sampler);
         let batch_overhead = RASTER_BATCH as u64 * (g + 2) + 16;
         let raster_slice = budget.saturating_sub(batch_overhead) / 2;

@@ -173,8 +173,13 @@ fn visit(block: &Block, f: &mut impl FnMut(&Statement)) {
     }
 }
 
+// Subgroup operations pass here; the device refuses a module that uses what it lacks, and
+// the raster uses them only where the device has them (shaders.rs `raster`).
 fn validator() -> Validator {
-    Validator::new(ValidationFlags::all(), Capabilities::default())
+    Validator::new(
+        ValidationFlags::all(),
+        Capabilities::default() | Capabilities::SUBGROUP,
+    )
 }
 
 /// Replaces every `if` whose condition `decided` knows by a block of the branch taken, in
@@ -272,7 +277,7 @@ mod tests {
     /// and the effects that touch an entry point's code make it smaller when off.
     #[test]
     fn raster_entry_points_specialise() {
-        let source = super::super::shaders::stage_source(super::super::shaders::RASTER);
+        let source = super::super::shaders::stage_source(super::super::shaders::RASTER_SUBGROUPS);
         let generic = GenericModule::parse("raster.wgsl", &source).expect("parses");
         let flags = [
             "MOTION",

@@ -1,0 +1,19 @@
+// lanes (single): for devices without subgroup operations, each invocation is a subgroup of
+// one lane, so the raster loads every tile-list entry itself (lanes_subgroup.wgsl shares
+// them between lanes).
+
+var<private> lane_index: u32;
+var<private> lane_count: u32;
+
+fn init_lanes() {
+    lane_index = 0u;
+    lane_count = 1u;
+}
+
+fn share_u32(v: u32, k: u32) -> u32 {
+    return v;
+}
+
+fn share_vec4(v: vec4<f32>, k: u32) -> vec4<f32> {
+    return v;
+}

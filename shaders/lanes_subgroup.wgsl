@@ -1,0 +1,22 @@
+// lanes (subgroups): the raster loads each tile-list entry in one lane of a subgroup and
+// shares it with the others by shuffles (raster.wgsl `test_list`). Chosen where the device
+// has subgroup operations; lanes_single.wgsl otherwise, with the same results.
+
+// This invocation's lane and the lanes of its subgroup, set by `init_lanes` where every lane
+// is active (an entry point's start), so that lanes 0 … lane_count − 1 all take part.
+var<private> lane_index: u32;
+var<private> lane_count: u32;
+
+fn init_lanes() {
+    lane_index = subgroupExclusiveAdd(1u);
+    lane_count = subgroupAdd(1u);
+}
+
+// Lane k's value of v; every lane of the subgroup must call it with the same k.
+fn share_u32(v: u32, k: u32) -> u32 {
+    return subgroupShuffle(v, k);
+}
+
+fn share_vec4(v: vec4<f32>, k: u32) -> vec4<f32> {
+    return subgroupShuffle(v, k);
+}
