@@ -15,9 +15,10 @@
 @group(0) @binding(5) var<storage, read> triangles: array<Triangle>;
 // Counts in bin_count; in bin_scatter the same binding holds each tile's write cursor.
 @group(0) @binding(2) var<storage, read_write> tile_counts: array<atomic<u32>>;
-// tiles_x · tiles_y · K + 3 words: the offsets, the total, the most entries of one tile's K
-// lists, and the estimate of entries with estimate_cells (the host reads back these three).
-// tile_counts has one word more, for the estimate.
+// tiles_x · tiles_y · K + 5 words: the offsets, the total, the most entries of one tile's K
+// lists, the estimate of entries with estimate_cells, and the pixel rows the raster's
+// subgroup culling keeps (two words, low and high; the host reads back these five).
+// tile_counts has three words more, for the estimates.
 @group(0) @binding(3) var<storage, read_write> tile_offsets: array<u32>;
 @group(0) @binding(4) var<storage, read_write> tile_lists: array<u32>;
 
@@ -98,6 +99,33 @@ fn bin_count(@builtin(global_invocation_id) gid: vec3<u32>) {
     if estimate > 0u {
         atomicAdd(&tile_counts[frame.tiles_x * frame.tiles_y * cells], estimate);
     }
+    if cells == 1u {
+        count_kept_rows(s, cell_tiles(i, s, 0u, 1u), gid.y);
+    }
+}
+
+// Adds to the estimate the pixel rows of this triangle's entries in row group `group` that
+// the pixel raster's culling keeps (raster.wgsl `test_list`: the bounds reach row p when
+// b.y ≤ p + 1 and b.w ≥ p), as a 64-bit count in two words.
+fn count_kept_rows(s: TriSetup, tiles: vec4<u32>, group: u32) {
+    let rows = row_range(tiles, group);
+    if rows.x >= rows.y {
+        return;
+    }
+    let h = f32(frame.height);
+    let lo = u32(clamp(ceil(s.bounds.y - 1.0), 0.0, h));
+    let hi = u32(clamp(floor(s.bounds.w) + 1.0, 0.0, h));
+    let first = max(lo, rows.x * TILE_SIZE);
+    let end = min(hi, rows.y * TILE_SIZE);
+    if first >= end {
+        return;
+    }
+    let kept = (end - first) * (tiles.z - tiles.x + 1u);
+    let at = frame.tiles_x * frame.tiles_y + 1u;
+    let before = atomicAdd(&tile_counts[at], kept);
+    if before + kept < before {
+        atomicAdd(&tile_counts[at + 1u], 1u);
+    }
 }
 
 @compute @workgroup_size(256)
@@ -149,6 +177,8 @@ fn bin_scan(@builtin(local_invocation_index) lid: u32) {
         tile_offsets[n] = select(partial[lid], 0xffffffffu, atomicLoad(&overflow) != 0u);
         tile_offsets[n + 1u] = atomicLoad(&longest);
         tile_offsets[n + 2u] = atomicLoad(&tile_counts[n]);
+        tile_offsets[n + 3u] = atomicLoad(&tile_counts[n + 1u]);
+        tile_offsets[n + 4u] = atomicLoad(&tile_counts[n + 2u]);
     }
 }
 

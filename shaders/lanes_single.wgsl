@@ -10,6 +10,18 @@ fn init_lanes() {
     lane_count = 1u;
 }
 
+fn lanes_ballot(keep: bool) -> u32 {
+    return select(0u, 1u, keep);
+}
+
+fn lanes_min(v: vec2<f32>) -> vec2<f32> {
+    return v;
+}
+
+fn lanes_max(v: vec2<f32>) -> vec2<f32> {
+    return v;
+}
+
 fn share_u32(v: u32, k: u32) -> u32 {
     return v;
 }

@@ -11,8 +11,8 @@
 // total, so no loop here depends on the scene: the host sizes list slices and shaded sample
 // ranges so that each invocation stays under the device's loop budget (src/gpu/plan.rs).
 // The raster loops once per list entry and once per block of entries its lanes load
-// together, and nowhere else (sample generation aside); the
-// time-cell sort (`order_samples`) loops over a pixel's chunk samples and the cells.
+// together, and nowhere else (sample generation aside); the time-cell sort
+// (`order_samples`) loops over a pixel's chunk samples and the cells.
 
 // Specialisation: a scene without motion or defocus compiles to a plain multisample
 // rasterizer (no per-vertex lerp, pinhole rays). Software rasterizers such as lavapipe run
@@ -592,18 +592,38 @@ fn share_entry(e: ListEntry, k: u32) -> ListEntry {
 // in blocks, one per lane, and each is shared with the others (lanes.wgsl): on llvmpipe a
 // load whose address is not a constant runs lane by lane, so a load every lane made of the
 // same entry cost eight where the block's costs one per lane.
-fn test_list(begin: u32, end: u32, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
-             b0: ptr<function, Best4>, b1: ptr<function, Best4>, b2: ptr<function, Best4>,
-             b3: ptr<function, Best4>) -> vec2<u32> {
+//
+// With `cull`, an entry whose whole-shutter bounds miss `region` — the raster positions the
+// subgroup's samples lie in (`subgroup_region`), a pixel row of the tile on llvmpipe — is
+// not tested at all: the block's entries that can reach the region are found together and
+// only they are looped over, so the loop bound shrinks (a software rasterizer runs masked
+// work anyway).
+fn test_list(begin: u32, end: u32, cull: bool, region: vec4<f32>, r0: Rays4, r1: Rays4,
+             r2: Rays4, r3: Rays4, b0: ptr<function, Best4>, b1: ptr<function, Best4>,
+             b2: ptr<function, Best4>, b3: ptr<function, Best4>) -> vec2<u32> {
     var counts = vec2<u32>(0u);
     for (var block = begin; block < end; block += lane_count) {
         let mine = load_entry(min(block + lane_index, end - 1u));
-        let entries = min(lane_count, end - block);
-        for (var k = 0u; k < entries; k++) {
+        var keep = block + lane_index < end && lane_index < lane_count;
+        if cull {
+            let b = setups[mine.local].bounds;
+            keep &= b.x <= region.z && b.z >= region.x && b.y <= region.w && b.w >= region.y;
+        }
+        for (var todo = lanes_ballot(keep); todo != 0u; todo &= todo - 1u) {
+            let k = firstTrailingBit(todo);
             counts += test_entry(share_entry(mine, k), r0, r1, r2, r3, b0, b1, b2, b3);
         }
     }
     return counts;
+}
+
+// The raster positions the samples of this subgroup's pixels lie in: (x0, y0, x1, y1),
+// bounds included (a jitter just below 1 may round to the next pixel's edge); empty where no
+// lane has a pixel in the image. `rows` pixel rows per invocation from (px, py).
+fn subgroup_region(valid: bool, px: u32, py: u32, rows: u32) -> vec4<f32> {
+    let lo = select(vec2<f32>(FAR_DEPTH), vec2<f32>(f32(px), f32(py)), valid);
+    let hi = select(vec2<f32>(-FAR_DEPTH), vec2<f32>(f32(px + 1u), f32(py + rows)), valid);
+    return vec4<f32>(lanes_min(lo), lanes_max(hi));
 }
 
 // Tests the batch's four groups against one entry.
@@ -798,7 +818,10 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     var b1 = load_best(r1);
     var b2 = load_best(r2);
     var b3 = load_best(r3);
-    let counts = test_list(begin, end, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
+    // The subgroup's pixels (PACK rows per invocation; a packed group's pixels past the
+    // image keep nothing live, so counting them in is merely conservative).
+    let region = subgroup_region(slot.valid || PACK > 1u, slot.px, slot.py, PACK);
+    let counts = test_list(begin, end, true, region, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
     if FUSED_SHADE && PACK > 1u {
         shade_packed(tile, lid, r0, b0);
     } else if FUSED_SHADE {
@@ -1043,9 +1066,14 @@ fn raster_cells(@builtin(workgroup_id) wg: vec3<u32>,
     let base = tile_order_base(tile);
     let cell_begin = sample_order[base + cell];
     let cell_end = sample_order[base + cell + 1u];
-    let first = cell_begin + ((wg.z / cells) * CELL_LANES + lane) * BATCH;
-    // Lanes past the cell's samples stay, with nothing live: every lane shares the list's
-    // entries (`test_list`).
+    let part = cell_begin + (wg.z / cells) * CELL_LANES * BATCH;
+    // A part past the cell's samples (the dispatch has as many as the fullest cell needs)
+    // leaves as a whole; within a part, lanes past the cell's samples stay, with nothing
+    // live: every lane shares the list's entries (`test_list`).
+    if part >= cell_end {
+        return;
+    }
+    let first = part + lane * BATCH;
     let count = select(0u, min(BATCH, cell_end - first), first < cell_end);
     let order_at = base + cells + 1u + first;
     let list = tile * cells + cell;
@@ -1061,7 +1089,9 @@ fn raster_cells(@builtin(workgroup_id) wg: vec3<u32>,
     var b1 = load_best(r1);
     var b2 = load_best(r2);
     var b3 = load_best(r3);
-    let counts = test_list(begin, end, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
+    // A cell's samples come from the whole tile, which its list's bounds already reach.
+    let everywhere = vec4<f32>(-FAR_DEPTH, -FAR_DEPTH, FAR_DEPTH, FAR_DEPTH);
+    let counts = test_list(begin, end, false, everywhere, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
     store_batch(r0, r1, r2, r3, b0, b1, b2, b3);
     // Counted at the batch's first pixel: only frame totals are reported.
     count_tests(r0.at.x / frame.chunk_spp, counts);

@@ -181,7 +181,7 @@ fn readback_is_independent_of_the_chunk_count() {
         assert_eq!(image.stats.chunks, chunks);
         assert_eq!(
             image.stats.readback_bytes,
-            12 + 12 * w * h + 16,
+            20 + 12 * w * h + 16,
             "{chunks} chunks"
         );
     }

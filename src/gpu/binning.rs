@@ -1,9 +1,10 @@
 //! Setup and binning of one triangle batch (setup.wgsl, bin.wgsl): conservative bounds per
 //! triangle, then exact per-tile triangle lists (one per tile and sample cell). Setup, count
-//! and scan are queued before one wait; the host reads back only three words (the total
+//! and scan are queued before one wait; the host reads back only five words (the total
 //! list length, to size the lists, the most entries of one tile, which sets the raster
-//! slices, and the entries time cells would give), then the scatter fills the lists. A
-//! frame may bin again with time cells.
+//! slices, the entries time cells would give and, in two words, the pixel rows the pixel
+//! raster's culling would test), then the scatter fills the lists. A frame may bin again
+//! with time cells.
 
 use std::ops::Range;
 use std::time::Instant;
@@ -31,6 +32,9 @@ pub struct Batch {
     pub entries: u64,
     /// Entries the lists would have with the frame's `estimate_cells` time cells.
     pub cell_estimate: u64,
+    /// Pixel rows of the entries that the pixel raster's culling keeps (bin.wgsl
+    /// `count_kept_rows`): with pixel batches each is tested by a row's samples.
+    pub kept_rows: u64,
 }
 
 /// The pass parameters naming triangle batch `range`.
@@ -119,6 +123,7 @@ pub fn prepare_batch(
         longest_list: lists.longest,
         entries: lists.total,
         cell_estimate: lists.estimate,
+        kept_rows: lists.kept_rows,
     })
 }
 
@@ -143,6 +148,7 @@ impl Batch {
         self.longest_list = lists.longest;
         self.entries = lists.total;
         self.cell_estimate = lists.estimate;
+        self.kept_rows = lists.kept_rows;
     }
 }
 
@@ -154,6 +160,8 @@ pub struct TileLists {
     total: u64,
     /// Entries the frame's `estimate_cells` time cells would give (0 when not asked).
     estimate: u64,
+    /// Pixel rows of whole-shutter entries the pixel raster's culling keeps (0 with cells).
+    kept_rows: u64,
 }
 
 fn triangle_groups(count: u64) -> u32 {
@@ -176,10 +184,10 @@ fn bin(
     let count = (range.end - range.start) as u64;
     let lists = plan.tiles() as u64 * cells.count() as u64;
     let copy = wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
-    // The counts, then the estimate (bin.wgsl).
-    let tile_counts = device.zeroed("tile counts", lists + 1, "tile lists", 4, copy)?;
-    // Offsets, then the total, the most entries of one tile and the estimate.
-    let tile_offsets = device.zeroed("tile offsets", lists + 3, "tile lists", 4, copy)?;
+    // The counts, then the estimates (bin.wgsl).
+    let tile_counts = device.zeroed("tile counts", lists + 3, "tile lists", 4, copy)?;
+    // Offsets, then the total, the most entries of one tile and the estimates.
+    let tile_offsets = device.zeroed("tile offsets", lists + 5, "tile lists", 4, copy)?;
     let params = PassParams {
         rows: plan.bin_rows(cells),
         ..batch_params(range)
@@ -224,11 +232,11 @@ fn bin(
         ],
     );
     device.submit(encoder);
-    // Only the total, the longest tile and the estimate come back.
-    let lengths: Vec<u32> = device.read_back_range(&tile_offsets, lists * 4, 12)?;
-    spent.readback_bytes += 12;
-    let [entries, longest_list, estimate] = lengths[..] else {
-        unreachable!("12 bytes are three words")
+    // Only the total, the longest tile and the estimates come back.
+    let lengths: Vec<u32> = device.read_back_range(&tile_offsets, lists * 4, 20)?;
+    spent.readback_bytes += 20;
+    let [entries, longest_list, estimate, rows_low, rows_high] = lengths[..] else {
+        unreachable!("20 bytes are five words")
     };
     let entries = entries as u64;
     timings.setup_ms += seconds_ms(start);
@@ -273,5 +281,6 @@ fn bin(
         longest: longest_list,
         total: entries,
         estimate: estimate as u64,
+        kept_rows: (rows_high as u64) << 32 | rows_low as u64,
     })
 }

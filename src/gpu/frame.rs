@@ -220,9 +220,10 @@ impl GpuRenderer {
 
 impl GpuRenderer {
     /// Bins the batches again with the plan's time cells where they pay, or where forced
-    /// (`sample_cells`). Exact tests are estimated from list lengths — a tile's entries
-    /// times its samples, so with cells its entries over the cell count, which the first
-    /// binning counted without writing those lists — and cells pay when their tests, at
+    /// (`sample_cells`). Exact tests are estimated by the first binning — the pixel rows of
+    /// whole-shutter entries that the pixel raster's culling keeps, times their samples,
+    /// and with cells a tile's entries over the cell count, counted without writing those
+    /// lists — and cells pay when their tests, at
     /// [`plan::CELLS_TEST_COST`] each plus [`plan::CELLS_OVERHEAD_TESTS`], are fewer.
     /// Otherwise, or when their lists would not fit the device, the frame keeps pixel
     /// batches and the uniform as it was.
@@ -244,10 +245,12 @@ impl GpuRenderer {
             let bytes = bytemuck::bytes_of(uniform);
             device.ctx.queue.write_buffer(frame_buffer, 0, bytes);
         };
-        // Exact tests per sample: a tile's entries are tested by each of its samples, with
-        // cells by the samples of their interval.
+        // Exact tests per sample: with pixel batches an entry is tested by the samples of the
+        // pixel rows that the raster's culling keeps, with cells by all of its tile's
+        // samples in its interval.
         let per_sample = (layout::TILE_SIZE * layout::TILE_SIZE) as f64 / plan.pixels as f64;
-        let whole = batches.iter().map(|b| b.entries).sum::<u64>() as f64 * per_sample;
+        let kept_rows = batches.iter().map(|b| b.kept_rows).sum::<u64>() as f64;
+        let whole = kept_rows * layout::TILE_SIZE as f64 / plan.pixels as f64;
         let estimate = batches.iter().map(|b| b.cell_estimate).sum::<u64>() as f64;
         let with_cells = estimate / cells.count() as f64 * per_sample;
         let pays = with_cells * plan::CELLS_TEST_COST + plan::CELLS_OVERHEAD_TESTS < whole;

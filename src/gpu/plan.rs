@@ -47,17 +47,22 @@ const SCAN_THREADS: u64 = 256;
 /// Most sample cells per tile (`MAX_CELLS` in raster.wgsl: workgroup memory of the sort).
 pub const MAX_CELLS: u32 = 32;
 /// Time cells are used when the exact tests they leave, weighted by this, plus
-/// [`CELLS_OVERHEAD_TESTS`], are fewer than the tests of whole-shutter lists (per sample,
-/// estimated from list lengths): a test in a cell workgroup costs about 1.35 of one in a
-/// pixel batch (the cells' test rate on 131 k triangles in motion, sort and shading
-/// included: 306 against 443 M tests/s) …
-pub const CELLS_TEST_COST: f64 = 1.35;
+/// [`CELLS_OVERHEAD_TESTS`], are fewer than the tests of whole-shutter lists that the pixel
+/// raster's culling keeps (per sample, estimated by the binning): a test in a cell
+/// workgroup costs about 1.7 of one in a culled pixel batch (131 k triangles in motion,
+/// sort and shading included: 2.6 ns a test in cells with stratified samples, 3.7 with
+/// random ones, whose cells overflow a workgroup's 128 samples into a second, part-empty
+/// one; 1.5 in pixel batches) …
+pub const CELLS_TEST_COST: f64 = 1.7;
 /// … and the sort, the separate shade pass and the second binning cost about as many tests
 /// per sample (≈ 15–20 ns a sample on lavapipe). Measured at 1024×768, 16 spp: 131 k
 /// triangles in motion go from 196 to 67 tests per sample and render 1.9× faster; the
 /// 2 k-triangle car in motion would go from 13 to 5.7 and rendered 20 % slower, so it keeps
 /// pixel batches, as do the billboards (their lists hold one or two triangles).
 pub const CELLS_OVERHEAD_TESTS: f64 = 8.0;
+
+/// Loop iterations one tile-list entry costs the raster at most (see `FramePlan::new`).
+const RASTER_ENTRY_ITERATIONS: u64 = 3;
 
 /// How the shutter is cut into equal time intervals ("cells") for binning (bin.wgsl): a
 /// tile has one list per cell, and the raster tests each sample against its cell's list
@@ -279,12 +284,13 @@ impl FramePlan {
             .collect();
 
         // Raster: sample generation for a batch of samples, then per list entry one
-        // iteration and, per block of entries its lanes load together (raster.wgsl
-        // `test_list`), one more — two per entry where a lane is its own block (the batch's
-        // four groups of four are written out, not looped).
+        // iteration of the entry loop and, per block of entries its lanes load together
+        // (raster.wgsl `test_list`), one of the block loop and the entry loop's exit: three
+        // per entry where a lane is its own block (the batch's four groups of four are
+        // written out, not looped).
         let g = sample_loop_iterations(hash_sampler);
         let batch_overhead = RASTER_BATCH as u64 * (g + 2) + 16;
-        let raster_slice = budget.saturating_sub(batch_overhead) / 2;
+        let raster_slice = budget.saturating_sub(batch_overhead) / RASTER_ENTRY_ITERATIONS;
         // Shade: a state read and a material per sample.
         let shade_samples = budget.saturating_sub(16) / 2;
         if raster_slice == 0 || shade_samples == 0 {
@@ -376,7 +382,8 @@ impl FramePlan {
     /// Loop iterations of the busiest raster invocation (for tests and documentation).
     pub fn raster_iterations(&self, hash_sampler: u32) -> u64 {
         let b = RASTER_BATCH as u64;
-        b * (sample_loop_iterations(hash_sampler) + 2) + self.raster_slice as u64 * 2
+        b * (sample_loop_iterations(hash_sampler) + 2)
+            + self.raster_slice as u64 * RASTER_ENTRY_ITERATIONS
     }
 
     /// Loop iterations of the busiest shade invocation.
