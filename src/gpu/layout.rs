@@ -401,18 +401,21 @@ mod tests {
         }
     }
 
+    /// Every stage validates; only the subgroup raster needs subgroup operations, so the
+    /// others run on devices without them.
     #[test]
     fn every_stage_validates_with_naga() {
         for (name, stage) in shaders::STAGES {
             let source = shaders::stage_source(stage);
             let module = naga::front::wgsl::parse_str(&source)
                 .unwrap_or_else(|e| panic!("{name}.wgsl: {}", e.emit_to_string(&source)));
-            naga::valid::Validator::new(
-                naga::valid::ValidationFlags::all(),
-                naga::valid::Capabilities::default() | naga::valid::Capabilities::SUBGROUP,
-            )
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{name}.wgsl: {e:?}"));
+            let mut capabilities = naga::valid::Capabilities::default();
+            if stage == shaders::RASTER_SUBGROUPS {
+                capabilities |= naga::valid::Capabilities::SUBGROUP;
+            }
+            naga::valid::Validator::new(naga::valid::ValidationFlags::all(), capabilities)
+                .validate(&module)
+                .unwrap_or_else(|e| panic!("{name}.wgsl: {e:?}"));
         }
     }
 
