@@ -240,14 +240,18 @@ fn peak_memory_mib() -> Option<f64> {
     Some(kib / 1024.0)
 }
 
-/// The backend a table was measured on: adapter and per-sample bounds, or the oracle.
+/// The backend a table was measured on: adapter, per-sample bounds and lanes, or the oracle.
 fn device_description(renderer: &Renderer) -> String {
+    let on_off = |on: bool| if on { "on" } else { "off" };
     match renderer {
         Renderer::Gpu(gpu) => format!(
-            "gpu: {}, per-sample bounds {} (${}=0/1); cells: time cells per tile (${}=0/1 forces)",
+            "gpu: {}, per-sample bounds {} (${}=0/1), shared entries (subgroups) {} (${}=0); \
+             cells: time cells per tile (${}=0/1 forces)",
             gpu.adapter_name(),
-            if gpu.sample_bounds() { "on" } else { "off" },
+            on_off(gpu.sample_bounds()),
             strata::gpu::SAMPLE_BOUNDS_ENV,
+            on_off(gpu.subgroups()),
+            strata::gpu::SUBGROUPS_ENV,
             strata::gpu::SAMPLE_CELLS_ENV
         ),
         Renderer::Cpu => format!(
