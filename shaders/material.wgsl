@@ -17,6 +17,17 @@ override HAS_TEXTURE: bool = (MATERIAL_KINDS & (1u << MATERIAL_TEXTURE)) != 0u;
 override HAS_NEAREST: bool = (TEXTURE_FILTERS & (1u << FILTER_NEAREST)) != 0u;
 override HAS_BILINEAR: bool = (TEXTURE_FILTERS & (1u << FILTER_BILINEAR)) != 0u;
 override HAS_TRILINEAR: bool = (TEXTURE_FILTERS & (1u << FILTER_TRILINEAR)) != 0u;
+// The frame has one material: every hit reads material 0, at a constant address, which a
+// CPU Vulkan loads once for all lanes instead of lane by lane.
+override ONE_MATERIAL: bool = false;
+
+// The material of triangle `local`.
+fn material_of(local: u32) -> u32 {
+    if ONE_MATERIAL {
+        return 0u;
+    }
+    return triangles[local].material;
+}
 
 // Mip levels of every texture, and their linear RGBA texels row by row.
 @group(0) @binding(13) var<storage, read> texture_levels: array<TextureLevel>;
@@ -138,7 +149,7 @@ fn surface(local: u32, b: vec2<f32>, ray: LensRay) -> vec4<f32> {
     let uv0 = triangles[local].uv[0];
     let uv1 = triangles[local].uv[1];
     let uv2 = triangles[local].uv[2];
-    let m = materials[triangles[local].material];
+    let m = materials[material_of(local)];
     let u = bary.x * uv0.x + bary.y * uv1.x + bary.z * uv2.x;
     let v = bary.x * uv0.y + bary.y * uv1.y + bary.z * uv2.y;
     if TEXTURES && HAS_TEXTURE && m.kind == MATERIAL_TEXTURE {
@@ -268,7 +279,7 @@ struct Cover {
 }
 
 fn load_cover(local: u32) -> Cover {
-    let mi = triangles[local].material;
+    let mi = material_of(local);
     var c: Cover;
     c.mode = materials[mi].alpha_mode;
     c.cutoff = materials[mi].cutoff;

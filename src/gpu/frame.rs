@@ -141,6 +141,7 @@ impl GpuRenderer {
             },
             material_kinds,
             texture_filters,
+            one_material: frame.materials.len() == 1,
         };
         if settings.force_effects {
             variant = variant.unspecialised();

@@ -75,6 +75,8 @@ pub struct RasterVariant {
     /// (material.wgsl `MATERIAL_KINDS`, `TEXTURE_FILTERS`).
     pub material_kinds: u32,
     pub texture_filters: u32,
+    /// The frame has a single material (material.wgsl `ONE_MATERIAL`).
+    pub one_material: bool,
 }
 
 /// The material kinds and texture filters of `materials` as `RasterVariant` bit sets.
@@ -102,11 +104,12 @@ impl RasterVariant {
             pack: 1,
             material_kinds: ALL_MATERIAL_KINDS,
             texture_filters: ALL_TEXTURE_FILTERS,
+            one_material: false,
             ..self
         }
     }
 
-    fn constants(&self) -> [(&'static str, f64); 15] {
+    fn constants(&self) -> [(&'static str, f64); 16] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
@@ -124,6 +127,7 @@ impl RasterVariant {
             ("CELL_LANES", self.cell_lanes.max(1) as f64),
             ("MATERIAL_KINDS", self.material_kinds as f64),
             ("TEXTURE_FILTERS", self.texture_filters as f64),
+            ("ONE_MATERIAL", flag(self.one_material)),
         ]
     }
 }
