@@ -421,7 +421,8 @@ fn test4(v: Corners, r: Rays4, moving: bool, cov: Cover, id: u32, flags: u32,
     let ids = vec4<u32>(id);
     var closer = valid & ((depth < (*best).depth) | ((depth == (*best).depth) & (ids < (*best).id)));
     // Coverage matters only for hits that would win, and is looked up only when one of the
-    // four would (llvmpipe skips a branch no lane of its SIMD row takes).
+    // four would (a GPU skips the branch then; llvmpipe runs it masked, but its loads skip
+    // the lanes the mask leaves out).
     if TRANSPARENCY && (flags & TRIANGLE_COVERAGE) != 0u && any(closer) {
         closer &= covers4(cov, id, flags, r, b1, b2, pa, pb, pc);
     }
