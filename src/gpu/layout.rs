@@ -371,7 +371,7 @@ mod tests {
             let module = naga::front::wgsl::parse_str(&source).expect("parses");
             let info = naga::valid::Validator::new(
                 naga::valid::ValidationFlags::all(),
-                naga::valid::Capabilities::default() | naga::valid::Capabilities::SUBGROUP,
+                naga::valid::Capabilities::default(),
             )
             .validate(&module)
             .expect("validates");
