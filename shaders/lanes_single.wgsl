@@ -26,6 +26,10 @@ fn share_u32(v: u32, k: u32) -> u32 {
     return v;
 }
 
+fn share_vec2(v: vec2<f32>, k: u32) -> vec2<f32> {
+    return v;
+}
+
 fn share_vec4(v: vec4<f32>, k: u32) -> vec4<f32> {
     return v;
 }

@@ -17,16 +17,26 @@ override HAS_TEXTURE: bool = (MATERIAL_KINDS & (1u << MATERIAL_TEXTURE)) != 0u;
 override HAS_NEAREST: bool = (TEXTURE_FILTERS & (1u << FILTER_NEAREST)) != 0u;
 override HAS_BILINEAR: bool = (TEXTURE_FILTERS & (1u << FILTER_BILINEAR)) != 0u;
 override HAS_TRILINEAR: bool = (TEXTURE_FILTERS & (1u << FILTER_TRILINEAR)) != 0u;
-// The frame has one material: every hit reads material 0, at a constant address, which a
-// CPU Vulkan loads once for all lanes instead of lane by lane.
+// The frame has one material: every hit reads material 0, loaded once per invocation.
 override ONE_MATERIAL: bool = false;
 
-// The material of triangle `local`.
-fn material_of(local: u32) -> u32 {
+// With ONE_MATERIAL, material 0, loaded by `load_materials` at an entry point's start, where
+// every lane runs: llvmpipe loads even a constant address lane by lane inside a branch that
+// some lanes skip (a sample that hit nothing), but once for all lanes outside.
+var<private> material0: Material;
+
+fn load_materials() {
     if ONE_MATERIAL {
-        return 0u;
+        material0 = materials[0];
     }
-    return triangles[local].material;
+}
+
+// The material of triangle `local`.
+fn material_at(local: u32) -> Material {
+    if ONE_MATERIAL {
+        return material0;
+    }
+    return materials[triangles[local].material];
 }
 
 // Mip levels of every texture, and their linear RGBA texels row by row.
@@ -144,14 +154,25 @@ fn texture_lod(local: u32, tex: TextureRef, bary: vec3<f32>, ray: LensRay) -> f3
 // Colour (rgb) and coverage (w) of triangle `local` at barycentrics (1 − b.x − b.y, b.x,
 // b.y) seen by `ray` (the ray matters only for a texture's level of detail).
 fn surface(local: u32, b: vec2<f32>, ray: LensRay) -> vec4<f32> {
-    let bary = vec3<f32>(1.0 - b.x - b.y, b.x, b.y);
     // Field by field: on a CPU Vulkan every load is a per-lane gather.
-    let uv0 = triangles[local].uv[0];
-    let uv1 = triangles[local].uv[1];
-    let uv2 = triangles[local].uv[2];
-    let m = materials[material_of(local)];
-    let u = bary.x * uv0.x + bary.y * uv1.x + bary.z * uv2.x;
-    let v = bary.x * uv0.y + bary.y * uv1.y + bary.z * uv2.y;
+    let uv = surface_uv(b, triangles[local].uv[0], triangles[local].uv[1],
+                        triangles[local].uv[2]);
+    return surface_at(local, b, uv, ray);
+}
+
+// The texture coordinates at barycentrics b of a triangle with vertex coordinates uv0 … uv2
+// (the raster computes them at each hit it keeps, from the list entry it shares).
+fn surface_uv(b: vec2<f32>, uv0: vec2<f32>, uv1: vec2<f32>, uv2: vec2<f32>) -> vec2<f32> {
+    let b0 = 1.0 - b.x - b.y;
+    return vec2<f32>(b0 * uv0.x + b.x * uv1.x + b.y * uv2.x, b0 * uv0.y + b.x * uv1.y + b.y * uv2.y);
+}
+
+// `surface` with the texture coordinates at the hit already known.
+fn surface_at(local: u32, b: vec2<f32>, uv: vec2<f32>, ray: LensRay) -> vec4<f32> {
+    let bary = vec3<f32>(1.0 - b.x - b.y, b.x, b.y);
+    let m = material_at(local);
+    let u = uv.x;
+    let v = uv.y;
     if TEXTURES && HAS_TEXTURE && m.kind == MATERIAL_TEXTURE {
         var lod = 0.0;
         if HAS_TRILINEAR && m.texture.filter_mode == FILTER_TRILINEAR {
@@ -279,13 +300,13 @@ struct Cover {
 }
 
 fn load_cover(local: u32) -> Cover {
-    let mi = material_of(local);
+    let m = material_at(local);
     var c: Cover;
-    c.mode = materials[mi].alpha_mode;
-    c.cutoff = materials[mi].cutoff;
-    c.opacity = materials[mi].a.w;
+    c.mode = m.alpha_mode;
+    c.cutoff = m.cutoff;
+    c.opacity = m.a.w;
     if TEXTURES {
-        c.tex = materials[mi].texture;
+        c.tex = m.texture;
         c.uv0 = triangles[local].uv[0];
         c.uv1 = triangles[local].uv[1];
         c.uv2 = triangles[local].uv[2];

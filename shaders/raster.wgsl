@@ -33,6 +33,11 @@ override PERMUTE_AXES: bool = false;
 // final in the raster itself, which shades them and skips the hit state and the shade pass,
 // so a simple frame costs what one multisampling pass costs.
 override FUSED_SHADE: bool = false;
+// A fused raster whose materials read texture coordinates computes them at each hit it
+// keeps, from the vertex coordinates its lanes share with the entry: looked up by the
+// winner's id at shading time, they were per-lane gathers, about half of a textured
+// billboard's raster on llvmpipe.
+override CARRY_UV: bool = FUSED_SHADE && (HAS_GRADIENT || HAS_CHECKER || HAS_TEXTURE);
 // Some triangle's coverage decides its visibility (alpha mask, stochastic transparency),
 // and some material reads a texture (material.wgsl).
 override TRANSPARENCY: bool = true;
@@ -152,7 +157,8 @@ fn sample_ray(px: u32, py: u32, s: Sample) -> SampleRay {
     return ray;
 }
 
-// A triangle's vertices at shutter open and close, loaded once per batch of samples.
+// A triangle's vertices at shutter open and close, loaded once per batch of samples, and
+// (with CARRY_UV) their texture coordinates.
 struct Corners {
     open0: vec4<f32>,
     open1: vec4<f32>,
@@ -160,6 +166,9 @@ struct Corners {
     close0: vec4<f32>,
     close1: vec4<f32>,
     close2: vec4<f32>,
+    uv0: vec2<f32>,
+    uv1: vec2<f32>,
+    uv2: vec2<f32>,
 }
 
 fn load_corners(id: u32) -> Corners {
@@ -171,6 +180,11 @@ fn load_corners(id: u32) -> Corners {
         v.close0 = triangles[id].close[0];
         v.close1 = triangles[id].close[1];
         v.close2 = triangles[id].close[2];
+    }
+    if CARRY_UV {
+        v.uv0 = triangles[id].uv[0];
+        v.uv1 = triangles[id].uv[1];
+        v.uv2 = triangles[id].uv[2];
     }
     return v;
 }
@@ -228,12 +242,14 @@ struct Rays4 {
     live: vec4<bool>,
 }
 
-// The nearest hit so far of four samples.
+// The nearest hit so far of four samples (u, v: its texture coordinates, with CARRY_UV).
 struct Best4 {
     depth: vec4<f32>,
     id: vec4<u32>,
     b1: vec4<f32>,
     b2: vec4<f32>,
+    u: vec4<f32>,
+    v: vec4<f32>,
 }
 
 struct P4 {
@@ -430,6 +446,14 @@ fn test4(v: Corners, r: Rays4, moving: bool, cov: Cover, id: u32, flags: u32,
     (*best).id = select((*best).id, ids, closer);
     (*best).b1 = select((*best).b1, b1, closer);
     (*best).b2 = select((*best).b2, b2, closer);
+    if CARRY_UV {
+        // As material.wgsl `surface_uv` computes them, so fusing changes no bit.
+        let b0 = 1.0 - b1 - b2;
+        let u = b0 * v.uv0.x + b1 * v.uv1.x + b2 * v.uv2.x;
+        let w = b0 * v.uv0.y + b1 * v.uv1.y + b2 * v.uv2.y;
+        (*best).u = select((*best).u, u, closer);
+        (*best).v = select((*best).v, w, closer);
+    }
     return dot(select(vec4<u32>(0u), vec4<u32>(1u), valid), vec4<u32>(1u));
 }
 
@@ -462,7 +486,8 @@ fn load_best(r: Rays4) -> Best4 {
     return Best4(bitcast<vec4<f32>>(vec4<u32>(h0.x, h1.x, h2.x, h3.x)),
                  vec4<u32>(h0.y, h1.y, h2.y, h3.y),
                  bitcast<vec4<f32>>(vec4<u32>(h0.z, h1.z, h2.z, h3.z)),
-                 bitcast<vec4<f32>>(vec4<u32>(h0.w, h1.w, h2.w, h3.w)));
+                 bitcast<vec4<f32>>(vec4<u32>(h0.w, h1.w, h2.w, h3.w)),
+                 vec4<f32>(0.0), vec4<f32>(0.0));
 }
 
 fn store_one(at: u32, depth: f32, id: u32, b1: f32, b2: f32) {
@@ -485,15 +510,21 @@ fn store_best(r: Rays4, best: Best4) {
     }
 }
 
-// The colour of one sample's winner (the background without one); records its id.
-fn shade_one(slot: PixelSlot, index: u32, id: u32, b1: f32, b2: f32, ray: LensRay) -> vec3<f32> {
+// The colour of the winner of component k of four samples (the background without one),
+// for fused rasters; records its id.
+fn shade_one(slot: PixelSlot, index: u32, best: Best4, k: u32, ray: LensRay) -> vec3<f32> {
+    let id = best.id[k];
     if RECORD_IDS {
         sample_ids[slot.pixel * frame.spp + frame.sample_offset + index] = id;
     }
     if id == NO_HIT {
         return frame.background.xyz;
     }
-    return surface(id, vec2<f32>(b1, b2), ray).xyz;
+    let b = vec2<f32>(best.b1[k], best.b2[k]);
+    if CARRY_UV {
+        return surface_at(id, b, vec2<f32>(best.u[k], best.v[k]), ray).xyz;
+    }
+    return surface(id, b, ray).xyz;
 }
 
 // Adds the colours of four samples' winners to `sum`, one by one in sample order (the order
@@ -501,20 +532,16 @@ fn shade_one(slot: PixelSlot, index: u32, id: u32, b1: f32, b2: f32, ray: LensRa
 fn shade_best(sum: vec3<f32>, slot: PixelSlot, first: u32, r: Rays4, best: Best4) -> vec3<f32> {
     var total = sum;
     if r.live.x {
-        total += shade_one(slot, first, best.id.x, best.b1.x, best.b2.x,
-                           lens_ray4(r, 0u));
+        total += shade_one(slot, first, best, 0u, lens_ray4(r, 0u));
     }
     if r.live.y {
-        total += shade_one(slot, first + 1u, best.id.y, best.b1.y, best.b2.y,
-                           lens_ray4(r, 1u));
+        total += shade_one(slot, first + 1u, best, 1u, lens_ray4(r, 1u));
     }
     if r.live.z {
-        total += shade_one(slot, first + 2u, best.id.z, best.b1.z, best.b2.z,
-                           lens_ray4(r, 2u));
+        total += shade_one(slot, first + 2u, best, 2u, lens_ray4(r, 2u));
     }
     if r.live.w {
-        total += shade_one(slot, first + 3u, best.id.w, best.b1.w, best.b2.w,
-                           lens_ray4(r, 3u));
+        total += shade_one(slot, first + 3u, best, 3u, lens_ray4(r, 3u));
     }
     return total;
 }
@@ -576,6 +603,11 @@ fn share_entry(e: ListEntry, k: u32) -> ListEntry {
         out.corners.close0 = share_vec4(e.corners.close0, k);
         out.corners.close1 = share_vec4(e.corners.close1, k);
         out.corners.close2 = share_vec4(e.corners.close2, k);
+    }
+    if CARRY_UV {
+        out.corners.uv0 = share_vec2(e.corners.uv0, k);
+        out.corners.uv1 = share_vec2(e.corners.uv1, k);
+        out.corners.uv2 = share_vec2(e.corners.uv2, k);
     }
     if SAMPLE_BOUNDS {
         out.slab0 = share_vec4(e.slab0, k);
@@ -747,16 +779,16 @@ fn shade_packed(tile: vec2<u32>, lid: vec3<u32>, r: Rays4, best: Best4) {
     var c2 = vec3<f32>(0.0);
     var c3 = vec3<f32>(0.0);
     if r.live.x {
-        c0 += shade_one(s0, k.x, best.id.x, best.b1.x, best.b2.x, lens_ray4(r, 0u));
+        c0 += shade_one(s0, k.x, best, 0u, lens_ray4(r, 0u));
     }
     if r.live.y {
-        c1 += shade_one(s1, k.y, best.id.y, best.b1.y, best.b2.y, lens_ray4(r, 1u));
+        c1 += shade_one(s1, k.y, best, 1u, lens_ray4(r, 1u));
     }
     if r.live.z {
-        c2 += shade_one(s2, k.z, best.id.z, best.b1.z, best.b2.z, lens_ray4(r, 2u));
+        c2 += shade_one(s2, k.z, best, 2u, lens_ray4(r, 2u));
     }
     if r.live.w {
-        c3 += shade_one(s3, k.w, best.id.w, best.b1.w, best.b2.w, lens_ray4(r, 3u));
+        c3 += shade_one(s3, k.w, best, 3u, lens_ray4(r, 3u));
     }
     if PACK == 4u {
         write_pixel_sum(s0, c0);
@@ -772,6 +804,7 @@ fn shade_packed(tile: vec2<u32>, lid: vec3<u32>, r: Rays4, best: Best4) {
 @compute @workgroup_size(8u, 8u / PACK)
 fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     init_lanes();
+    load_materials();
     var tile = wg.xy;
     if COMPACT_TILES {
         tile = tile_xy(tile_order[1u + wg.x]);
@@ -1061,6 +1094,7 @@ fn cell_rays4(wg: vec3<u32>, order_at: u32, first: u32, count: u32) -> Rays4 {
 fn raster_cells(@builtin(workgroup_id) wg: vec3<u32>,
                 @builtin(local_invocation_index) lane: u32) {
     init_lanes();
+    load_materials();
     let tile = wg.y * frame.tiles_x + wg.x;
     let cells = frame.time_cells;
     let cell = wg.z % cells;
@@ -1104,6 +1138,7 @@ fn raster_cells(@builtin(workgroup_id) wg: vec3<u32>,
 @compute @workgroup_size(8, 8)
 fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
                  @builtin(local_invocation_id) lid: vec3<u32>) {
+    load_materials();
     let slot = pixel_slot(wg.xy, lid);
     if !slot.valid {
         return;
