@@ -636,11 +636,16 @@ fn test_list(begin: u32, end: u32, cull: bool, region: vec4<f32>, r0: Rays4, r1:
              b2: ptr<function, Best4>, b3: ptr<function, Best4>) -> vec2<u32> {
     var counts = vec2<u32>(0u);
     for (var block = begin; block < end; block += lane_count) {
-        let mine = load_entry(min(block + lane_index, end - 1u));
         var keep = block + lane_index < end && lane_index < lane_count;
-        if cull {
-            let b = setups[mine.local].bounds;
-            keep &= b.x <= region.z && b.z >= region.x && b.y <= region.w && b.w >= region.y;
+        // Only the lanes with an entry load one: llvmpipe's loads run lane by lane, and skip
+        // the lanes a branch leaves out, which pays on lists shorter than a block.
+        var mine: ListEntry;
+        if keep {
+            mine = load_entry(block + lane_index);
+            if cull {
+                let b = setups[mine.local].bounds;
+                keep = b.x <= region.z && b.z >= region.x && b.y <= region.w && b.w >= region.y;
+            }
         }
         for (var todo = lanes_ballot(keep); todo != 0u; todo &= todo - 1u) {
             let k = firstTrailingBit(todo);
