@@ -164,7 +164,8 @@ fn surface(local: u32, b: vec2<f32>, ray: LensRay) -> vec4<f32> {
 // (the raster computes them at each hit it keeps, from the list entry it shares).
 fn surface_uv(b: vec2<f32>, uv0: vec2<f32>, uv1: vec2<f32>, uv2: vec2<f32>) -> vec2<f32> {
     let b0 = 1.0 - b.x - b.y;
-    return vec2<f32>(b0 * uv0.x + b.x * uv1.x + b.y * uv2.x, b0 * uv0.y + b.x * uv1.y + b.y * uv2.y);
+    return vec2<f32>(b0 * uv0.x + b.x * uv1.x + b.y * uv2.x,
+                     b0 * uv0.y + b.x * uv1.y + b.y * uv2.y);
 }
 
 // `surface` with the texture coordinates at the hit already known.

@@ -449,10 +449,10 @@ fn test4(v: Corners, r: Rays4, moving: bool, cov: Cover, id: u32, flags: u32,
     if CARRY_UV {
         // As material.wgsl `surface_uv` computes them, so fusing changes no bit.
         let b0 = 1.0 - b1 - b2;
-        let u = b0 * v.uv0.x + b1 * v.uv1.x + b2 * v.uv2.x;
-        let w = b0 * v.uv0.y + b1 * v.uv1.y + b2 * v.uv2.y;
-        (*best).u = select((*best).u, u, closer);
-        (*best).v = select((*best).v, w, closer);
+        let tex_u = b0 * v.uv0.x + b1 * v.uv1.x + b2 * v.uv2.x;
+        let tex_v = b0 * v.uv0.y + b1 * v.uv1.y + b2 * v.uv2.y;
+        (*best).u = select((*best).u, tex_u, closer);
+        (*best).v = select((*best).v, tex_v, closer);
     }
     return dot(select(vec4<u32>(0u), vec4<u32>(1u), valid), vec4<u32>(1u));
 }
