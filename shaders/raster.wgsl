@@ -48,6 +48,11 @@ override TEXTURES: bool = true;
 // (the one list slice and sample batch of every pixel make the sums final) without recorded
 // ids.
 override COMPACT_TILES: bool = false;
+// A fused raster of a frame's only chunk writes each pixel's mean, the frame's image, itself
+// (`store_pixel`), and the resolve only adds the counts: the pass that read the sums back
+// and wrote the image was a third of a 1-spp billboard frame on llvmpipe, whose loads and
+// stores at per-lane addresses are scalar loops.
+override WRITE_IMAGE: bool = false;
 // Groups of four samples a batch holds, 1 … 4 (from the chunk's samples per pixel): the
 // groups a chunk cannot fill are compiled out, so 4 spp costs a quarter of 16.
 override GROUPS: u32 = 4u;
@@ -80,6 +85,8 @@ const BATCH: u32 = 16u;
 // Per pixel: exact tests and hits of the chunk.
 @group(0) @binding(9) var<storage, read_write> pixel_counts: array<atomic<u32>>;
 @group(0) @binding(10) var<storage, read_write> sample_ids: array<u32>;
+// `WRITE_IMAGE`: the frame's mean image, RGB (resolve.wgsl `image`).
+@group(0) @binding(20) var<storage, read_write> image: array<f32>;
 // Compact rasters: the busy tile count, then the busy tiles and the empty ones, each in tile
 // order (`order_tiles`), and the indirect workgroup counts of the raster and of
 // `fill_empty_tiles`.
@@ -767,7 +774,20 @@ fn packed_rays4(tile: vec2<u32>, lid: vec3<u32>) -> Rays4 {
 
 fn write_pixel_sum(slot: PixelSlot, sum: vec3<f32>) {
     if slot.valid {
-        pixel_sums[slot.pixel] = vec4<f32>(sum, 0.0);
+        store_pixel(slot.pixel, sum);
+    }
+}
+
+// A pixel's chunk sum, or with `WRITE_IMAGE` its mean: the bits of resolve.wgsl's mean of a
+// frame's only chunk, whose totals are the sum plus a compensation of zero.
+fn store_pixel(pixel: u32, sum: vec3<f32>) {
+    if WRITE_IMAGE {
+        let mean = sum / f32(frame.spp);
+        image[pixel * 3u] = mean.x;
+        image[pixel * 3u + 1u] = mean.y;
+        image[pixel * 3u + 2u] = mean.z;
+    } else {
+        pixel_sums[pixel] = vec4<f32>(sum, 0.0);
     }
 }
 
@@ -952,7 +972,7 @@ fn fill_empty_tiles(@builtin(workgroup_id) wg: vec3<u32>,
     for (var k = 0u; k < frame.chunk_spp; k++) {
         sum += frame.background.xyz;
     }
-    pixel_sums[slot.pixel] = vec4<f32>(sum, 0.0);
+    store_pixel(slot.pixel, sum);
 }
 
 // Time cells: frames with motion and many small triangles. The pixel batches above test

@@ -99,3 +99,24 @@ fn finish_image(@builtin(global_invocation_id) gid: vec3<u32>) {
     let n = f32(max(work.sample_count, 1u));
     write_mean(pixel, (total_sums[pixel] + total_compensations[pixel]) / n);
 }
+
+// The frame's only chunk, whose raster wrote the image itself (raster.wgsl `WRITE_IMAGE`):
+// only its counts are added.
+@compute @workgroup_size(64)
+fn add_counts(@builtin(global_invocation_id) gid: vec3<u32>) {
+    var tests = 0u;
+    var hits = 0u;
+    if gid.x < frame.width {
+        for (var row = 0u; row < RESOLVE_ROWS; row++) {
+            let y = gid.y * RESOLVE_ROWS + row;
+            if y >= frame.height {
+                break;
+            }
+            let pixel = y * frame.width + gid.x;
+            tests += pixel_counts[pixel * 2u];
+            hits += pixel_counts[pixel * 2u + 1u];
+        }
+    }
+    add_u64(0u, tests);
+    add_u64(2u, hits);
+}

@@ -124,6 +124,7 @@ impl GpuRenderer {
             permute_axes: needs_axis_permutation(&frame.camera, frame.effects.defocus),
             fused_shade,
             compact_tiles: plan.compact_tiles(fused_shade, settings.record_ids),
+            write_image: fused_shade && plan.chunks == 1,
             cell_lanes: if cells != SampleCells::ONE {
                 cells.lanes(plan.chunk_spp)
             } else {
@@ -149,22 +150,13 @@ impl GpuRenderer {
         if !variant.fused_shade {
             device.validated(|| shared.allocate_hit_state(device, &plan))?;
         }
+        if !variant.write_image {
+            device.validated(|| shared.allocate_pixel_sums(device, &plan))?;
+        }
         let start = Instant::now();
         let pipelines = self.raster.get(&self.device, variant)?;
         spent.timings.compile_ms = seconds_ms(start);
         let device = &self.device;
-        let work = device.validated(|| {
-            ChunkWork::new(
-                device,
-                &plan,
-                &batches,
-                &pipelines,
-                &shared,
-                variant.fused_shade,
-                cells,
-            )
-        })?;
-
         // Recorded ids live only in GPU memory, so such renders cannot resume.
         let mut checkpoint = settings
             .checkpoint
@@ -192,6 +184,18 @@ impl GpuRenderer {
                 size,
                 plan.chunks,
                 resumed.as_ref(),
+                variant.write_image,
+            )
+        })?;
+        let work = device.validated(|| {
+            ChunkWork::new(
+                device,
+                &plan,
+                &batches,
+                &pipelines,
+                &shared,
+                totals.image_buffer(),
+                cells,
             )
         })?;
         let resumed_chunks = resumed.map_or(0, |a| a.chunks_done);
@@ -350,7 +354,7 @@ impl GpuFrame<'_> {
             let last = chunk + 1 == self.plan.chunks;
             let finish_spp = last.then_some(self.uniform.spp);
             let resolve_work = self.totals.next_chunk(device, &gpu.pipelines, finish_spp);
-            let resolve = [self.totals.add_chunk(&gpu.pipelines, &resolve_work)];
+            let resolve = [self.totals.add_chunk(&gpu.pipelines, resolve_work.as_ref())];
             Device::record(&mut encoder, "strata.resolve", &resolve);
             let resolved = device.submit(encoder);
             for (index, steps) in pending {

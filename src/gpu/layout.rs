@@ -127,6 +127,7 @@ pub mod bindings {
             (13, "texture_levels"),
             (14, "texels"),
             (18, "tile_order"),
+            (20, "image"),
         ],
     };
     pub const ORDER_TILES: Bindings = Bindings {
@@ -140,7 +141,12 @@ pub mod bindings {
     };
     pub const FILL_EMPTY_TILES: Bindings = Bindings {
         entry: "fill_empty_tiles",
-        slots: &[(0, "frame"), (8, "pixel_sums"), (18, "tile_order")],
+        slots: &[
+            (0, "frame"),
+            (8, "pixel_sums"),
+            (18, "tile_order"),
+            (20, "image"),
+        ],
     };
     pub const ORDER_SAMPLES: Bindings = Bindings {
         entry: "order_samples",
@@ -200,6 +206,10 @@ pub mod bindings {
             (14, "frame_counts"),
             (15, "image"),
         ],
+    };
+    pub const ADD_COUNTS: Bindings = Bindings {
+        entry: "add_counts",
+        slots: &[(0, "frame"), (9, "pixel_counts"), (14, "frame_counts")],
     };
     pub const FINISH_IMAGE: Bindings = Bindings {
         entry: "finish_image",
@@ -364,6 +374,7 @@ mod tests {
             (shaders::RASTER, SHADE),
             (shaders::RASTER, DUMP_SAMPLES),
             (shaders::RESOLVE, RESOLVE),
+            (shaders::RESOLVE, ADD_COUNTS),
             (shaders::RESOLVE, FINISH_IMAGE),
         ];
         for (stage, table) in tables {

@@ -21,6 +21,7 @@ pub struct Pipelines {
     pub bin_scan: wgpu::ComputePipeline,
     pub bin_scatter: wgpu::ComputePipeline,
     pub resolve: wgpu::ComputePipeline,
+    pub add_counts: wgpu::ComputePipeline,
     pub finish_image: wgpu::ComputePipeline,
 }
 
@@ -35,6 +36,7 @@ impl Pipelines {
             bin_scan: device.pipeline(&bin, "bin_scan", None),
             bin_scatter: device.pipeline(&bin, "bin_scatter", None),
             resolve: device.pipeline(&resolve, "resolve", None),
+            add_counts: device.pipeline(&resolve, "add_counts", None),
             finish_image: device.pipeline(&resolve, "finish_image", None),
         }
     }
@@ -64,6 +66,9 @@ pub struct RasterVariant {
     pub fused_shade: bool,
     /// The raster runs only on busy tiles (raster.wgsl `COMPACT_TILES`; needs `fused_shade`).
     pub compact_tiles: bool,
+    /// The raster writes the frame's image (raster.wgsl `WRITE_IMAGE`: a fused raster of a
+    /// frame's only chunk).
+    pub write_image: bool,
     /// Invocations per workgroup of batches of sorted samples through per-cell lists
     /// (raster.wgsl `raster_cells`, `CELL_LANES`); 0: pixel batches.
     pub cell_lanes: u32,
@@ -101,6 +106,7 @@ impl RasterVariant {
             permute_axes: true,
             fused_shade: false,
             compact_tiles: false,
+            write_image: false,
             pack: 1,
             material_kinds: ALL_MATERIAL_KINDS,
             texture_filters: ALL_TEXTURE_FILTERS,
@@ -109,7 +115,7 @@ impl RasterVariant {
         }
     }
 
-    fn constants(&self) -> [(&'static str, f64); 16] {
+    fn constants(&self) -> [(&'static str, f64); 17] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
@@ -122,6 +128,7 @@ impl RasterVariant {
             ("PERMUTE_AXES", flag(self.permute_axes)),
             ("FUSED_SHADE", flag(self.fused_shade)),
             ("COMPACT_TILES", flag(self.compact_tiles)),
+            ("WRITE_IMAGE", flag(self.write_image)),
             ("GROUPS", self.groups as f64),
             ("PACK", self.pack as f64),
             ("CELL_LANES", self.cell_lanes.max(1) as f64),

@@ -25,7 +25,8 @@ pub struct SharedBuffers {
     /// until `allocate_hit_state`: a raster that shades itself never touches them.
     pub hit_depth_ids: wgpu::Buffer,
     pub hit_barycentrics: wgpu::Buffer,
-    /// Per pixel: the chunk's colour sum, and its exact tests and hits.
+    /// Per pixel: the chunk's colour sum (one placeholder pixel until `allocate_pixel_sums`:
+    /// a raster that writes the image never touches them), and its exact tests and hits.
     pub pixel_sums: wgpu::Buffer,
     pub pixel_counts: wgpu::Buffer,
     pub sample_ids: wgpu::Buffer,
@@ -85,7 +86,7 @@ impl SharedBuffers {
             )?,
             hit_depth_ids,
             hit_barycentrics,
-            pixel_sums: device.zeroed("pixel sums", pixels, "pixels", 16, read)?,
+            pixel_sums: device.zeroed("pixel sums", 1, "pixels", 16, read)?,
             pixel_counts: device.zeroed(
                 "pixel counts",
                 pixels * 2,
@@ -96,6 +97,14 @@ impl SharedBuffers {
             sample_ids: device.zeroed("recorded sample ids", id_words, "samples", 4, read)?,
             id_words,
         })
+    }
+
+    /// The per-pixel sums of a chunk, for rasters that do not write the image themselves
+    /// (wgpu zero-fills a buffer before its first use: 12.6 MB at 1024×768).
+    pub fn allocate_pixel_sums(&mut self, device: &Device, plan: &FramePlan) -> Result<()> {
+        let read = wgpu::BufferUsages::COPY_SRC;
+        self.pixel_sums = device.zeroed("pixel sums", plan.pixels, "pixels", 16, read)?;
+        Ok(())
     }
 
     /// The per-sample hit state of a chunk, for rasters that do not shade themselves:
@@ -145,6 +154,7 @@ fn order_tiles(
     batches: &[Batch],
     pipelines: &RasterPipelines,
     shared: &SharedBuffers,
+    image: &wgpu::Buffer,
 ) -> Result<(wgpu::Buffer, Option<(wgpu::Buffer, wgpu::BindGroup)>)> {
     let none = wgpu::BufferUsages::empty();
     let Some((order_pipeline, fill_pipeline)) = &pipelines.tiles else {
@@ -179,7 +189,7 @@ fn order_tiles(
     let fill = device.bind_group(
         &bindings::FILL_EMPTY_TILES,
         fill_pipeline,
-        &[&shared.frame, &shared.pixel_sums, &order],
+        &[&shared.frame, &shared.pixel_sums, &order, image],
     );
     Ok((order, Some((groups, fill))))
 }
@@ -194,7 +204,7 @@ impl ChunkWork {
         batches: &[Batch],
         pipelines: &RasterPipelines,
         shared: &SharedBuffers,
-        fused_shade: bool,
+        image: &wgpu::Buffer,
         cells: SampleCells,
     ) -> Result<Self> {
         let order = match &pipelines.order {
@@ -246,7 +256,8 @@ impl ChunkWork {
                     },
                 ));
             }
-            let dispatches = if fused_shade {
+            // A raster that shades itself has no shade pipeline.
+            let dispatches = if pipelines.shade.is_none() {
                 0
             } else {
                 plan.shade_dispatches()
@@ -280,9 +291,9 @@ impl ChunkWork {
         };
         let s = shared;
         let sorted = order.as_ref().map(|o| &o.1[0]);
-        let (tile_order, compact) = order_tiles(device, plan, batches, pipelines, s)?;
+        let (tile_order, compact) = order_tiles(device, plan, batches, pipelines, s, image)?;
         let raster_resources =
-            Self::raster_resources(device, batches, pipelines, s, sorted, &tile_order);
+            Self::raster_resources(device, batches, pipelines, s, sorted, &tile_order, image);
         let Some(shade_pipeline) = &pipelines.shade else {
             assert!(shade.is_empty(), "a fused variant has no shade pass");
             return Ok(Self {
@@ -333,6 +344,7 @@ impl ChunkWork {
         s: &SharedBuffers,
         sorted: Option<&wgpu::Buffer>,
         tile_order: &wgpu::Buffer,
+        image: &wgpu::Buffer,
     ) -> Vec<wgpu::BindGroup> {
         let table = match sorted {
             Some(_) => &bindings::RASTER_CELLS,
@@ -358,6 +370,7 @@ impl ChunkWork {
                     "texels" => &s.texels,
                     "sample_order" => sorted.expect("a cells table has the sample order"),
                     "tile_order" => tile_order,
+                    "image" => image,
                     other => panic!("no raster buffer for binding {other}"),
                 };
                 let buffers: Vec<&wgpu::Buffer> =

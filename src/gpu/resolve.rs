@@ -28,7 +28,10 @@ pub struct Totals {
     counts: wgpu::Buffer,
     image: wgpu::Buffer,
     resources: wgpu::BindGroup,
+    count_resources: wgpu::BindGroup,
     finish_resources: wgpu::BindGroup,
+    /// The raster writes the image (a fused frame of one chunk): the resolve adds counts.
+    raster_writes_image: bool,
     pixels: u64,
     /// Whether the totals are still zero (no chunk added, nothing resumed).
     zero: bool,
@@ -57,7 +60,8 @@ fn count_words(tests: u64, hits: u64) -> [u32; 4] {
 impl Totals {
     /// Totals for `size` pixels over `chunks` chunks, starting from `resumed` (a checkpoint)
     /// or zero. A fresh frame of one chunk keeps no totals: its resolve writes the image
-    /// straight from the chunk's sums (resolve.wgsl), and placeholders stand in for them.
+    /// straight from the chunk's sums (resolve.wgsl), or with `raster_writes_image` its
+    /// raster did, and placeholders stand in for them.
     pub fn new(
         device: &Device,
         pipelines: &Pipelines,
@@ -65,7 +69,12 @@ impl Totals {
         size: [u32; 2],
         chunks: u32,
         resumed: Option<&Accumulation>,
+        raster_writes_image: bool,
     ) -> Result<Self> {
+        assert!(
+            !raster_writes_image || (chunks == 1 && resumed.is_none()),
+            "only a fresh frame's only chunk writes the image in its raster"
+        );
         let pixels = size[0] as u64 * size[1] as u64;
         let kept = if chunks > 1 { pixels } else { 1 };
         let read = wgpu::BufferUsages::COPY_SRC;
@@ -100,6 +109,11 @@ impl Totals {
                 &image,
             ],
         );
+        let count_resources = device.bind_group(
+            &bindings::ADD_COUNTS,
+            &pipelines.add_counts,
+            &[&shared.frame, &shared.pixel_counts, &counts],
+        );
         let finish_resources = device.bind_group(
             &bindings::FINISH_IMAGE,
             &pipelines.finish_image,
@@ -112,7 +126,9 @@ impl Totals {
             counts,
             image,
             resources,
+            count_resources,
             finish_resources,
+            raster_writes_image,
             pixels,
             zero: resumed.is_none(),
             image_spp: None,
@@ -124,15 +140,21 @@ impl Totals {
         })
     }
 
+    /// The image buffer, which a raster that writes the image binds.
+    pub fn image_buffer(&self) -> &wgpu::Buffer {
+        &self.image
+    }
+
     /// The pass parameters of the next chunk's resolve: whether the totals are still zero,
     /// and on the last chunk (`finish_spp`, the frame's samples per pixel) that it also
-    /// writes the image. Call once per chunk, then record `add_chunk` with its group.
+    /// writes the image; none when the raster wrote it. Call once per chunk, then record
+    /// `add_chunk` with its group.
     pub fn next_chunk(
         &mut self,
         device: &Device,
         pipelines: &Pipelines,
         finish_spp: Option<u32>,
-    ) -> wgpu::BindGroup {
+    ) -> Option<wgpu::BindGroup> {
         let table = device.pass_table(&[PassParams {
             sample_count: finish_spp.unwrap_or(0),
             fresh: self.zero as u32,
@@ -140,22 +162,33 @@ impl Totals {
         }]);
         self.zero = false;
         self.image_spp = finish_spp;
-        device.pass_group(&pipelines.resolve, &table, 0)
+        (!self.raster_writes_image).then(|| device.pass_group(&pipelines.resolve, &table, 0))
     }
 
-    /// The dispatch adding the chunk in `pixel_sums` and `pixel_counts` to the totals, with
-    /// the parameters `next_chunk` made.
+    /// The dispatch adding the chunk in `pixel_sums` and `pixel_counts` to the totals (or,
+    /// when the raster wrote the image, just the counts), with the parameters `next_chunk`
+    /// made.
     pub fn add_chunk<'a>(
         &'a self,
         pipelines: &'a Pipelines,
-        work: &'a wgpu::BindGroup,
+        work: Option<&'a wgpu::BindGroup>,
     ) -> Dispatch<'a> {
-        Dispatch {
-            pipeline: &pipelines.resolve,
-            resources: &self.resources,
-            work: Some(work),
-            workgroups: (self.resolve_workgroups.0, self.resolve_workgroups.1, 1),
-            indirect: None,
+        let workgroups = (self.resolve_workgroups.0, self.resolve_workgroups.1, 1);
+        match work {
+            Some(work) => Dispatch {
+                pipeline: &pipelines.resolve,
+                resources: &self.resources,
+                work: Some(work),
+                workgroups,
+                indirect: None,
+            },
+            None => Dispatch {
+                pipeline: &pipelines.add_counts,
+                resources: &self.count_resources,
+                work: None,
+                workgroups,
+                indirect: None,
+            },
         }
     }
 
