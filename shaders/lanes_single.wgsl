@@ -22,6 +22,10 @@ fn lanes_max(v: vec2<f32>) -> vec2<f32> {
     return v;
 }
 
+fn lanes_add(v: vec2<u32>) -> vec2<u32> {
+    return v;
+}
+
 fn share_u32(v: u32, k: u32) -> u32 {
     return v;
 }

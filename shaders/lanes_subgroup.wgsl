@@ -26,6 +26,10 @@ fn lanes_max(v: vec2<f32>) -> vec2<f32> {
     return subgroupMax(v);
 }
 
+fn lanes_add(v: vec2<u32>) -> vec2<u32> {
+    return subgroupAdd(v);
+}
+
 // Lane k's value of v; every lane of the subgroup must call it with the same k.
 fn share_u32(v: u32, k: u32) -> u32 {
     return subgroupShuffle(v, k);

@@ -82,8 +82,8 @@ const BATCH: u32 = 16u;
 @group(0) @binding(12) var<storage, read_write> hit_barycentrics: array<vec2<u32>>;
 // Per pixel: the chunk's colour sum.
 @group(0) @binding(8) var<storage, read_write> pixel_sums: array<vec4<f32>>;
-// Per pixel: exact tests and hits of the chunk.
-@group(0) @binding(9) var<storage, read_write> pixel_counts: array<atomic<u32>>;
+// Per tile: exact tests and hits of the chunk (only frame totals are reported).
+@group(0) @binding(9) var<storage, read_write> tile_tests: array<atomic<u32>>;
 @group(0) @binding(10) var<storage, read_write> sample_ids: array<u32>;
 // `WRITE_IMAGE`: the frame's mean image, RGB (resolve.wgsl `image`).
 @group(0) @binding(20) var<storage, read_write> image: array<f32>;
@@ -732,10 +732,14 @@ fn store_batch(r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4, b0: Best4, b1: Best4,
     }
 }
 
-fn count_tests(pixel: u32, counts: vec2<u32>) {
-    if counts.x > 0u {
-        atomicAdd(&pixel_counts[pixel * 2u], counts.x);
-        atomicAdd(&pixel_counts[pixel * 2u + 1u], counts.y);
+// Adds the counts of the subgroup's lanes (every lane active) to tile `tile`'s, from its
+// first lane: per-pixel counters cost the raster two atomics per pixel and the resolve two
+// loads, each a per-lane loop on llvmpipe.
+fn count_tests(tile: u32, counts: vec2<u32>) {
+    let total = lanes_add(counts);
+    if lane_index == 0u && total.x > 0u {
+        atomicAdd(&tile_tests[tile * 2u], total.x);
+        atomicAdd(&tile_tests[tile * 2u + 1u], total.y);
     }
 }
 
@@ -898,7 +902,7 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     } else {
         store_batch(r0, r1, r2, r3, b0, b1, b2, b3);
     }
-    count_tests(slot.pixel, counts);
+    count_tests(slot.tile, counts);
 }
 
 fn tile_xy(tile: u32) -> vec2<u32> {
@@ -1153,8 +1157,7 @@ fn raster_cells(@builtin(workgroup_id) wg: vec3<u32>,
     let everywhere = vec4<f32>(-FAR_DEPTH, -FAR_DEPTH, FAR_DEPTH, FAR_DEPTH);
     let counts = test_list(begin, end, false, everywhere, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
     store_batch(r0, r1, r2, r3, b0, b1, b2, b3);
-    // Counted at the batch's first pixel: only frame totals are reported.
-    count_tests(r0.at.x / frame.chunk_spp, counts);
+    count_tests(tile, counts);
 }
 
 // Shades the samples [work.sample_begin, + work.sample_count) of each pixel whose winner lies

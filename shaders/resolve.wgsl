@@ -8,7 +8,8 @@
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(1) @binding(0) var<uniform> work: Pass;
 @group(0) @binding(8) var<storage, read> pixel_sums: array<vec4<f32>>;
-@group(0) @binding(9) var<storage, read> pixel_counts: array<u32>;
+// Per tile: the chunk's exact tests and hits.
+@group(0) @binding(9) var<storage, read> tile_tests: array<u32>;
 // Two bindings rather than one array of pairs, so each stays under the binding limit at the
 // image sizes the pixel sums allow.
 @group(0) @binding(12) var<storage, read_write> total_sums: array<vec4<f32>>;
@@ -30,10 +31,20 @@ fn add_u64(low: u32, x: u32) {
     }
 }
 
-// Pixels one invocation resolves, down a column: its counts are summed in registers and
-// added to the frame's once, with no workgroup barrier (which llvmpipe pays for by switching
-// between the workgroup's SIMD rows).
-const RESOLVE_ROWS: u32 = 8u;
+// Pixels one invocation resolves, down a column: a tile's height, so that the invocation of
+// a tile's first column adds the tile's counts to the frame's, with no workgroup barrier
+// (which llvmpipe pays for by switching between the workgroup's SIMD rows).
+const RESOLVE_ROWS: u32 = TILE_SIZE;
+
+// Adds tile (x / TILE_SIZE, y)'s counts to the frame's from the invocation of its first
+// column.
+fn add_tile_counts(x: u32, y: u32) {
+    if x < frame.width && x % TILE_SIZE == 0u {
+        let tile = y * frame.tiles_x + x / TILE_SIZE;
+        add_u64(0u, tile_tests[tile * 2u]);
+        add_u64(2u, tile_tests[tile * 2u + 1u]);
+    }
+}
 
 // `work.fresh` = 1: the totals are still zero (the frame's first chunk), so they are written,
 // not read. `work.sample_count` > 0: the frame's last chunk, which also writes the image of
@@ -43,8 +54,6 @@ const RESOLVE_ROWS: u32 = 8u;
 // written).
 @compute @workgroup_size(64)
 fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
-    var tests = 0u;
-    var hits = 0u;
     if gid.x < frame.width {
         let n = f32(max(work.sample_count, 1u));
         let keep_totals = work.fresh == 0u || work.sample_count == 0u;
@@ -72,14 +81,9 @@ fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
             if work.sample_count > 0u {
                 write_mean(pixel, (sum + compensation) / n);
             }
-            // An 8×8 tile's counts fit u32 (the host checks a chunk's tests per pixel), so do
-            // eight pixels'.
-            tests += pixel_counts[pixel * 2u];
-            hits += pixel_counts[pixel * 2u + 1u];
         }
     }
-    add_u64(0u, tests);
-    add_u64(2u, hits);
+    add_tile_counts(gid.x, gid.y);
 }
 
 fn write_mean(pixel: u32, mean: vec4<f32>) {
@@ -101,22 +105,32 @@ fn finish_image(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 // The frame's only chunk, whose raster wrote the image itself (raster.wgsl `WRITE_IMAGE`):
-// only its counts are added.
+// only its counts are added, a column of tiles per invocation, summed in 64 bits (tiles'
+// counts together may pass u32) so that the frame's counters take few atomics.
 @compute @workgroup_size(64)
 fn add_counts(@builtin(global_invocation_id) gid: vec3<u32>) {
-    var tests = 0u;
-    var hits = 0u;
-    if gid.x < frame.width {
-        for (var row = 0u; row < RESOLVE_ROWS; row++) {
-            let y = gid.y * RESOLVE_ROWS + row;
-            if y >= frame.height {
-                break;
-            }
-            let pixel = y * frame.width + gid.x;
-            tests += pixel_counts[pixel * 2u];
-            hits += pixel_counts[pixel * 2u + 1u];
-        }
+    if gid.x >= frame.tiles_x {
+        return;
     }
-    add_u64(0u, tests);
-    add_u64(2u, hits);
+    var tests = vec2<u32>(0u);
+    var hits = vec2<u32>(0u);
+    for (var y = 0u; y < frame.tiles_y; y++) {
+        let tile = y * frame.tiles_x + gid.x;
+        tests = add_wide(tests, tile_tests[tile * 2u]);
+        hits = add_wide(hits, tile_tests[tile * 2u + 1u]);
+    }
+    add_u64(0u, tests.x);
+    add_u64(2u, hits.x);
+    if tests.y > 0u {
+        atomicAdd(&frame_counts[1], tests.y);
+    }
+    if hits.y > 0u {
+        atomicAdd(&frame_counts[3], hits.y);
+    }
+}
+
+// (low, high) + x, with the carry.
+fn add_wide(sum: vec2<u32>, x: u32) -> vec2<u32> {
+    let low = sum.x + x;
+    return vec2<u32>(low, sum.y + select(0u, 1u, low < x));
 }

@@ -105,7 +105,7 @@ impl GpuRenderer {
             self.choose_cells(&plan, &mut uniform, &shared.frame, &mut batches, &mut spent)?;
         let entries: u64 = batches.iter().map(|b| b.entries).sum();
         let longest: u64 = batches.iter().map(|b| b.longest_list as u64).sum();
-        // Test counters are u32 per pixel and per tile within a chunk (resolve.wgsl).
+        // Test counters are u32 per tile within a chunk (raster.wgsl `count_tests`).
         let tile_pixels = (layout::TILE_SIZE * layout::TILE_SIZE) as u64;
         if longest * plan.chunk_spp as u64 * tile_pixels >= u32::MAX as u64 {
             return Err(Error::Limits(format!(
@@ -338,7 +338,7 @@ impl GpuFrame<'_> {
             for (i, group) in raster.chunks(RASTER_SUBMIT).enumerate() {
                 let mut encoder = device.encoder("strata.raster");
                 if i == 0 {
-                    encoder.clear_buffer(&self.shared.pixel_counts, 0, None);
+                    encoder.clear_buffer(&self.shared.tile_tests, 0, None);
                     if let (Some(order), Some(groups)) = (&order, self.work.raster_groups()) {
                         encoder.clear_buffer(groups, 8, Some(4));
                         Device::record(&mut encoder, "strata.order", std::slice::from_ref(order));

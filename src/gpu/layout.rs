@@ -121,7 +121,7 @@ pub mod bindings {
             (6, "samples"),
             (7, "hit_depth_ids"),
             (8, "pixel_sums"),
-            (9, "pixel_counts"),
+            (9, "tile_tests"),
             (10, "sample_ids"),
             (12, "hit_barycentrics"),
             (13, "texture_levels"),
@@ -169,7 +169,7 @@ pub mod bindings {
             (5, "materials"),
             (6, "samples"),
             (7, "hit_depth_ids"),
-            (9, "pixel_counts"),
+            (9, "tile_tests"),
             (12, "hit_barycentrics"),
             (13, "texture_levels"),
             (14, "texels"),
@@ -200,7 +200,7 @@ pub mod bindings {
         slots: &[
             (0, "frame"),
             (8, "pixel_sums"),
-            (9, "pixel_counts"),
+            (9, "tile_tests"),
             (12, "total_sums"),
             (13, "total_compensations"),
             (14, "frame_counts"),
@@ -209,7 +209,7 @@ pub mod bindings {
     };
     pub const ADD_COUNTS: Bindings = Bindings {
         entry: "add_counts",
-        slots: &[(0, "frame"), (9, "pixel_counts"), (14, "frame_counts")],
+        slots: &[(0, "frame"), (9, "tile_tests"), (14, "frame_counts")],
     };
     pub const FINISH_IMAGE: Bindings = Bindings {
         entry: "finish_image",
@@ -451,10 +451,11 @@ mod tests {
         }
         let batch = crate::gpu::plan::RASTER_BATCH;
         assert!(shaders::RASTER.contains(&format!("const BATCH: u32 = {batch}u;")));
-        use crate::gpu::resolve::{RESOLVE_COLUMNS, RESOLVE_ROWS};
-        assert!(shaders::RESOLVE.contains(&format!("const RESOLVE_ROWS: u32 = {RESOLVE_ROWS}u;")));
-        assert!(
-            shaders::RESOLVE.contains(&format!("@workgroup_size({RESOLVE_COLUMNS})\nfn resolve("))
-        );
+        use crate::gpu::resolve::{COUNT_COLUMNS, RESOLVE_COLUMNS};
+        assert!(shaders::RESOLVE.contains("const RESOLVE_ROWS: u32 = TILE_SIZE;"));
+        for (columns, entry) in [(RESOLVE_COLUMNS, "resolve"), (COUNT_COLUMNS, "add_counts")] {
+            let size = format!("@workgroup_size({columns})\nfn {entry}(");
+            assert!(shaders::RESOLVE.contains(&size), "{entry}");
+        }
     }
 }

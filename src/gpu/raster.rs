@@ -26,9 +26,10 @@ pub struct SharedBuffers {
     pub hit_depth_ids: wgpu::Buffer,
     pub hit_barycentrics: wgpu::Buffer,
     /// Per pixel: the chunk's colour sum (one placeholder pixel until `allocate_pixel_sums`:
-    /// a raster that writes the image never touches them), and its exact tests and hits.
+    /// a raster that writes the image never touches them).
     pub pixel_sums: wgpu::Buffer,
-    pub pixel_counts: wgpu::Buffer,
+    /// Per tile: the chunk's exact tests and hits.
+    pub tile_tests: wgpu::Buffer,
     pub sample_ids: wgpu::Buffer,
     /// Words of `sample_ids` in use: W·H·spp when ids are recorded.
     pub id_words: u64,
@@ -87,9 +88,9 @@ impl SharedBuffers {
             hit_depth_ids,
             hit_barycentrics,
             pixel_sums: device.zeroed("pixel sums", 1, "pixels", 16, read)?,
-            pixel_counts: device.zeroed(
-                "pixel counts",
-                pixels * 2,
+            tile_tests: device.zeroed(
+                "tile test counts",
+                plan.tiles() as u64 * 2,
                 "counters",
                 4,
                 read | wgpu::BufferUsages::COPY_DST,
@@ -364,7 +365,7 @@ impl ChunkWork {
                     "hit_depth_ids" => &s.hit_depth_ids,
                     "hit_barycentrics" => &s.hit_barycentrics,
                     "pixel_sums" => &s.pixel_sums,
-                    "pixel_counts" => &s.pixel_counts,
+                    "tile_tests" => &s.tile_tests,
                     "sample_ids" => &s.sample_ids,
                     "texture_levels" => &s.texture_levels,
                     "texels" => &s.texels,

@@ -43,10 +43,12 @@ pub struct Totals {
     resolve_workgroups: (u32, u32),
 }
 
-/// Pixels one `resolve` invocation adds, down a column, and invocations (columns) per
-/// workgroup (resolve.wgsl `RESOLVE_ROWS`, `@workgroup_size`).
-pub(super) const RESOLVE_ROWS: u32 = 8;
+/// Pixels one `resolve` invocation adds, down a column (a tile's height, resolve.wgsl
+/// `RESOLVE_ROWS`), and invocations (columns) per workgroup (its `@workgroup_size`).
+pub(super) const RESOLVE_ROWS: u32 = super::layout::TILE_SIZE;
 pub(super) const RESOLVE_COLUMNS: u32 = 64;
+/// Tile columns per workgroup of `add_counts` (resolve.wgsl).
+pub(super) const COUNT_COLUMNS: u32 = 64;
 
 fn count_words(tests: u64, hits: u64) -> [u32; 4] {
     [
@@ -102,7 +104,7 @@ impl Totals {
             &[
                 &shared.frame,
                 &shared.pixel_sums,
-                &shared.pixel_counts,
+                &shared.tile_tests,
                 &sums,
                 &compensations,
                 &counts,
@@ -112,7 +114,7 @@ impl Totals {
         let count_resources = device.bind_group(
             &bindings::ADD_COUNTS,
             &pipelines.add_counts,
-            &[&shared.frame, &shared.pixel_counts, &counts],
+            &[&shared.frame, &shared.tile_tests, &counts],
         );
         let finish_resources = device.bind_group(
             &bindings::FINISH_IMAGE,
@@ -165,7 +167,7 @@ impl Totals {
         (!self.raster_writes_image).then(|| device.pass_group(&pipelines.resolve, &table, 0))
     }
 
-    /// The dispatch adding the chunk in `pixel_sums` and `pixel_counts` to the totals (or,
+    /// The dispatch adding the chunk in `pixel_sums` and `tile_tests` to the totals (or,
     /// when the raster wrote the image, just the counts), with the parameters `next_chunk`
     /// made.
     pub fn add_chunk<'a>(
@@ -186,7 +188,7 @@ impl Totals {
                 pipeline: &pipelines.add_counts,
                 resources: &self.count_resources,
                 work: None,
-                workgroups,
+                workgroups: (self.workgroups.0.div_ceil(COUNT_COLUMNS), 1, 1),
                 indirect: None,
             },
         }
