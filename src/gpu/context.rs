@@ -82,10 +82,17 @@ impl GpuContext {
         // far above the WebGPU defaults that would cap tile lists and sample tables.
         let limits = adapter.limits();
         // Subgroup operations where the adapter has them: the raster's lanes then share the
-        // triangles they load (raster.wgsl `test_list`).
+        // triangles they load (raster.wgsl `test_list`). On a CPU device every buffer is host
+        // memory, so the image is mapped where it was written rather than copied through a
+        // staging buffer first (`Device::read_back_range`); a GPU keeps its storage in device
+        // memory.
+        let mut wanted = wgpu::Features::SUBGROUP;
+        if info.device_type == wgpu::DeviceType::Cpu {
+            wanted |= wgpu::Features::MAPPABLE_PRIMARY_BUFFERS;
+        }
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("strata.device"),
-            required_features: adapter.features() & wgpu::Features::SUBGROUP,
+            required_features: adapter.features() & wanted,
             required_limits: limits.clone(),
             memory_hints: wgpu::MemoryHints::Performance,
             ..Default::default()

@@ -265,25 +265,49 @@ impl Device {
         self.read_back_range(buffer, 0, size)
     }
 
-    /// `size` bytes of `buffer` from `offset` as values of `T` (copied through a separate
-    /// MAP_READ buffer, since storage buffers cannot be mapped), after all queued work. The
-    /// values are collected straight from the mapping: one copy of what can be megabytes.
+    /// Whether storage buffers can be mapped (`readable`): on CPU devices.
+    pub fn maps_storage(&self) -> bool {
+        self.ctx
+            .device
+            .features()
+            .contains(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS)
+    }
+
+    /// MAP_READ where storage buffers can be mapped, so that `read_back` maps such a buffer
+    /// itself; nothing otherwise.
+    pub fn readable(&self) -> wgpu::BufferUsages {
+        match self.maps_storage() {
+            true => wgpu::BufferUsages::MAP_READ,
+            false => wgpu::BufferUsages::empty(),
+        }
+    }
+
+    /// `size` bytes of `buffer` from `offset` as values of `T`, after all queued work: mapped
+    /// in place when the buffer is MAP_READ (`readable`), else copied through a separate
+    /// MAP_READ buffer first. The values are collected straight from the mapping: one copy
+    /// of what can be megabytes.
     pub fn read_back_range<T: bytemuck::Pod>(
         &self,
         buffer: &wgpu::Buffer,
         offset: u64,
         size: u64,
     ) -> Result<Vec<T>> {
-        let staging = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("strata.readback"),
-            size,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        // Submitted even when empty (a buffer mapped in place), for the wait below.
         let mut encoder = self.encoder("strata.readback");
-        encoder.copy_buffer_to_buffer(buffer, offset, &staging, 0, size);
+        let staging;
+        let (mapped, slice) = if buffer.usage().contains(wgpu::BufferUsages::MAP_READ) {
+            (buffer, buffer.slice(offset..offset + size))
+        } else {
+            staging = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("strata.readback"),
+                size,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            encoder.copy_buffer_to_buffer(buffer, offset, &staging, 0, size);
+            (&staging, staging.slice(..))
+        };
         let index = self.submit(encoder);
-        let slice = staging.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
@@ -297,7 +321,7 @@ impl Device {
             .map_err(|e| Error::Device(format!("readback mapping failed: {e}")))?;
         let values = bytemuck::pod_collect_to_vec::<u8, T>(&view[..]);
         drop(view);
-        staging.unmap();
+        mapped.unmap();
         Ok(values)
     }
 }

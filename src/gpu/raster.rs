@@ -95,7 +95,13 @@ impl SharedBuffers {
                 4,
                 read | wgpu::BufferUsages::COPY_DST,
             )?,
-            sample_ids: device.zeroed("recorded sample ids", id_words, "samples", 4, read)?,
+            sample_ids: device.zeroed(
+                "recorded sample ids",
+                id_words,
+                "samples",
+                4,
+                read | device.readable(),
+            )?,
             id_words,
         })
     }

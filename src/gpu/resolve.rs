@@ -79,7 +79,7 @@ impl Totals {
         );
         let pixels = size[0] as u64 * size[1] as u64;
         let kept = if chunks > 1 { pixels } else { 1 };
-        let read = wgpu::BufferUsages::COPY_SRC;
+        let read = wgpu::BufferUsages::COPY_SRC | device.readable();
         let buffer = |label: &str, part: fn(&PixelTotal) -> [f32; 4]| match resumed {
             Some(state) => {
                 let words: Vec<[f32; 4]> = state.totals.iter().map(part).collect();
