@@ -1,6 +1,8 @@
 //! Device helpers every pass shares: buffers checked against the binding limit, pass tables,
 //! bind groups, recording, submission and readback.
 
+use std::sync::Mutex;
+
 use wgpu::util::DeviceExt;
 
 use crate::error::{Error, Result};
@@ -13,6 +15,10 @@ use super::plan::DeviceLimits;
 pub struct Device {
     pub ctx: GpuContext,
     pub limits: DeviceLimits,
+    /// The frame-sized buffers the last frame gave back (`recycle`), for the next frame's
+    /// `reused`: a new buffer's memory is paged in and zero-filled on its first use (on
+    /// lavapipe ≈ 10 ms for a 1024×768 image), a reused one is neither.
+    recycled: Mutex<Vec<wgpu::Buffer>>,
 }
 
 /// One dispatch: pipeline, its bind groups (group 1 when it reads a `Pass`), workgroups.
@@ -27,6 +33,14 @@ pub struct Dispatch<'a> {
 }
 
 impl Device {
+    pub fn new(ctx: GpuContext, limits: DeviceLimits) -> Self {
+        Self {
+            ctx,
+            limits,
+            recycled: Mutex::new(Vec::new()),
+        }
+    }
+
     pub fn wgpu(&self) -> &wgpu::Device {
         &self.ctx.device
     }
@@ -114,16 +128,54 @@ impl Device {
         item_bytes: u64,
         extra: wgpu::BufferUsages,
     ) -> Result<wgpu::Buffer> {
+        let descriptor = self.descriptor(label, count, unit, item_bytes, extra)?;
+        Ok(self.ctx.device.create_buffer(&descriptor))
+    }
+
+    /// A storage buffer like `zeroed`'s, but one the last frame gave back where it has the
+    /// same size and usage, holding what that frame left: only for buffers a frame writes
+    /// before it reads them.
+    pub fn reused(
+        &self,
+        label: &str,
+        count: u64,
+        unit: &str,
+        item_bytes: u64,
+        extra: wgpu::BufferUsages,
+    ) -> Result<wgpu::Buffer> {
+        let descriptor = self.descriptor(label, count, unit, item_bytes, extra)?;
+        let mut recycled = self.recycled.lock().unwrap_or_else(|e| e.into_inner());
+        let same = |b: &wgpu::Buffer| b.size() == descriptor.size && b.usage() == descriptor.usage;
+        Ok(match recycled.iter().position(same) {
+            Some(at) => recycled.swap_remove(at),
+            None => self.ctx.device.create_buffer(&descriptor),
+        })
+    }
+
+    /// Keeps a finished frame's `buffers` for the next frame's `reused`, and drops those of
+    /// the frame before, so that at most one frame's buffers wait.
+    pub fn recycle(&self, buffers: Vec<wgpu::Buffer>) {
+        *self.recycled.lock().unwrap_or_else(|e| e.into_inner()) = buffers;
+    }
+
+    fn descriptor<'a>(
+        &self,
+        label: &'a str,
+        count: u64,
+        unit: &str,
+        item_bytes: u64,
+        extra: wgpu::BufferUsages,
+    ) -> Result<wgpu::BufferDescriptor<'a>> {
         let size = count
             .checked_mul(item_bytes)
             .ok_or_else(|| Error::Limits(format!("{label}: {count} {unit} overflow a size")))?;
         self.limits.check_binding(label, count, unit, size)?;
-        Ok(self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        Ok(wgpu::BufferDescriptor {
             label: Some(label),
             size: size.max(16),
             usage: wgpu::BufferUsages::STORAGE | extra,
             mapped_at_creation: false,
-        }))
+        })
     }
 
     /// A uniform buffer with one `PassParams` slot per dispatch, at the device's alignment.

@@ -292,6 +292,15 @@ impl GpuRenderer {
     }
 }
 
+impl Drop for GpuFrame<'_> {
+    /// Gives the frame-sized buffers back for the renderer's next frame.
+    fn drop(&mut self) {
+        let mut buffers = self.totals.frame_buffers().to_vec();
+        buffers.extend(self.shared.frame_buffers());
+        self.gpu.device.recycle(buffers);
+    }
+}
+
 impl GpuFrame<'_> {
     fn device(&self) -> &Device {
         &self.gpu.device

@@ -86,7 +86,7 @@ impl GpuRenderer {
         // lavapipe); on GPUs whole warps skip the exact test.
         let sample_bounds =
             env_switch(SAMPLE_BOUNDS_ENV).unwrap_or(ctx.info.device_type != wgpu::DeviceType::Cpu);
-        let device = Device { ctx, limits };
+        let device = Device::new(ctx, limits);
         let subgroups = device.has_subgroups() && env_switch(SUBGROUPS_ENV) != Some(false);
         let (pipelines, raster) =
             device.validated(|| Ok((Pipelines::new(&device), RasterCache::new(subgroups)?)))?;

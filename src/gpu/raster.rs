@@ -47,7 +47,7 @@ impl SharedBuffers {
         use wgpu::util::DeviceExt;
         let pixels = plan.pixels;
         let read = wgpu::BufferUsages::COPY_SRC;
-        let (hit_depth_ids, hit_barycentrics) = hit_state_buffers(device, 1)?;
+        let (hit_depth_ids, hit_barycentrics) = hit_state_placeholders(device)?;
         let id_words = if record_ids {
             pixels * uniform.spp as u64
         } else {
@@ -110,7 +110,7 @@ impl SharedBuffers {
     /// (wgpu zero-fills a buffer before its first use: 12.6 MB at 1024×768).
     pub fn allocate_pixel_sums(&mut self, device: &Device, plan: &FramePlan) -> Result<()> {
         let read = wgpu::BufferUsages::COPY_SRC;
-        self.pixel_sums = device.zeroed("pixel sums", plan.pixels, "pixels", 16, read)?;
+        self.pixel_sums = device.reused("pixel sums", plan.pixels, "pixels", 16, read)?;
         Ok(())
     }
 
@@ -118,17 +118,34 @@ impl SharedBuffers {
     /// allocated only then, since wgpu zero-fills a buffer before its first use (200 MB, a
     /// fifth of a 16-spp 1024×768 billboard frame, for state a fused raster never touches).
     pub fn allocate_hit_state(&mut self, device: &Device, plan: &FramePlan) -> Result<()> {
-        (self.hit_depth_ids, self.hit_barycentrics) =
-            hit_state_buffers(device, plan.pixels * plan.chunk_spp as u64)?;
+        let samples = plan.pixels * plan.chunk_spp as u64;
+        let buffer = |label| {
+            let none = wgpu::BufferUsages::empty();
+            device.reused(label, samples, "samples", HIT_STATE_BYTES, none)
+        };
+        self.hit_depth_ids = buffer("per-sample hit state")?;
+        self.hit_barycentrics = buffer("per-sample hit barycentrics")?;
         Ok(())
+    }
+
+    /// The buffers the next frame may reuse (`Device::reused`): every frame writes them
+    /// before it reads them (each chunk's first raster slice and shade dispatch start them
+    /// afresh).
+    pub fn frame_buffers(&self) -> [wgpu::Buffer; 3] {
+        [
+            &self.pixel_sums,
+            &self.hit_depth_ids,
+            &self.hit_barycentrics,
+        ]
+        .map(Clone::clone)
     }
 }
 
-/// The two hit-state buffers (depth and id, barycentrics) for `samples` chunk samples.
-fn hit_state_buffers(device: &Device, samples: u64) -> Result<(wgpu::Buffer, wgpu::Buffer)> {
+/// The placeholder hit-state buffers (depth and id, barycentrics) of one sample.
+fn hit_state_placeholders(device: &Device) -> Result<(wgpu::Buffer, wgpu::Buffer)> {
     let buffer = |label| {
         let none = wgpu::BufferUsages::empty();
-        device.zeroed(label, samples, "samples", HIT_STATE_BYTES, none)
+        device.zeroed(label, 1, "samples", HIT_STATE_BYTES, none)
     };
     Ok((
         buffer("per-sample hit state")?,

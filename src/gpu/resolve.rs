@@ -85,7 +85,7 @@ impl Totals {
                 let words: Vec<[f32; 4]> = state.totals.iter().map(part).collect();
                 device.storage(label, "pixels", &words, [0.0; 4])
             }
-            None => device.zeroed(label, kept, "pixels", 16, read),
+            None => device.reused(label, kept, "pixels", 16, read),
         };
         let sums = buffer("pixel totals", |t| t.sum)?;
         let compensations = buffer("pixel total compensations", |t| t.compensation)?;
@@ -97,7 +97,7 @@ impl Totals {
                 contents: bytemuck::cast_slice(&words),
                 usage: wgpu::BufferUsages::STORAGE | read,
             });
-        let image = device.zeroed("image", pixels * 3, "channels", 4, read)?;
+        let image = device.reused("image", pixels * 3, "channels", 4, read)?;
         let resources = device.bind_group(
             &bindings::RESOLVE,
             &pipelines.resolve,
@@ -140,6 +140,12 @@ impl Totals {
                 size[1].div_ceil(RESOLVE_ROWS),
             ),
         })
+    }
+
+    /// The buffers the next frame may reuse (`Device::reused`): every frame writes them
+    /// before it reads them.
+    pub fn frame_buffers(&self) -> [wgpu::Buffer; 3] {
+        [&self.sums, &self.compensations, &self.image].map(Clone::clone)
     }
 
     /// The image buffer, which a raster that writes the image binds.
