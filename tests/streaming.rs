@@ -69,6 +69,39 @@ fn snapshots_are_the_renders_of_the_samples_so_far() {
     });
 }
 
+/// A renderer reuses the frame-sized buffers of its last frame (image, totals, pixel sums,
+/// hit state) when the next has the same size: whatever one frame leaves in them never shows
+/// in the next. Frames of several chunks, the unspecialised pipeline (hit state and a shade
+/// pass) and one-chunk frames whose raster writes the image take turns at one size, and each
+/// equals its first render bit for bit.
+#[test]
+fn reused_buffers_carry_nothing_between_frames() {
+    let size = [24, 16];
+    let frames = [
+        ("02-billboard-motion-defocus", 32, false),
+        ("17-forest", 4, true),
+        ("13-horizon-checker-texture", 16, false),
+        ("transparent-layers", 32, true),
+    ];
+    with_chunks(Some(8), |gpu| {
+        let mut render = |(name, spp, force_effects): (&str, u32, bool)| {
+            let s = RenderSettings {
+                force_effects,
+                ..settings(SamplerKind::Random, spp, size)
+            };
+            gpu.render(&scene(name), &s, &NoProgress).expect("render")
+        };
+        let first: Vec<_> = frames.iter().map(|&f| render(f)).collect();
+        assert!(first.iter().any(|image| image.stats.chunks > 1));
+        assert!(first.iter().any(|image| image.stats.chunks == 1));
+        for (&frame, image) in frames.iter().rev().zip(first.iter().rev()) {
+            let again = render(frame);
+            assert_eq!(bits(&again), bits(image), "{} again", frame.0);
+            assert_eq!(again.stats.hits, image.stats.hits, "{}", frame.0);
+        }
+    });
+}
+
 /// Before its first chunk a frame's snapshot is black with no samples, whether the frame keeps
 /// running totals (several chunks) or writes its one chunk's image directly; afterwards the
 /// one-chunk frame gives the render's image.
