@@ -158,6 +158,15 @@ impl Device {
         *self.recycled.lock().unwrap_or_else(|e| e.into_inner()) = buffers;
     }
 
+    /// Drops the recycled buffers a new frame did not take (another size), before its first
+    /// submission touches its own: the two frames' memory is never resident together.
+    pub fn release_recycled(&self) {
+        self.recycled
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clear();
+    }
+
     fn descriptor<'a>(
         &self,
         label: &'a str,

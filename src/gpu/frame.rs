@@ -198,6 +198,7 @@ impl GpuRenderer {
                 cells,
             )
         })?;
+        device.release_recycled();
         let resumed_chunks = resumed.map_or(0, |a| a.chunks_done);
         base_stats.tile_list_entries = entries;
         base_stats.time_cells = cells.time;
