@@ -163,14 +163,17 @@ impl Totals {
         pipelines: &Pipelines,
         finish_spp: Option<u32>,
     ) -> Option<wgpu::BindGroup> {
+        let fresh = std::mem::replace(&mut self.zero, false);
+        self.image_spp = finish_spp;
+        if self.raster_writes_image {
+            return None;
+        }
         let table = device.pass_table(&[PassParams {
             sample_count: finish_spp.unwrap_or(0),
-            fresh: self.zero as u32,
+            fresh: fresh as u32,
             ..PassParams::default()
         }]);
-        self.zero = false;
-        self.image_spp = finish_spp;
-        (!self.raster_writes_image).then(|| device.pass_group(&pipelines.resolve, &table, 0))
+        Some(device.pass_group(&pipelines.resolve, &table, 0))
     }
 
     /// The dispatch adding the chunk in `pixel_sums` and `tile_tests` to the totals (or,
