@@ -644,15 +644,17 @@ fn test_list(begin: u32, end: u32, cull: bool, region: vec4<f32>, r0: Rays4, r1:
     var counts = vec2<u32>(0u);
     for (var block = begin; block < end; block += lane_count) {
         var keep = block + lane_index < end && lane_index < lane_count;
-        // Only the lanes with an entry load one: llvmpipe's loads run lane by lane, and skip
-        // the lanes a branch leaves out, which pays on lists shorter than a block.
+        // Only the lanes with an entry load one, and first only what the culling reads:
+        // llvmpipe's loads run lane by lane and skip the lanes a branch leaves out, which
+        // pays on lists shorter than a block and on entries the culling drops (their corners
+        // were ≈ 15 % of a 131 k-triangle frame in motion and defocus).
         var mine: ListEntry;
+        if keep && cull {
+            let b = setups[tile_lists[block + lane_index]].bounds;
+            keep = b.x <= region.z && b.z >= region.x && b.y <= region.w && b.w >= region.y;
+        }
         if keep {
             mine = load_entry(block + lane_index);
-            if cull {
-                let b = setups[mine.local].bounds;
-                keep = b.x <= region.z && b.z >= region.x && b.y <= region.w && b.w >= region.y;
-            }
         }
         for (var todo = lanes_ballot(keep); todo != 0u; todo &= todo - 1u) {
             let k = firstTrailingBit(todo);
