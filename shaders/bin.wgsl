@@ -1,6 +1,7 @@
 // bin: tile binning like hardware, exact at every size. bin_count counts triangles per tile,
 // bin_scan turns counts into list offsets (one workgroup, no inter-workgroup waits), and
-// bin_scatter writes triangle ids (local to the batch) into the per-tile lists. Reads
+// bin_scatter writes triangle ids (local to the batch), each with the tile's pixel rows its
+// bounds reach, into the per-tile lists (common.wgsl `entry_id`, `entry_rows`). Reads
 // setups; writes tile lists. A triangle covering many tiles is split over workgroup y by
 // rows (`work.rows` each), so no invocation loops more than the device allows.
 //
@@ -182,6 +183,19 @@ fn bin_scan(@builtin(local_invocation_index) lid: u32) {
     }
 }
 
+// The pixel rows of tile row `ty` that raster bounds `b` reach, bit r for row p = 8·ty + r:
+// b.y ≤ p + 1 and b.w ≥ p, the test of the raster's culling (raster.wgsl `test_list`), in
+// the same f32 arithmetic (exact for rows below 2^24).
+fn reached_rows(b: vec4<f32>, ty: u32) -> u32 {
+    let p = f32(ty * TILE_SIZE) + vec4<f32>(0.0, 1.0, 2.0, 3.0);
+    let q = p + 4.0;
+    let low = (vec4<f32>(b.y) <= p + 1.0) & (vec4<f32>(b.w) >= p);
+    let high = (vec4<f32>(b.y) <= q + 1.0) & (vec4<f32>(b.w) >= q);
+    let none = vec4<u32>(0u);
+    return dot(select(none, vec4<u32>(1u, 2u, 4u, 8u), low), vec4<u32>(1u))
+        | dot(select(none, vec4<u32>(16u, 32u, 64u, 128u), high), vec4<u32>(1u));
+}
+
 @compute @workgroup_size(64)
 fn bin_scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
@@ -200,7 +214,7 @@ fn bin_scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
             for (var tx = tiles.x; tx <= tiles.z; tx++) {
                 let at = (ty * frame.tiles_x + tx) * cells + cell;
                 let slot = atomicAdd(&tile_counts[at], 1u);
-                tile_lists[slot] = i;
+                tile_lists[slot] = i | (reached_rows(s.bounds, ty) << 24u);
             }
         }
     }

@@ -116,6 +116,17 @@ struct Sample {
 // Time slabs of the shutter with their own pinhole bounds (TriSetup.slabs).
 const TIME_SLABS: u32 = 4u;
 
+// A tile-list entry (bin.wgsl): the triangle's id within its batch in the low 24 bits (the
+// host caps batches at 2^24 triangles), and above them the tile's pixel rows its bounds
+// reach, bit r for row r.
+fn entry_id(entry: u32) -> u32 {
+    return entry & 0xffffffu;
+}
+
+fn entry_rows(entry: u32) -> u32 {
+    return entry >> 24u;
+}
+
 // Written by setup: conservative raster-space bounds over the shutter and lens.
 struct TriSetup {
     // Over the whole shutter and lens, for binning: min x, min y, max x, max y in pixels.

@@ -579,7 +579,7 @@ struct ListEntry {
 
 fn load_entry(j: u32) -> ListEntry {
     var e: ListEntry;
-    e.local = tile_lists[j];
+    e.local = entry_id(tile_lists[j]);
     e.setup_flags = setups[e.local].flags;
     if TRANSPARENCY {
         e.flags = triangles[e.local].flags;
@@ -633,14 +633,16 @@ fn share_entry(e: ListEntry, k: u32) -> ListEntry {
 // load whose address is not a constant runs lane by lane, so a load every lane made of the
 // same entry cost eight where the block's costs one per lane.
 //
-// With `cull`, an entry whose whole-shutter bounds miss `region` — the raster positions the
-// subgroup's samples lie in (`subgroup_region`), a pixel row of the tile on llvmpipe — is
-// not tested at all: the block's entries that can reach the region are found together and
-// only they are looped over, so the loop bound shrinks (a software rasterizer runs masked
-// work anyway).
-fn test_list(begin: u32, end: u32, cull: bool, region: vec4<f32>, r0: Rays4, r1: Rays4,
-             r2: Rays4, r3: Rays4, b0: ptr<function, Best4>, b1: ptr<function, Best4>,
-             b2: ptr<function, Best4>, b3: ptr<function, Best4>) -> vec2<u32> {
+// An entry whose whole-shutter bounds reach none of `rows` — the tile's pixel rows that the
+// subgroup's samples lie in (`subgroup_rows`), one on llvmpipe — is not tested at all: the
+// block's entries that can reach them are found together and only they are looped over, so
+// the loop bound shrinks (a software rasterizer runs masked work anyway). Binning marks the
+// rows each entry reaches (bin.wgsl `reached_rows`; across, an entry's tile is one its
+// bounds reach), so the culling reads one word a lane: loading the bounds instead cost
+// ≈ 5–10 % of a 2 M-triangle frame.
+fn test_list(begin: u32, end: u32, rows: u32, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
+             b0: ptr<function, Best4>, b1: ptr<function, Best4>, b2: ptr<function, Best4>,
+             b3: ptr<function, Best4>) -> vec2<u32> {
     var counts = vec2<u32>(0u);
     for (var block = begin; block < end; block += lane_count) {
         var keep = block + lane_index < end && lane_index < lane_count;
@@ -649,9 +651,8 @@ fn test_list(begin: u32, end: u32, cull: bool, region: vec4<f32>, r0: Rays4, r1:
         // pays on lists shorter than a block and on entries the culling drops (their corners
         // were ≈ 15 % of a 131 k-triangle frame in motion and defocus).
         var mine: ListEntry;
-        if keep && cull {
-            let b = setups[tile_lists[block + lane_index]].bounds;
-            keep = b.x <= region.z && b.z >= region.x && b.y <= region.w && b.w >= region.y;
+        if keep {
+            keep = (entry_rows(tile_lists[block + lane_index]) & rows) != 0u;
         }
         if keep {
             mine = load_entry(block + lane_index);
@@ -664,13 +665,15 @@ fn test_list(begin: u32, end: u32, cull: bool, region: vec4<f32>, r0: Rays4, r1:
     return counts;
 }
 
-// The raster positions the samples of this subgroup's pixels lie in: (x0, y0, x1, y1),
-// bounds included (a jitter just below 1 may round to the next pixel's edge); empty where no
-// lane has a pixel in the image. `rows` pixel rows per invocation from (px, py).
-fn subgroup_region(valid: bool, px: u32, py: u32, rows: u32) -> vec4<f32> {
-    let lo = select(vec2<f32>(FAR_DEPTH), vec2<f32>(f32(px), f32(py)), valid);
-    let hi = select(vec2<f32>(-FAR_DEPTH), vec2<f32>(f32(px + 1u), f32(py + rows)), valid);
-    return vec4<f32>(lanes_min(lo), lanes_max(hi));
+// The tile's pixel rows that this subgroup's pixels lie in, bit r for row r; none where no
+// lane has a pixel in the image. `rows` pixel rows per invocation from tile row `row`.
+fn subgroup_rows(valid: bool, row: u32, rows: u32) -> u32 {
+    let lo = lanes_min(vec2<f32>(select(FAR_DEPTH, f32(row), valid))).x;
+    let hi = lanes_max(vec2<f32>(select(-FAR_DEPTH, f32(row + rows), valid))).x;
+    if lo >= hi {
+        return 0u;
+    }
+    return ((1u << u32(hi - lo)) - 1u) << u32(lo);
 }
 
 // Tests the batch's four groups against one entry.
@@ -885,8 +888,8 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     var b3 = load_best(r3);
     // The subgroup's pixels (PACK rows per invocation; a packed group's pixels past the
     // image keep nothing live, so counting them in is merely conservative).
-    let region = subgroup_region(slot.valid || PACK > 1u, slot.px, slot.py, PACK);
-    let counts = test_list(begin, end, true, region, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
+    let rows = subgroup_rows(slot.valid || PACK > 1u, slot.py - tile.y * TILE_SIZE, PACK);
+    let counts = test_list(begin, end, rows, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
     if FUSED_SHADE && PACK > 1u {
         shade_packed(tile, lid, r0, b0);
     } else if FUSED_SHADE {
@@ -1156,8 +1159,7 @@ fn raster_cells(@builtin(workgroup_id) wg: vec3<u32>,
     var b2 = load_best(r2);
     var b3 = load_best(r3);
     // A cell's samples come from the whole tile, which its list's bounds already reach.
-    let everywhere = vec4<f32>(-FAR_DEPTH, -FAR_DEPTH, FAR_DEPTH, FAR_DEPTH);
-    let counts = test_list(begin, end, false, everywhere, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
+    let counts = test_list(begin, end, 0xffu, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
     store_batch(r0, r1, r2, r3, b0, b1, b2, b3);
     count_tests(tile, counts);
 }

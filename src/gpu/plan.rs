@@ -61,6 +61,10 @@ pub const CELLS_TEST_COST: f64 = 1.7;
 /// pixel batches, as do the billboards (their lists hold one or two triangles).
 pub const CELLS_OVERHEAD_TESTS: f64 = 8.0;
 
+// A tile-list entry holds a triangle's id within its batch in 24 bits (common.wgsl
+// `entry_id`): every id of a frame fits.
+const _: () = assert!(MAX_TRIANGLES <= 1 << 24);
+
 /// Loop iterations one tile-list entry costs the raster at most (see `FramePlan::new`).
 const RASTER_ENTRY_ITERATIONS: u64 = 3;
 
