@@ -644,22 +644,41 @@ fn test_list(begin: u32, end: u32, rows: u32, r0: Rays4, r1: Rays4, r2: Rays4, r
              b0: ptr<function, Best4>, b1: ptr<function, Best4>, b2: ptr<function, Best4>,
              b3: ptr<function, Best4>) -> vec2<u32> {
     var counts = vec2<u32>(0u);
-    for (var block = begin; block < end; block += lane_count) {
-        var keep = block + lane_index < end && lane_index < lane_count;
-        // Only the lanes with an entry load one, and first only what the culling reads:
-        // llvmpipe's loads run lane by lane and skip the lanes a branch leaves out, which
-        // pays on lists shorter than a block and on entries the culling drops (their corners
-        // were ≈ 15 % of a 131 k-triangle frame in motion and defocus).
-        var mine: ListEntry;
-        if keep {
-            keep = (entry_rows(tile_lists[block + lane_index]) & rows) != 0u;
-        }
-        if keep {
-            mine = load_entry(block + lane_index);
-        }
-        for (var todo = lanes_ballot(keep); todo != 0u; todo &= todo - 1u) {
-            let k = firstTrailingBit(todo);
-            counts += test_entry(share_entry(mine, k), r0, r1, r2, r3, b0, b1, b2, b3);
+    // Both loops test at the end of a pass: llvmpipe runs a loop body whose lanes have all
+    // left once more, masked, before it sees they have, so a test at the top cost one more
+    // pass of loads, shares and exact tests per block and per list. (A GPU skips the `if`
+    // around each; llvmpipe runs such a loop once, masked, when it has nothing to do.)
+    var block = begin;
+    if block < end {
+        loop {
+            var keep = block + lane_index < end && lane_index < lane_count;
+            // Only the lanes with an entry load one, and first only what the culling
+            // reads: llvmpipe's loads run lane by lane and skip the lanes a branch leaves
+            // out, which pays on lists shorter than a block and on entries the culling
+            // drops (their corners were ≈ 15 % of a 131 k-triangle frame in motion and
+            // defocus).
+            var mine: ListEntry;
+            if keep {
+                keep = (entry_rows(tile_lists[block + lane_index]) & rows) != 0u;
+            }
+            if keep {
+                mine = load_entry(block + lane_index);
+            }
+            var todo = lanes_ballot(keep);
+            if todo != 0u {
+                loop {
+                    let k = firstTrailingBit(todo);
+                    counts += test_entry(share_entry(mine, k), r0, r1, r2, r3, b0, b1, b2, b3);
+                    todo &= todo - 1u;
+                    if todo == 0u {
+                        break;
+                    }
+                }
+            }
+            block += lane_count;
+            if block >= end {
+                break;
+            }
         }
     }
     return counts;
@@ -1178,26 +1197,35 @@ fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
     let begin = min(work.sample_begin, frame.chunk_spp);
     let end = min(work.sample_begin + work.sample_count, frame.chunk_spp);
     var sum = vec3<f32>(0.0);
-    for (var k = begin; k < end; k++) {
-        let at = slot.pixel * frame.chunk_spp + k;
-        let id = hit_depth_ids[at].y;
-        if id == NO_HIT {
-            if work.id_base == 0u {
-                sum += frame.background.xyz;
+    // Tested at the end of a pass, as in `test_list`: one shading fewer per pixel.
+    var k = begin;
+    if k < end {
+        loop {
+            let at = slot.pixel * frame.chunk_spp + k;
+            let id = hit_depth_ids[at].y;
+            if id == NO_HIT {
+                if work.id_base == 0u {
+                    sum += frame.background.xyz;
+                }
+            } else if id >= work.id_base && id - work.id_base < work.id_count {
+                // Only a texture's level of detail needs the sample's ray again.
+                var ray = LensRay(vec3<f32>(0.0), vec3<f32>(0.0, 0.0, 1.0), 0.0);
+                if TEXTURES {
+                    let s = sample_ray(slot.px, slot.py,
+                                       sample_at(slot.px, slot.py, slot.table_base,
+                                                 frame.sample_offset + k));
+                    ray = LensRay(vec3<f32>(s.origin, 0.0), vec3<f32>(s.dir, 1.0), s.t);
+                }
+                let b = bitcast<vec2<f32>>(hit_barycentrics[at]);
+                sum += surface(id - work.id_base, b, ray).xyz;
             }
-        } else if id >= work.id_base && id - work.id_base < work.id_count {
-            // Only a texture's level of detail needs the sample's ray again.
-            var ray = LensRay(vec3<f32>(0.0), vec3<f32>(0.0, 0.0, 1.0), 0.0);
-            if TEXTURES {
-                let s = sample_ray(slot.px, slot.py,
-                                   sample_at(slot.px, slot.py, slot.table_base,
-                                             frame.sample_offset + k));
-                ray = LensRay(vec3<f32>(s.origin, 0.0), vec3<f32>(s.dir, 1.0), s.t);
+            if RECORD_IDS && work.id_base == 0u {
+                sample_ids[slot.pixel * frame.spp + frame.sample_offset + k] = id;
             }
-            sum += surface(id - work.id_base, bitcast<vec2<f32>>(hit_barycentrics[at]), ray).xyz;
-        }
-        if RECORD_IDS && work.id_base == 0u {
-            sample_ids[slot.pixel * frame.spp + frame.sample_offset + k] = id;
+            k++;
+            if k >= end {
+                break;
+            }
         }
     }
     if work.fresh == 0u {

@@ -289,9 +289,10 @@ impl FramePlan {
 
         // Raster: sample generation for a batch of samples, then per list entry one
         // iteration of the entry loop and, per block of entries its lanes load together
-        // (raster.wgsl `test_list`), one of the block loop and the entry loop's exit: three
-        // per entry where a lane is its own block (the batch's four groups of four are
-        // written out, not looped).
+        // (raster.wgsl `test_list`), one of the block loop (both loops test at the end of a
+        // pass, and an entry loop with nothing to test still runs once): at most two per
+        // entry where a lane is its own block (the batch's four groups of four are written
+        // out, not looped), budgeted as three.
         let g = sample_loop_iterations(hash_sampler);
         let batch_overhead = RASTER_BATCH as u64 * (g + 2) + 16;
         let raster_slice = budget.saturating_sub(batch_overhead) / RASTER_ENTRY_ITERATIONS;
