@@ -273,15 +273,6 @@ fn random_sample(px: u32, py: u32, index: u32, seed: u32) -> Sample {
     return s;
 }
 
-// Direction numbers of Sobol' dimension 2 (Joe & Kuo); mirrored by sobol_dim1() in
-// src/sampling/sobol_owen.rs (checked by a test).
-var<private> SOBOL_DIM1: array<u32, 32> = array<u32, 32>(
-    0x80000000u, 0xc0000000u, 0xa0000000u, 0xf0000000u, 0x88000000u, 0xcc000000u, 0xaa000000u,
-    0xff000000u, 0x80800000u, 0xc0c00000u, 0xa0a00000u, 0xf0f00000u, 0x88880000u, 0xcccc0000u,
-    0xaaaa0000u, 0xffff0000u, 0x80008000u, 0xc000c000u, 0xa000a000u, 0xf000f000u, 0x88008800u,
-    0xcc00cc00u, 0xaa00aa00u, 0xff00ff00u, 0x80808080u, 0xc0c0c0c0u, 0xa0a0a0a0u, 0xf0f0f0f0u,
-    0x88888888u, 0xccccccccu, 0xaaaaaaaau, 0xffffffffu);
-
 // lowbias32 finaliser; mirrored in src/sampling/sobol.rs.
 fn hash_u32(input: u32) -> u32 {
     var x = input;
@@ -307,16 +298,21 @@ fn owen_scramble(x: u32, seed: u32) -> u32 {
     return reverseBits(laine_karras(reverseBits(x), seed));
 }
 
+// Sobol' dimension 2 of `index` (dimension 1 is bit reversal); src/sampling/sobol_owen.rs
+// multiplies by its direction numbers (Joe & Kuo) instead. Direction number k has bit 31 − j
+// set exactly where j's bits are a subset of k's (Pascal's triangle mod 2, Lucas), so bit
+// 31 − j of the product is the parity of the index's bits at the supersets of j: a superset
+// transform in five shifts. A loop over the index's 32 bits with a table lookup each, three
+// times per sample, was most of a sobol-owen billboard's raster on llvmpipe (02 at 16 spp:
+// 1036 → 394 ms).
 fn sobol_dim1_bits(index: u32) -> u32 {
-    var x = 0u;
-    var i = index;
-    for (var k = 0u; k < 32u && i != 0u; k++) {
-        if (i & 1u) != 0u {
-            x ^= SOBOL_DIM1[k];
-        }
-        i >>= 1u;
-    }
-    return x;
+    var w = index;
+    w ^= (w >> 1u) & 0x55555555u;
+    w ^= (w >> 2u) & 0x33333333u;
+    w ^= (w >> 4u) & 0x0f0f0f0fu;
+    w ^= (w >> 8u) & 0x00ff00ffu;
+    w ^= (w >> 16u) & 0x0000ffffu;
+    return reverseBits(w);
 }
 
 fn sobol_owen_group(index: u32, pixel_seed: u32, group: u32) -> vec2<u32> {

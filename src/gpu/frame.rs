@@ -73,7 +73,6 @@ impl GpuRenderer {
                 spp,
                 frame.effects.motion,
                 record_ids,
-                hash_sampler,
                 &self.device.limits,
             )?;
             Ok((plan, hash_sampler))

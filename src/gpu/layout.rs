@@ -431,19 +431,6 @@ mod tests {
     }
 
     #[test]
-    fn sobol_direction_numbers_match_wgsl() {
-        let list: Vec<String> = crate::sampling::sobol_dim1()
-            .iter()
-            .map(|v| format!("0x{v:08x}u"))
-            .collect();
-        let wgsl: String = shaders::COMMON.split_whitespace().collect();
-        assert!(
-            wgsl.contains(&list.join(",")),
-            "SOBOL_DIM1 in common.wgsl is stale"
-        );
-    }
-
-    #[test]
     fn tile_size_matches_wgsl() {
         assert!(shaders::COMMON.contains(&format!("const TILE_SIZE: u32 = {TILE_SIZE}u;")));
         for stage in [shaders::RASTER, shaders::RESOLVE] {

@@ -121,16 +121,6 @@ pub fn loop_budget(device_type: wgpu::DeviceType) -> u64 {
     }
 }
 
-/// Loop iterations one sample's generation costs in the shader: `sobol-owen` walks up to 32
-/// bits of its index for each of its three Sobol' pairs; the others have no loop.
-pub fn sample_loop_iterations(hash_sampler: u32) -> u64 {
-    if hash_sampler == crate::sampling::HashedKind::SobolOwen as u32 {
-        3 * 32
-    } else {
-        0
-    }
-}
-
 /// The device numbers a plan depends on.
 #[derive(Debug, Clone, Copy)]
 pub struct DeviceLimits {
@@ -214,7 +204,6 @@ impl FramePlan {
         spp: u32,
         motion: bool,
         record_ids: bool,
-        hash_sampler: u32,
         device: &DeviceLimits,
     ) -> Result<Self> {
         if triangles > MAX_TRIANGLES {
@@ -293,8 +282,7 @@ impl FramePlan {
         // pass, and an entry loop with nothing to test still runs once): at most two per
         // entry where a lane is its own block (the batch's four groups of four are written
         // out, not looped), budgeted as three.
-        let g = sample_loop_iterations(hash_sampler);
-        let batch_overhead = RASTER_BATCH as u64 * (g + 2) + 16;
+        let batch_overhead = RASTER_BATCH as u64 * 2 + 16;
         let raster_slice = budget.saturating_sub(batch_overhead) / RASTER_ENTRY_ITERATIONS;
         // Shade: a state read and a material per sample.
         let shade_samples = budget.saturating_sub(16) / 2;
@@ -344,10 +332,10 @@ impl FramePlan {
     }
 
     /// Loop iterations of the busiest sort invocation (raster.wgsl `order_samples`).
-    pub fn order_iterations(&self, hash_sampler: u32) -> u64 {
+    pub fn order_iterations(&self) -> u64 {
         let spp = self.chunk_spp as u64;
         let tile = (TILE_SIZE * TILE_SIZE) as u64;
-        2 * MAX_CELLS as u64 + tile + spp * (sample_loop_iterations(hash_sampler) + 2)
+        2 * MAX_CELLS as u64 + tile + spp * 2
     }
 
     /// Workgroups along z of a pixel-batch raster dispatch (sample batches of a chunk);
@@ -385,10 +373,8 @@ impl FramePlan {
     }
 
     /// Loop iterations of the busiest raster invocation (for tests and documentation).
-    pub fn raster_iterations(&self, hash_sampler: u32) -> u64 {
-        let b = RASTER_BATCH as u64;
-        b * (sample_loop_iterations(hash_sampler) + 2)
-            + self.raster_slice as u64 * RASTER_ENTRY_ITERATIONS
+    pub fn raster_iterations(&self) -> u64 {
+        RASTER_BATCH as u64 * 2 + self.raster_slice as u64 * RASTER_ENTRY_ITERATIONS
     }
 
     /// Loop iterations of the busiest shade invocation.
@@ -414,31 +400,28 @@ mod tests {
     #[test]
     fn every_invocation_stays_under_the_loop_budget() {
         let device = lavapipe();
-        for hash in [0, 1, 2] {
-            for (w, h, spp) in [(1, 1, 1), (16, 12, 256), (1024, 768, 16), (2048, 2048, 1)] {
-                let plan =
-                    FramePlan::new([w, h], 1000, spp, true, false, hash, &device).expect("plan");
-                assert!(plan.raster_iterations(hash) <= device.loop_budget);
-                assert!(plan.shade_iterations() + 16 <= device.loop_budget);
-                assert!(plan.order_iterations(hash) <= device.loop_budget);
-                for cells in [SampleCells::ONE, plan.cells] {
-                    let rows = plan.bin_rows(cells) as u64 * (plan.tiles_x as u64 + 1) + 1;
-                    let estimate = MAX_CELLS as u64;
-                    assert!(rows * cells.count() as u64 + estimate <= device.loop_budget);
-                }
-                assert!(
-                    plan.raster_slice >= 1000,
-                    "slices stay useful: {}",
-                    plan.raster_slice
-                );
+        for (w, h, spp) in [(1, 1, 1), (16, 12, 256), (1024, 768, 16), (2048, 2048, 1)] {
+            let plan = FramePlan::new([w, h], 1000, spp, true, false, &device).expect("plan");
+            assert!(plan.raster_iterations() <= device.loop_budget);
+            assert!(plan.shade_iterations() + 16 <= device.loop_budget);
+            assert!(plan.order_iterations() <= device.loop_budget);
+            for cells in [SampleCells::ONE, plan.cells] {
+                let rows = plan.bin_rows(cells) as u64 * (plan.tiles_x as u64 + 1) + 1;
+                let estimate = MAX_CELLS as u64;
+                assert!(rows * cells.count() as u64 + estimate <= device.loop_budget);
             }
+            assert!(
+                plan.raster_slice >= 1000,
+                "slices stay useful: {}",
+                plan.raster_slice
+            );
         }
     }
 
     #[test]
     fn large_meshes_split_into_batches_that_fit_a_binding() {
         let device = lavapipe();
-        let plan = FramePlan::new([64, 48], 4 << 20, 4, false, false, 0, &device).expect("plan");
+        let plan = FramePlan::new([64, 48], 4 << 20, 4, false, false, &device).expect("plan");
         assert!(plan.batches.len() >= 4);
         assert_eq!(plan.batches.first().map(|b| b.start), Some(0));
         assert_eq!(plan.batches.last().map(|b| b.end), Some(4 << 20));
@@ -455,7 +438,7 @@ mod tests {
     #[test]
     fn chunks_fit_the_hit_state_binding() {
         let device = lavapipe();
-        let plan = FramePlan::new([1024, 768], 2, 16384, true, false, 1, &device).expect("plan");
+        let plan = FramePlan::new([1024, 768], 2, 16384, true, false, &device).expect("plan");
         assert!(plan.pixels * plan.chunk_spp as u64 * HIT_STATE_BYTES <= device.max_binding);
         assert_eq!(plan.chunks, 16384u32.div_ceil(plan.chunk_spp));
         let order = plan.order_words(plan.cells) * 4;
@@ -485,15 +468,15 @@ mod tests {
     #[test]
     fn limits_are_named_in_errors() {
         let device = lavapipe();
-        let too_many = FramePlan::new([16, 16], MAX_TRIANGLES + 1, 1, false, false, 0, &device);
+        let too_many = FramePlan::new([16, 16], MAX_TRIANGLES + 1, 1, false, false, &device);
         assert!(format!("{}", too_many.expect_err("cap")).contains("triangles"));
-        let ids = FramePlan::new([1024, 1024], 2, 64, false, true, 0, &device);
+        let ids = FramePlan::new([1024, 1024], 2, 64, false, true, &device);
         let text = format!("{}", ids.expect_err("ids too big"));
         assert!(
             text.contains("recorded sample ids") && text.contains("128 MiB"),
             "{text}"
         );
-        let huge = FramePlan::new([16384, 16384], 2, 1, false, false, 0, &device);
+        let huge = FramePlan::new([16384, 16384], 2, 1, false, false, &device);
         let text = format!("{}", huge.expect_err("image too big"));
         assert!(text.contains("268435456 pixels"), "{text}");
     }

@@ -28,7 +28,6 @@ pub use disk::{concentric_disk, concentric_disk_bits};
 pub use hash::{SECOND_HASH_KEY, pcg4d, unit_float};
 pub use hwlds::standard_positions;
 pub use rng::Pcg32;
-pub use sobol_owen::sobol_dim1;
 pub use table::{SampleTable, table_tile_size};
 
 use bytemuck::{Pod, Zeroable};

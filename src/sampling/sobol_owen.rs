@@ -7,9 +7,10 @@
 use super::sobol::{hash_u32, owen_scramble};
 use super::{Sample, sample_from_bits};
 
-/// Direction numbers of Sobol' dimension 2 (dimension 1 is bit reversal); keep in sync with
-/// `SOBOL_DIM1` in `shaders/common.wgsl` (checked by a test).
-pub fn sobol_dim1() -> [u32; 32] {
+/// Direction numbers of Sobol' dimension 2 (dimension 1 is bit reversal). The shader computes
+/// the same product its own way (`sobol_dim1_bits` in `shaders/common.wgsl`: a superset
+/// transform); tests/samplers.rs compares the samples bit for bit.
+fn sobol_dim1() -> [u32; 32] {
     super::sobol::direction_numbers(1)
 }
 
