@@ -14,7 +14,9 @@
 //! What costs time on llvmpipe shapes the plan too: a loop there is a do-while under a lane
 //! mask that exits when every lane is done, so a per-lane loop bound that shrinks for some
 //! lanes, or a `continue`, saves nothing while one lane of the vector still works (measured:
-//! per-sample rejects cut the exact tests 30× and made the frame 1.5× slower). Only the
+//! per-sample rejects cut the exact tests 30× and made the frame 1.5× slower), and a loop
+//! that tests its condition at the top runs its body once more, masked, after the last lane
+//! has left (so the raster's hot loops test at the end of a pass). Only the
 //! number of list entries an invocation visits counts, so tiles are small (8×8), each
 //! invocation carries a batch of samples ([`RASTER_BATCH`]) through one list slice, and with
 //! motion the samples may be sorted by time into [`SampleCells`] with a list each.
