@@ -116,9 +116,9 @@ struct Sample {
 // Time slabs of the shutter with their own pinhole bounds (TriSetup.slabs).
 const TIME_SLABS: u32 = 4u;
 
-// A tile-list entry (bin.wgsl): the triangle's id within its batch in the low 24 bits (the
-// host caps batches at 2^24 triangles), and above them the tile's pixel rows its bounds
-// reach, bit r for row r.
+// A tile-list entry (bin.wgsl): the triangle's id within its batch in the low 24 bits (a
+// frame holds at most 2^24 triangles, src/gpu/plan.rs), and above them the tile's pixel rows
+// its whole-shutter bounds reach, bit r for row r (never none: the tile is one they reach).
 fn entry_id(entry: u32) -> u32 {
     return entry & 0xffffffu;
 }

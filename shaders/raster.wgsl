@@ -11,8 +11,8 @@
 // total, so no loop here depends on the scene: the host sizes list slices and shaded sample
 // ranges so that each invocation stays under the device's loop budget (src/gpu/plan.rs).
 // The raster loops once per list entry and once per block of entries its lanes load
-// together, and nowhere else; the time-cell sort
-// (`order_samples`) loops over a pixel's chunk samples and the cells.
+// together, and nowhere else; the time-cell sort (`order_samples`) loops over a pixel's
+// chunk samples and the cells.
 
 // Specialisation: a scene without motion or defocus compiles to a plain multisample
 // rasterizer (no per-vertex lerp, pinhole rays). Software rasterizers such as lavapipe run
