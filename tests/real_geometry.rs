@@ -23,8 +23,8 @@ fn assert_matches_oracle(
 /// The reproducer of the silent loss: 512 triangles in the one tile of a 16×12 image at
 /// 256 spp made each invocation loop 512 × 256 times, and llvmpipe stopped at 65 535
 /// (PSNR 8.9 dB against the oracle). The quad of scene 02 is tessellated into a 16×16 grid.
-/// The same with time cells forced: the sort loops over 256 samples a pixel (sobol-owen
-/// walks their bits too) and each cell's batches over its list.
+/// The same with time cells forced: the sort loops over 256 samples a pixel and each cell's
+/// batches over its list.
 #[test]
 fn many_triangles_in_one_tile_at_256_spp_equal_the_oracle() {
     let text = std::fs::read_to_string(concat!(

@@ -70,6 +70,10 @@ const _: () = assert!(MAX_TRIANGLES <= 1 << 24);
 /// Loop iterations one tile-list entry costs the raster at most (see `FramePlan::new`).
 const RASTER_ENTRY_ITERATIONS: u64 = 3;
 
+/// Loop iterations a raster invocation spends outside its list walk, for its batch of
+/// samples (see `FramePlan::new`).
+const RASTER_BATCH_ITERATIONS: u64 = RASTER_BATCH as u64 * 2 + 16;
+
 /// How the shutter is cut into equal time intervals ("cells") for binning (bin.wgsl): a
 /// tile has one list per cell, and the raster tests each sample against its cell's list
 /// only (raster.wgsl `raster_cells`). One cell: pixel batches over whole-shutter lists.
@@ -284,8 +288,7 @@ impl FramePlan {
         // pass, and an entry loop with nothing to test still runs once): at most two per
         // entry where a lane is its own block (the batch's four groups of four are written
         // out, not looped), budgeted as three.
-        let batch_overhead = RASTER_BATCH as u64 * 2 + 16;
-        let raster_slice = budget.saturating_sub(batch_overhead) / RASTER_ENTRY_ITERATIONS;
+        let raster_slice = budget.saturating_sub(RASTER_BATCH_ITERATIONS) / RASTER_ENTRY_ITERATIONS;
         // Shade: a state read and a material per sample.
         let shade_samples = budget.saturating_sub(16) / 2;
         if raster_slice == 0 || shade_samples == 0 {
@@ -376,7 +379,7 @@ impl FramePlan {
 
     /// Loop iterations of the busiest raster invocation (for tests and documentation).
     pub fn raster_iterations(&self) -> u64 {
-        RASTER_BATCH as u64 * 2 + self.raster_slice as u64 * RASTER_ENTRY_ITERATIONS
+        RASTER_BATCH_ITERATIONS + self.raster_slice as u64 * RASTER_ENTRY_ITERATIONS
     }
 
     /// Loop iterations of the busiest shade invocation.
