@@ -30,6 +30,29 @@ const WRAP_REPEAT: u32 = 0u;
 const WRAP_CLAMP: u32 = 1u;
 const WRAP_MIRROR: u32 = 2u;
 
+// i mod n in [0, n), as ((i % n) + n) % n, for 1 ≤ n ≤ 2^16 (textures are at most 16384
+// texels a side, twice that for a mirrored wrap) and every i. Without integer division:
+// llvmpipe divides lane by lane (x86 has no vector division), which was most of a trilinear
+// coverage lookup's cost. The f32 quotient's relative error is below 2^-21 (division, two
+// conversions, a product), so one step leaves |r| ≤ n + 2^10, exact in f32, and the second
+// step's quotient is off by at most one, which the selects mend. The quotient is clamped
+// into i32 range (n = 1 at the extremes); products wrap, and the remainders they give fit.
+fn floor_mod(i: i32, n: i32) -> i32 {
+    let inv = 1.0 / f32(n);
+    let r = i - n * i32(clamp(floor(f32(i) * inv), -2147483648.0, 2147483520.0));
+    let s = r - n * i32(floor(f32(r) * inv));
+    return s + select(0, n, s < 0) - select(0, n, s >= n);
+}
+
+fn floor_mod4(i: vec4<i32>, n: vec4<i32>) -> vec4<i32> {
+    let inv = 1.0 / vec4<f32>(n);
+    let q = clamp(floor(vec4<f32>(i) * inv), vec4<f32>(-2147483648.0), vec4<f32>(2147483520.0));
+    let r = i - n * vec4<i32>(q);
+    let s = r - n * vec4<i32>(floor(vec4<f32>(r) * inv));
+    let zero = vec4<i32>(0);
+    return s + select(zero, n, s < zero) - select(zero, n, s >= n);
+}
+
 // Triangle.flags
 const TRIANGLE_COVERAGE: u32 = 1u;
 const TRIANGLE_TEXTURE_COVERAGE: u32 = 2u;

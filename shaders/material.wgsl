@@ -56,10 +56,10 @@ fn wrap_texel(i: i32, n: i32, mode: u32) -> i32 {
         return clamp(i, 0, n - 1);
     }
     if mode == WRAP_MIRROR {
-        let m = ((i % (2 * n)) + 2 * n) % (2 * n);
+        let m = floor_mod(i, 2 * n);
         return select(2 * n - 1 - m, m, m < n);
     }
-    return ((i % n) + n) % n;
+    return floor_mod(i, n);
 }
 
 fn texel_at(level: TextureLevel, x: i32, y: i32, wrap: u32) -> vec4<f32> {
@@ -245,10 +245,10 @@ fn wrap_texel4(i: vec4<i32>, n: vec4<i32>, mode: u32) -> vec4<i32> {
         return clamp(i, vec4<i32>(0), n - 1);
     }
     if mode == WRAP_MIRROR {
-        let m = ((i % (2 * n)) + 2 * n) % (2 * n);
+        let m = floor_mod4(i, 2 * n);
         return select(2 * n - 1 - m, m, m < n);
     }
-    return ((i % n) + n) % n;
+    return floor_mod4(i, n);
 }
 
 // Alpha of texel (x, y) of four levels (one per sample).

@@ -177,6 +177,85 @@ fn gltf_alpha_modes_render_as_the_file_says() {
 /// A textured quad facing the camera at depth d: one pixel spans fpp·d scene units, the
 /// quad's S units hold W texels, so the footprint is W·fpp·d/S texels and the level of
 /// detail log2 of that — 2 here.
+/// The shaders' texel wrap computes i mod n without integer division (common.wgsl
+/// `floor_mod`, `floor_mod4`): equal to `rem_euclid` for every texture size and wrapped size
+/// up to 2^16, at the ends of the i32 range, around multiples of n and at random, where a
+/// single f32 quotient alone is often wrong.
+#[test]
+fn shader_texel_wrap_equals_rem_euclid() {
+    let mut sizes: Vec<i32> = vec![1, 2, 3, 5, 7, 255, 256, 257, 1000, 4095, 16383, 16384];
+    sizes.extend([32767, 32768, 65535, 65536]);
+    let mut x = 0x2545_f491_u32;
+    let mut next = move || {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        x
+    };
+    for _ in 0..48 {
+        sizes.push((next() % 65536) as i32 + 1);
+    }
+    let mut inputs: Vec<[i32; 2]> = Vec::new();
+    for &n in &sizes {
+        let mut values = vec![i32::MIN, i32::MIN + 1, i32::MAX - 1, i32::MAX, 0, 1, -1];
+        for k in [1i64, 2, 1000, 1 << 20, 1 << 24, (i32::MAX / n) as i64] {
+            for d in [-1i64, 0, 1] {
+                values.push((k * n as i64 + d).clamp(i32::MIN as i64, i32::MAX as i64) as i32);
+                values.push((-k * n as i64 + d).clamp(i32::MIN as i64, i32::MAX as i64) as i32);
+            }
+        }
+        values.extend((0..200).map(|_| next() as i32));
+        values.extend((0..200).map(|_| (next() % (1 << 25)) as i32 - (1 << 24)));
+        inputs.extend(values.into_iter().map(|i| [i, n]));
+    }
+    // A single f32 quotient, uncorrected, is wrong for many of them.
+    let one_step =
+        |i: i32, n: i32| i.wrapping_sub(n.wrapping_mul((i as f32 / n as f32).floor() as i32));
+    let wrong = inputs
+        .iter()
+        .filter(|&&[i, n]| one_step(i, n) != i.rem_euclid(n))
+        .count();
+    assert!(wrong > 1000, "only {wrong} inputs need the correction");
+    let scalar: Vec<i32> = run_common_kernel(
+        "@group(0) @binding(0) var<storage, read> inputs: array<vec2<i32>>;
+         @group(0) @binding(1) var<storage, read_write> outputs: array<i32>;
+         @compute @workgroup_size(64)
+         fn main(@builtin(global_invocation_id) g: vec3<u32>) {
+             if g.x < arrayLength(&inputs) {
+                 outputs[g.x] = floor_mod(inputs[g.x].x, inputs[g.x].y);
+             }
+         }",
+        &inputs,
+    );
+    // floor_mod4 on (i, i + 1, i − 1, !i), wrapping.
+    let vector: Vec<[i32; 4]> = run_common_kernel(
+        "@group(0) @binding(0) var<storage, read> inputs: array<vec2<i32>>;
+         @group(0) @binding(1) var<storage, read_write> outputs: array<vec4<i32>>;
+         @compute @workgroup_size(64)
+         fn main(@builtin(global_invocation_id) g: vec3<u32>) {
+             if g.x < arrayLength(&inputs) {
+                 let i = inputs[g.x].x;
+                 outputs[g.x] = floor_mod4(vec4<i32>(i, i + 1, i - 1, ~i),
+                                           vec4<i32>(inputs[g.x].y));
+             }
+         }",
+        &inputs,
+    );
+    let differ: Vec<_> = inputs
+        .iter()
+        .zip(scalar.iter().zip(&vector))
+        .filter(|&(&[i, n], (&s, v))| {
+            let lanes = [i, i.wrapping_add(1), i.wrapping_sub(1), !i];
+            s != i.rem_euclid(n) || lanes.iter().zip(v).any(|(&l, &m)| m != l.rem_euclid(n))
+        })
+        .take(5)
+        .collect();
+    assert!(
+        differ.is_empty(),
+        "shader wrap differs from rem_euclid: {differ:?}"
+    );
+}
+
 #[test]
 fn trilinear_lod_picks_the_level_of_the_footprint() {
     let dir = tempfile::tempdir().expect("temp dir");

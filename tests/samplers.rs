@@ -354,12 +354,6 @@ fn every_sampler_gives_bit_identical_samples_on_gpu_and_cpu() {
 /// the ends of the range, 100 000 pairs whose uncorrected quotient is wrong and 100 000 others.
 #[test]
 fn shader_disk_map_equals_the_cpu_one_on_edge_cases() {
-    use wgpu::util::DeviceExt;
-    let software = strata::gpu::adapter_names()
-        .into_iter()
-        .find(|n| n.contains("llvmpipe"))
-        .filter(|_| std::env::var_os(strata::gpu::ADAPTER_ENV).is_none());
-    let ctx = strata::gpu::GpuContext::new(software.as_deref()).expect("a Vulkan adapter");
     let mut inputs: Vec<[u32; 2]> = Vec::new();
     let centre = 1u32 << 23;
     let edges = [
@@ -420,9 +414,7 @@ fn shader_disk_map_equals_the_cpu_one_on_edge_cases() {
         }
     }
     assert!(wrong > 10, "only {wrong} pairs need the correction");
-    let source = format!(
-        "{}\n{}",
-        strata::gpu::shaders::COMMON,
+    let outputs: Vec<[f32; 2]> = common::run_common_kernel(
         "@group(0) @binding(0) var<storage, read> inputs: array<vec2<u32>>;
          @group(0) @binding(1) var<storage, read_write> outputs: array<vec2<f32>>;
          @compute @workgroup_size(64)
@@ -430,70 +422,9 @@ fn shader_disk_map_equals_the_cpu_one_on_edge_cases() {
              if g.x < arrayLength(&inputs) {
                  outputs[g.x] = concentric_disk_bits(inputs[g.x].x, inputs[g.x].y);
              }
-         }"
+         }",
+        &inputs,
     );
-    let device = &ctx.device;
-    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("disk map test"),
-        source: wgpu::ShaderSource::Wgsl(source.into()),
-    });
-    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: None,
-        layout: None,
-        module: &module,
-        entry_point: Some("main"),
-        compilation_options: Default::default(),
-        cache: None,
-    });
-    let input = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: bytemuck::cast_slice(&inputs),
-        usage: wgpu::BufferUsages::STORAGE,
-    });
-    let size = (inputs.len() * 8) as u64;
-    let output = device.create_buffer(&wgpu::BufferDescriptor {
-        label: None,
-        size,
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-        mapped_at_creation: false,
-    });
-    let staging = device.create_buffer(&wgpu::BufferDescriptor {
-        label: None,
-        size,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout: &pipeline.get_bind_group_layout(0),
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: input.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: output.as_entire_binding(),
-            },
-        ],
-    });
-    let mut encoder = device.create_command_encoder(&Default::default());
-    {
-        let mut pass = encoder.begin_compute_pass(&Default::default());
-        pass.set_pipeline(&pipeline);
-        pass.set_bind_group(0, &group, &[]);
-        pass.dispatch_workgroups((inputs.len() as u32).div_ceil(64), 1, 1);
-    }
-    encoder.copy_buffer_to_buffer(&output, 0, &staging, 0, size);
-    ctx.queue.submit([encoder.finish()]);
-    staging
-        .slice(..)
-        .map_async(wgpu::MapMode::Read, |r| r.expect("map"));
-    device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .expect("GPU wait");
-    let view = staging.slice(..).get_mapped_range().expect("mapped");
-    let outputs: Vec<[f32; 2]> = bytemuck::pod_collect_to_vec(&view);
     let differ: Vec<_> = inputs
         .iter()
         .zip(&outputs)

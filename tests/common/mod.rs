@@ -201,3 +201,79 @@ pub fn assert_agrees_with_oracle(
     );
     agreement
 }
+
+/// Runs `kernel` — WGSL appended to common.wgsl, with entry point `main` reading `inputs` at
+/// binding 0 and writing one `O` per input at binding 1 — on the adapter the GPU tests use,
+/// and returns its outputs: for checking a shader function against its CPU counterpart.
+pub fn run_common_kernel<I: bytemuck::Pod, O: bytemuck::Pod>(kernel: &str, inputs: &[I]) -> Vec<O> {
+    use wgpu::util::DeviceExt;
+    let software = strata::gpu::adapter_names()
+        .into_iter()
+        .find(|n| n.contains("llvmpipe"))
+        .filter(|_| std::env::var_os(strata::gpu::ADAPTER_ENV).is_none());
+    let ctx = strata::gpu::GpuContext::new(software.as_deref()).expect("a Vulkan adapter");
+    let device = &ctx.device;
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("common.wgsl test kernel"),
+        source: wgpu::ShaderSource::Wgsl(
+            format!("{}\n{kernel}", strata::gpu::shaders::COMMON).into(),
+        ),
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: None,
+        layout: None,
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let input = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(inputs),
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let size = (inputs.len() * size_of::<O>()) as u64;
+    let output = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let staging = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: input.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: output.as_entire_binding(),
+            },
+        ],
+    });
+    let mut encoder = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &group, &[]);
+        pass.dispatch_workgroups((inputs.len() as u32).div_ceil(64), 1, 1);
+    }
+    encoder.copy_buffer_to_buffer(&output, 0, &staging, 0, size);
+    ctx.queue.submit([encoder.finish()]);
+    staging
+        .slice(..)
+        .map_async(wgpu::MapMode::Read, |r| r.expect("map"));
+    device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .expect("GPU wait");
+    let view = staging.slice(..).get_mapped_range().expect("mapped");
+    bytemuck::pod_collect_to_vec(&view)
+}
