@@ -535,20 +535,21 @@ fn shade_one(slot: PixelSlot, index: u32, best: Best4, k: u32, ray: LensRay) -> 
 }
 
 // Adds the colours of four samples' winners to `sum`, one by one in sample order (the order
-// `shade_samples` adds them in, so fusing changes no bit).
+// `shade_samples` adds them in, so fusing changes no bit). A loop rather than four copies:
+// a frame's materials are most of the raster's code, and llvmpipe's LLVM compile of a
+// textured, transparent frame took ≈ 30 s with sixteen copies. (Tested at the end of a
+// pass: see `test_list`.)
 fn shade_best(sum: vec3<f32>, slot: PixelSlot, first: u32, r: Rays4, best: Best4) -> vec3<f32> {
     var total = sum;
-    if r.live.x {
-        total += shade_one(slot, first, best, 0u, lens_ray4(r, 0u));
-    }
-    if r.live.y {
-        total += shade_one(slot, first + 1u, best, 1u, lens_ray4(r, 1u));
-    }
-    if r.live.z {
-        total += shade_one(slot, first + 2u, best, 2u, lens_ray4(r, 2u));
-    }
-    if r.live.w {
-        total += shade_one(slot, first + 3u, best, 3u, lens_ray4(r, 3u));
+    var k = 0u;
+    loop {
+        if r.live[k] {
+            total += shade_one(slot, first + k, best, k, lens_ray4(r, k));
+        }
+        k += 1u;
+        if k == 4u {
+            break;
+        }
     }
     return total;
 }
