@@ -81,7 +81,8 @@ struct Frame {
     // estimate_cells would give (0: not counted), so the host can decide without binning twice.
     time_cells: u32,
     estimate_cells: u32,
-    _pad1: u32,
+    // Workgroup row y works on tile row y · row_stride mod tiles_y (`tile_row`).
+    row_stride: u32,
     _pad2: u32,
     _pad3: u32,
     background: vec4<f32>,

@@ -859,7 +859,7 @@ fn shade_packed(tile: vec2<u32>, lid: vec3<u32>, r: Rays4, best: Best4) {
 fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     init_lanes();
     load_materials();
-    var tile = wg.xy;
+    var tile = workgroup_tile(wg);
     if COMPACT_TILES {
         tile = tile_xy(tile_order[1u + wg.x]);
     }
@@ -930,6 +930,27 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     count_tests(slot.tile, counts);
 }
 
+// The tile row of workgroup row `y`. llvmpipe splits a dispatch's workgroups into one
+// contiguous run per thread, in order (Mesa's lp_cs_tpool: num_iters / num_threads each, no
+// stealing), so a frame whose costly tiles lie in one part of the image kept one thread busy
+// while the others idled: a 2 M-triangle frame in two batches, each covering part of the
+// image, ran on one core of two. The host picks a stride coprime with the row count, near
+// 0.618 of it (a Weyl sequence), so that every run of consecutive workgroup rows spreads over
+// the image; within a row tiles keep their order. A GPU's scheduler does not mind either way.
+fn tile_row(y: u32) -> u32 {
+    return (y * frame.row_stride) % frame.tiles_y;
+}
+
+// Tile i of the tiles in workgroup order (rows by `tile_row`), for the compacted dispatch.
+fn ordered_tile(i: u32) -> u32 {
+    return tile_row(i / frame.tiles_x) * frame.tiles_x + i % frame.tiles_x;
+}
+
+// The tile of workgroup (x, y) of a dispatch over the tiles (`tile_row`).
+fn workgroup_tile(wg: vec3<u32>) -> vec2<u32> {
+    return vec2<u32>(wg.x, tile_row(wg.y));
+}
+
 fn tile_xy(tile: u32) -> vec2<u32> {
     return vec2<u32>(tile % frame.tiles_x, tile / frame.tiles_x);
 }
@@ -953,8 +974,8 @@ fn order_tiles(@builtin(local_invocation_index) lid: u32) {
     let begin = min(lid * per, tiles);
     let end = min(begin + per, tiles);
     var busy = 0u;
-    for (var t = begin; t < end; t++) {
-        busy += select(0u, 1u, tile_is_busy(t));
+    for (var i = begin; i < end; i++) {
+        busy += select(0u, 1u, tile_is_busy(ordered_tile(i)));
     }
     busy_scan[lid] = busy;
     workgroupBarrier();
@@ -973,7 +994,8 @@ fn order_tiles(@builtin(local_invocation_index) lid: u32) {
     // This run's first busy slot, and its first empty one (after every busy tile).
     var b = busy_scan[lid] - busy;
     var e = total + begin - b;
-    for (var t = begin; t < end; t++) {
+    for (var i = begin; i < end; i++) {
+        let t = ordered_tile(i);
         if tile_is_busy(t) {
             tile_order[1u + b] = t;
             b++;
@@ -1047,7 +1069,7 @@ fn tile_order_base(tile: u32) -> u32 {
 @compute @workgroup_size(8, 8)
 fn order_samples(@builtin(workgroup_id) wg: vec3<u32>,
                  @builtin(local_invocation_id) lid: vec3<u32>) {
-    let slot = pixel_slot(wg.xy, lid);
+    let slot = pixel_slot(workgroup_tile(wg), lid);
     let lp = lid.y * TILE_SIZE + lid.x;
     let cells = frame.time_cells;
     let spp = frame.chunk_spp;
@@ -1112,7 +1134,7 @@ struct CellRay {
 fn cell_ray(wg: vec3<u32>, entry: u32) -> CellRay {
     let lp = entry >> 8u;
     let k = entry & 0xffu;
-    let slot = pixel_slot(wg.xy, vec3<u32>(lp % TILE_SIZE, lp / TILE_SIZE, 0u));
+    let slot = pixel_slot(workgroup_tile(wg), vec3<u32>(lp % TILE_SIZE, lp / TILE_SIZE, 0u));
     let index = frame.sample_offset + k;
     var out: CellRay;
     out.ray = sample_ray(slot.px, slot.py, sample_at(slot.px, slot.py, slot.table_base, index));
@@ -1149,7 +1171,8 @@ fn raster_cells(@builtin(workgroup_id) wg: vec3<u32>,
                 @builtin(local_invocation_index) lane: u32) {
     init_lanes();
     load_materials();
-    let tile = wg.y * frame.tiles_x + wg.x;
+    let xy = workgroup_tile(wg);
+    let tile = xy.y * frame.tiles_x + xy.x;
     let cells = frame.time_cells;
     let cell = wg.z % cells;
     let base = tile_order_base(tile);
@@ -1191,7 +1214,7 @@ fn raster_cells(@builtin(workgroup_id) wg: vec3<u32>,
 fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
                  @builtin(local_invocation_id) lid: vec3<u32>) {
     load_materials();
-    let slot = pixel_slot(wg.xy, lid);
+    let slot = pixel_slot(workgroup_tile(wg), lid);
     if !slot.valid {
         return;
     }
@@ -1242,7 +1265,7 @@ fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
 @compute @workgroup_size(8, 8)
 fn dump_samples(@builtin(workgroup_id) wg: vec3<u32>,
                 @builtin(local_invocation_id) lid: vec3<u32>) {
-    let slot = pixel_slot(wg.xy, lid);
+    let slot = pixel_slot(workgroup_tile(wg), lid);
     if !slot.valid {
         return;
     }

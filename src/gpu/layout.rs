@@ -33,7 +33,9 @@ pub struct FrameUniform {
     pub near: f32,
     pub time_cells: u32,
     pub estimate_cells: u32,
-    pub _pad: [u32; 3],
+    /// Tile row of workgroup row y: y · row_stride mod tiles_y (`FramePlan::row_stride`).
+    pub row_stride: u32,
+    pub _pad: [u32; 2],
     pub background: [f32; 4],
 }
 
@@ -259,7 +261,8 @@ pub fn frame_uniform(
         } else {
             0
         },
-        _pad: [0; 3],
+        row_stride: plan.row_stride(),
+        _pad: [0; 2],
         background: [r, g, b, 0.0],
     }
 }
@@ -316,7 +319,7 @@ mod tests {
             offsets!(FrameUniform: width, height, tiles_x, tiles_y, spp,
                 sample_offset, chunk_spp, seed, table_tile, half_width,
                 half_height, film_per_pixel, focal_distance, aperture, near, time_cells,
-                estimate_cells, background),
+                estimate_cells, row_stride, background),
         );
         check(
             "Triangle",

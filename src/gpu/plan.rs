@@ -316,6 +316,14 @@ impl FramePlan {
         self.tiles_x * self.tiles_y
     }
 
+    /// Workgroup row y of a dispatch over the tiles works on tile row y · stride mod tiles_y
+    /// (raster.wgsl `tile_row`: llvmpipe gives each thread one contiguous run of a
+    /// dispatch's workgroups, so consecutive rows should spread over the image): the stride
+    /// nearest 0.618 of the rows that is coprime with them, so the rows are a permutation.
+    pub fn row_stride(&self) -> u32 {
+        row_stride(self.tiles_y)
+    }
+
     /// Tile rows one binning invocation handles for each of `cells` (it loops over the
     /// cells, then over rows and tiles, and once more over up to [`MAX_CELLS`] cells to
     /// estimate their entries).
@@ -388,9 +396,58 @@ impl FramePlan {
     }
 }
 
+fn row_stride(rows: u32) -> u32 {
+    let gcd = |mut a: u32, mut b: u32| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    let target = (rows as f64 * 0.618_033_988_75).round() as u32;
+    (0..=target)
+        .flat_map(|d| [target - d, target + d])
+        .find(|&s| s >= 1 && gcd(s, rows) == 1)
+        .unwrap_or(1)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tile_rows_are_a_permutation_that_spreads_every_thread_s_run() {
+        for rows in (1..=300).chain([767, 1024, 2048, 65_535]) {
+            let stride = row_stride(rows);
+            let order: Vec<u32> = (0..rows)
+                .map(|y| ((y as u64 * stride as u64) % rows as u64) as u32)
+                .collect();
+            let mut seen = vec![false; rows as usize];
+            for &r in &order {
+                assert!(
+                    !seen[r as usize],
+                    "{rows} rows, stride {stride}: row {r} twice"
+                );
+                seen[r as usize] = true;
+            }
+            assert!(
+                (stride as u64) * (rows as u64) < 1 << 32,
+                "y · stride stays in u32"
+            );
+            // A thread's run of half the workgroup rows reaches both halves of the image
+            // almost equally (lavapipe on two cores).
+            if rows >= 16 {
+                let top = order[..rows as usize / 2]
+                    .iter()
+                    .filter(|&&r| r < rows / 2)
+                    .count();
+                let share = top as f64 / (rows / 2) as f64;
+                assert!(
+                    (0.3..=0.7).contains(&share),
+                    "{rows} rows: {share} in the top half"
+                );
+            }
+        }
+    }
 
     fn lavapipe() -> DeviceLimits {
         DeviceLimits {
