@@ -213,8 +213,10 @@ fn pixel_slot(tile: vec2<u32>, lid: vec3<u32>) -> PixelSlot {
     slot.valid = slot.px < frame.width && slot.py < frame.height;
     slot.pixel = slot.py * frame.width + slot.px;
     slot.tile = tile.y * frame.tiles_x + tile.x;
+    // Table tiles are powers of two (src/sampling `SampleSource::build` asserts it): a mask,
+    // as llvmpipe divides lane by lane.
     let n = frame.table_tile;
-    slot.table_base = ((slot.py % n) * n + slot.px % n) * frame.spp;
+    slot.table_base = (((slot.py & (n - 1u)) * n) + (slot.px & (n - 1u))) * frame.spp;
     return slot;
 }
 
@@ -1265,7 +1267,7 @@ fn shade_samples(@builtin(workgroup_id) wg: vec3<u32>,
 @compute @workgroup_size(8, 8)
 fn dump_samples(@builtin(workgroup_id) wg: vec3<u32>,
                 @builtin(local_invocation_id) lid: vec3<u32>) {
-    let slot = pixel_slot(workgroup_tile(wg), lid);
+    let slot = pixel_slot(wg.xy, lid);
     if !slot.valid {
         return;
     }

@@ -215,6 +215,8 @@ impl SampleSource {
             )));
         }
         let tile = kind.tile_size(spp);
+        // The raster wraps pixels into a table's tile by a mask (raster.wgsl `pixel_slot`).
+        assert!(tile.is_power_of_two(), "{kind} tiles of {tile} pixels");
         let table = |samples| SampleSource::Table(SampleTable { tile, spp, samples });
         Ok(match kind {
             SamplerKind::Random => SampleSource::Hashed {
