@@ -262,10 +262,21 @@ fn texel_alpha4(offset: vec4<u32>, size: vec4<i32>, height: vec4<i32>, x: vec4<i
 
 // Bilinear alpha of four samples at (s, t), each on its own level `level`.
 fn bilinear_alpha4(level: vec4<u32>, s: vec4<f32>, t: vec4<f32>, wrap: u32) -> vec4<f32> {
+    // The four samples of a group mostly share a level: the others load theirs only where
+    // it differs (llvmpipe's loads run lane by lane and skip the lanes a branch leaves out).
     let l0 = texture_levels[level.x];
-    let l1 = texture_levels[level.y];
-    let l2 = texture_levels[level.z];
-    let l3 = texture_levels[level.w];
+    var l1 = l0;
+    var l2 = l0;
+    var l3 = l0;
+    if level.y != level.x {
+        l1 = texture_levels[level.y];
+    }
+    if level.z != level.x {
+        l2 = texture_levels[level.z];
+    }
+    if level.w != level.x {
+        l3 = texture_levels[level.w];
+    }
     let offset = vec4<u32>(l0.offset, l1.offset, l2.offset, l3.offset);
     let w = vec4<u32>(l0.width, l1.width, l2.width, l3.width);
     let h = vec4<u32>(l0.height, l1.height, l2.height, l3.height);
