@@ -415,7 +415,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn tile_rows_are_a_permutation_that_spreads_every_thread_s_run() {
+    fn tile_rows_are_a_permutation_that_spreads_each_thread_run() {
         for rows in (1..=300).chain([767, 1024, 2048, 65_535]) {
             let stride = row_stride(rows);
             let order: Vec<u32> = (0..rows)
