@@ -945,7 +945,8 @@ fn tile_row(y: u32) -> u32 {
 
 // Tile i of the tiles in workgroup order (rows by `tile_row`), for the compacted dispatch.
 fn ordered_tile(i: u32) -> u32 {
-    return tile_row(i / frame.tiles_x) * frame.tiles_x + i % frame.tiles_x;
+    let xy = tile_xy(i);
+    return tile_row(xy.y) * frame.tiles_x + xy.x;
 }
 
 // The tile of workgroup (x, y) of a dispatch over the tiles (`tile_row`).

@@ -216,29 +216,13 @@ fn shader_texel_wrap_equals_rem_euclid() {
         .filter(|&&[i, n]| one_step(i, n) != i.rem_euclid(n))
         .count();
     assert!(wrong > 1000, "only {wrong} inputs need the correction");
-    let scalar: Vec<i32> = run_common_kernel(
-        "@group(0) @binding(0) var<storage, read> inputs: array<vec2<i32>>;
-         @group(0) @binding(1) var<storage, read_write> outputs: array<i32>;
-         @compute @workgroup_size(64)
-         fn main(@builtin(global_invocation_id) g: vec3<u32>) {
-             if g.x < arrayLength(&inputs) {
-                 outputs[g.x] = floor_mod(inputs[g.x].x, inputs[g.x].y);
-             }
-         }",
-        &inputs,
-    );
+    let scalar: Vec<i32> =
+        run_common_kernel("vec2<i32>", "i32", "floor_mod(input.x, input.y)", &inputs);
     // floor_mod4 on (i, i + 1, i − 1, !i), wrapping.
     let vector: Vec<[i32; 4]> = run_common_kernel(
-        "@group(0) @binding(0) var<storage, read> inputs: array<vec2<i32>>;
-         @group(0) @binding(1) var<storage, read_write> outputs: array<vec4<i32>>;
-         @compute @workgroup_size(64)
-         fn main(@builtin(global_invocation_id) g: vec3<u32>) {
-             if g.x < arrayLength(&inputs) {
-                 let i = inputs[g.x].x;
-                 outputs[g.x] = floor_mod4(vec4<i32>(i, i + 1, i - 1, ~i),
-                                           vec4<i32>(inputs[g.x].y));
-             }
-         }",
+        "vec2<i32>",
+        "vec4<i32>",
+        "floor_mod4(vec4<i32>(input.x, input.x + 1, input.x - 1, ~input.x), vec4<i32>(input.y))",
         &inputs,
     );
     let differ: Vec<_> = inputs

@@ -415,14 +415,9 @@ fn shader_disk_map_equals_the_cpu_one_on_edge_cases() {
     }
     assert!(wrong > 10, "only {wrong} pairs need the correction");
     let outputs: Vec<[f32; 2]> = common::run_common_kernel(
-        "@group(0) @binding(0) var<storage, read> inputs: array<vec2<u32>>;
-         @group(0) @binding(1) var<storage, read_write> outputs: array<vec2<f32>>;
-         @compute @workgroup_size(64)
-         fn main(@builtin(global_invocation_id) g: vec3<u32>) {
-             if g.x < arrayLength(&inputs) {
-                 outputs[g.x] = concentric_disk_bits(inputs[g.x].x, inputs[g.x].y);
-             }
-         }",
+        "vec2<u32>",
+        "vec2<f32>",
+        "concentric_disk_bits(input.x, input.y)",
         &inputs,
     );
     let differ: Vec<_> = inputs

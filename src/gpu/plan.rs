@@ -282,7 +282,8 @@ impl FramePlan {
             .map(|b| (b * batch) as u32..((b + 1) * batch).min(triangles) as u32)
             .collect();
 
-        // Raster: sample generation for a batch of samples, then per list entry one
+        // Raster: per batch of samples the fused shading's loop (raster.wgsl `shade_best`,
+        // one pass a sample) with headroom (RASTER_BATCH_ITERATIONS), then per list entry one
         // iteration of the entry loop and, per block of entries its lanes load together
         // (raster.wgsl `test_list`), one of the block loop (both loops test at the end of a
         // pass, and an entry loop with nothing to test still runs once): at most two per

@@ -10,13 +10,7 @@ use strata::{Backend, NoProgress, RenderImage, RenderSettings, Renderer, Sampler
 pub fn gpu() -> &'static Mutex<Renderer> {
     static GPU: OnceLock<Mutex<Renderer>> = OnceLock::new();
     GPU.get_or_init(|| {
-        // Prefer the software adapter (the one CI has) unless $STRATA_ADAPTER picks another.
-        let env_set = std::env::var_os(strata::gpu::ADAPTER_ENV).is_some();
-        let software = strata::gpu::adapter_names()
-            .into_iter()
-            .find(|n| n.contains("llvmpipe"))
-            .filter(|_| !env_set);
-        let renderer = Renderer::new(Backend::Gpu, software.as_deref()).unwrap_or_else(|e| {
+        let renderer = Renderer::new(Backend::Gpu, test_adapter().as_deref()).unwrap_or_else(|e| {
             panic!("GPU tests need a Vulkan adapter (lavapipe: apt-get install mesa-vulkan-drivers): {e}")
         });
         if let Renderer::Gpu(g) = &renderer {
@@ -24,6 +18,16 @@ pub fn gpu() -> &'static Mutex<Renderer> {
         }
         Mutex::new(renderer)
     })
+}
+
+/// The adapter GPU tests ask for: the software one (the one CI has) unless
+/// $STRATA_ADAPTER picks another.
+fn test_adapter() -> Option<String> {
+    let env_set = std::env::var_os(strata::gpu::ADAPTER_ENV).is_some();
+    strata::gpu::adapter_names()
+        .into_iter()
+        .find(|n| n.contains("llvmpipe"))
+        .filter(|_| !env_set)
 }
 
 pub fn scene(name: &str) -> Scene {
@@ -202,16 +206,28 @@ pub fn assert_agrees_with_oracle(
     agreement
 }
 
-/// Runs `kernel` — WGSL appended to common.wgsl, with entry point `main` reading `inputs` at
-/// binding 0 and writing one `O` per input at binding 1 — on the adapter the GPU tests use,
-/// and returns its outputs: for checking a shader function against its CPU counterpart.
-pub fn run_common_kernel<I: bytemuck::Pod, O: bytemuck::Pod>(kernel: &str, inputs: &[I]) -> Vec<O> {
+/// Evaluates the WGSL expression `expression` of `input` (WGSL type `input_type`, one per
+/// element of `inputs`) as an `output_type` after common.wgsl, on the adapter the GPU tests
+/// use, and returns the outputs: for checking a shader function against its CPU counterpart.
+pub fn run_common_kernel<I: bytemuck::Pod, O: bytemuck::Pod>(
+    input_type: &str,
+    output_type: &str,
+    expression: &str,
+    inputs: &[I],
+) -> Vec<O> {
     use wgpu::util::DeviceExt;
-    let software = strata::gpu::adapter_names()
-        .into_iter()
-        .find(|n| n.contains("llvmpipe"))
-        .filter(|_| std::env::var_os(strata::gpu::ADAPTER_ENV).is_none());
-    let ctx = strata::gpu::GpuContext::new(software.as_deref()).expect("a Vulkan adapter");
+    let kernel = format!(
+        "@group(0) @binding(0) var<storage, read> inputs: array<{input_type}>;
+         @group(0) @binding(1) var<storage, read_write> outputs: array<{output_type}>;
+         @compute @workgroup_size(64)
+         fn main(@builtin(global_invocation_id) g: vec3<u32>) {{
+             if g.x < arrayLength(&inputs) {{
+                 let input = inputs[g.x];
+                 outputs[g.x] = {expression};
+             }}
+         }}"
+    );
+    let ctx = strata::gpu::GpuContext::new(test_adapter().as_deref()).expect("a Vulkan adapter");
     let device = &ctx.device;
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("common.wgsl test kernel"),
