@@ -1,7 +1,7 @@
 // bin: tile binning like hardware, exact at every size. bin_count counts triangles per tile,
 // bin_scan turns counts into list offsets (one workgroup, no inter-workgroup waits), and
 // bin_scatter writes triangle ids (local to the batch), each with the tile's pixel rows its
-// bounds reach, into the per-tile lists (common.wgsl `entry_id`, `entry_rows`). Reads
+// bounds reach, into the per-tile lists (common.wgsl `entry_id`, `entry_cells`). Reads
 // setups; writes tile lists. A triangle covering many tiles is split over workgroup y by
 // rows (`work.rows` each), so no invocation loops more than the device allows.
 //
@@ -183,17 +183,31 @@ fn bin_scan(@builtin(local_invocation_index) lid: u32) {
     }
 }
 
-// The pixel rows of tile row `ty` that raster bounds `b` reach, bit r for row p = 8·ty + r:
-// b.y ≤ p + 1 and b.w ≥ p, the test of the raster's culling (raster.wgsl `test_list`), in
-// the same f32 arithmetic (exact for rows below 2^24).
-fn reached_rows(b: vec4<f32>, ty: u32) -> u32 {
-    let p = f32(ty * TILE_SIZE) + vec4<f32>(0.0, 1.0, 2.0, 3.0);
-    let q = p + 4.0;
-    let low = (vec4<f32>(b.y) <= p + 1.0) & (vec4<f32>(b.w) >= p);
-    let high = (vec4<f32>(b.y) <= q + 1.0) & (vec4<f32>(b.w) >= q);
+// The culling cells of tile (tx, ty) that raster bounds `b` reach (common.wgsl
+// `entry_cells`), for the raster's subgroup culling (raster.wgsl `test_list`). A sample of
+// pixel p has its raster position in [p, p + 1), so bounds can only reach a cell whose
+// pixels span [x, x + w) × [y, y + h) when b.x ≤ x + w, b.z ≥ x, b.y ≤ y + h and b.w ≥ y; in
+// f32, exact for pixels below 2^24.
+fn reached_cells(b: vec4<f32>, tx: u32, ty: u32) -> u32 {
     let none = vec4<u32>(0u);
-    return dot(select(none, vec4<u32>(1u, 2u, 4u, 8u), low), vec4<u32>(1u))
-        | dot(select(none, vec4<u32>(16u, 32u, 64u, 128u), high), vec4<u32>(1u));
+    let y = f32(ty * TILE_SIZE);
+    if frame.cull_blocks == 0u {
+        // Row r: pixels [8·ty + r, + 1) over the tile's width.
+        let p = y + vec4<f32>(0.0, 1.0, 2.0, 3.0);
+        let q = p + 4.0;
+        let low = (vec4<f32>(b.y) <= p + 1.0) & (vec4<f32>(b.w) >= p);
+        let high = (vec4<f32>(b.y) <= q + 1.0) & (vec4<f32>(b.w) >= q);
+        return dot(select(none, vec4<u32>(1u, 2u, 4u, 8u), low), vec4<u32>(1u))
+            | dot(select(none, vec4<u32>(16u, 32u, 64u, 128u), high), vec4<u32>(1u));
+    }
+    // Block 2·j + i: pixels x0 + 4i + [0, 4), y0 + 2j + [0, 2).
+    let x = f32(tx * TILE_SIZE);
+    let pairs = y + vec4<f32>(0.0, 2.0, 4.0, 6.0);
+    let rows = (vec4<f32>(b.y) <= pairs + 2.0) & (vec4<f32>(b.w) >= pairs);
+    let left = rows & vec4<bool>(b.x <= x + 4.0 && b.z >= x);
+    let right = rows & vec4<bool>(b.x <= x + 8.0 && b.z >= x + 4.0);
+    return dot(select(none, vec4<u32>(1u, 4u, 16u, 64u), left), vec4<u32>(1u))
+        | dot(select(none, vec4<u32>(2u, 8u, 32u, 128u), right), vec4<u32>(1u));
 }
 
 @compute @workgroup_size(64)
@@ -214,7 +228,7 @@ fn bin_scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
             for (var tx = tiles.x; tx <= tiles.z; tx++) {
                 let at = (ty * frame.tiles_x + tx) * cells + cell;
                 let slot = atomicAdd(&tile_counts[at], 1u);
-                tile_lists[slot] = i | (reached_rows(s.bounds, ty) << 24u);
+                tile_lists[slot] = i | (reached_cells(s.bounds, tx, ty) << 24u);
             }
         }
     }

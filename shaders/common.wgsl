@@ -83,8 +83,10 @@ struct Frame {
     estimate_cells: u32,
     // Workgroup row y works on tile row y · row_stride mod tiles_y (`tile_row`).
     row_stride: u32,
+    // The eight culling cells of a tile (bin.wgsl `reached_cells`, raster.wgsl
+    // `subgroup_cells`): 1 for 4×2-pixel blocks, 0 for pixel rows.
+    cull_blocks: u32,
     _pad2: u32,
-    _pad3: u32,
     background: vec4<f32>,
 }
 
@@ -141,13 +143,15 @@ struct Sample {
 const TIME_SLABS: u32 = 4u;
 
 // A tile-list entry (bin.wgsl): the triangle's id within its batch in the low 24 bits (a
-// frame holds at most 2^24 triangles, src/gpu/plan.rs), and above them the tile's pixel rows
-// its whole-shutter bounds reach, bit r for row r (never none: the tile is one they reach).
+// frame holds at most 2^24 triangles, src/gpu/plan.rs), and above them the tile's culling
+// cells its whole-shutter bounds reach, bit c for cell c (`Frame.cull_blocks`: pixel row c,
+// or the 4×2-pixel block at column half c % 2 and row pair c / 2; never none: the tile is
+// one they reach).
 fn entry_id(entry: u32) -> u32 {
     return entry & 0xffffffu;
 }
 
-fn entry_rows(entry: u32) -> u32 {
+fn entry_cells(entry: u32) -> u32 {
     return entry >> 24u;
 }
 

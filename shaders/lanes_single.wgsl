@@ -14,11 +14,7 @@ fn lanes_ballot(keep: bool) -> u32 {
     return select(0u, 1u, keep);
 }
 
-fn lanes_min(v: vec2<f32>) -> vec2<f32> {
-    return v;
-}
-
-fn lanes_max(v: vec2<f32>) -> vec2<f32> {
+fn lanes_or(v: u32) -> u32 {
     return v;
 }
 

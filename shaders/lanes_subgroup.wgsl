@@ -18,12 +18,8 @@ fn lanes_ballot(keep: bool) -> u32 {
     return subgroupBallot(keep).x;
 }
 
-fn lanes_min(v: vec2<f32>) -> vec2<f32> {
-    return subgroupMin(v);
-}
-
-fn lanes_max(v: vec2<f32>) -> vec2<f32> {
-    return subgroupMax(v);
+fn lanes_or(v: u32) -> u32 {
+    return subgroupOr(v);
 }
 
 fn lanes_add(v: vec2<u32>) -> vec2<u32> {

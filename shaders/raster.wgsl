@@ -624,7 +624,7 @@ fn share_entry(e: ListEntry, k: u32) -> ListEntry {
         out.slab1 = share_vec4(e.slab1, k);
         out.slab2 = share_vec4(e.slab2, k);
         out.slab3 = share_vec4(e.slab3, k);
-        out.coc = share_vec4(vec4<f32>(e.coc, 0.0, 0.0), k).xy;
+        out.coc = share_vec2(e.coc, k);
     }
     return out;
 }
@@ -636,14 +636,13 @@ fn share_entry(e: ListEntry, k: u32) -> ListEntry {
 // load whose address is not a constant runs lane by lane, so a load every lane made of the
 // same entry cost eight where the block's costs one per lane.
 //
-// An entry whose whole-shutter bounds reach none of `rows` — the tile's pixel rows that the
-// subgroup's samples lie in (`subgroup_rows`), one on llvmpipe — is not tested at all: the
-// block's entries that can reach them are found together and only they are looped over, so
-// the loop bound shrinks (a software rasterizer runs masked work anyway). Binning marks the
-// rows each entry reaches (bin.wgsl `reached_rows`; across, an entry's tile is one its
-// bounds reach), so the culling reads one word a lane: loading the bounds instead cost
-// ≈ 5–10 % of a 2 M-triangle frame.
-fn test_list(begin: u32, end: u32, rows: u32, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
+// An entry whose whole-shutter bounds reach none of `cells` — the tile's culling cells that
+// the subgroup's samples lie in (`subgroup_cells`), one on llvmpipe — is not tested at all:
+// the block's entries that can reach them are found together and only they are looped
+// over, so the loop bound shrinks (a software rasterizer runs masked work anyway). Binning
+// marks the cells each entry reaches (bin.wgsl `reached_cells`), so the culling reads one
+// word a lane: loading the bounds instead cost ≈ 5–10 % of a 2 M-triangle frame.
+fn test_list(begin: u32, end: u32, cells: u32, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
              b0: ptr<function, Best4>, b1: ptr<function, Best4>, b2: ptr<function, Best4>,
              b3: ptr<function, Best4>) -> vec2<u32> {
     var counts = vec2<u32>(0u);
@@ -662,7 +661,7 @@ fn test_list(begin: u32, end: u32, rows: u32, r0: Rays4, r1: Rays4, r2: Rays4, r
             // defocus).
             var mine: ListEntry;
             if keep {
-                keep = (entry_rows(tile_lists[block + lane_index]) & rows) != 0u;
+                keep = (entry_cells(tile_lists[block + lane_index]) & cells) != 0u;
             }
             if keep {
                 mine = load_entry(block + lane_index);
@@ -687,15 +686,34 @@ fn test_list(begin: u32, end: u32, rows: u32, r0: Rays4, r1: Rays4, r2: Rays4, r
     return counts;
 }
 
-// The tile's pixel rows that this subgroup's pixels lie in, bit r for row r; none where no
-// lane has a pixel in the image. `rows` pixel rows per invocation from tile row `row`.
-fn subgroup_rows(valid: bool, row: u32, rows: u32) -> u32 {
-    let lo = lanes_min(vec2<f32>(select(FAR_DEPTH, f32(row), valid))).x;
-    let hi = lanes_max(vec2<f32>(select(-FAR_DEPTH, f32(row + rows), valid))).x;
-    if lo >= hi {
-        return 0u;
+// The tile's culling cells that this subgroup's invocations lie in (common.wgsl
+// `entry_cells`), each in `mine`; none where no lane has a pixel in the image.
+fn subgroup_cells(valid: bool, mine: u32) -> u32 {
+    return lanes_or(select(0u, mine, valid));
+}
+
+// The pixel of invocation `lid` in its tile for the pixel raster. With `Frame.cull_blocks`
+// workgroup row r covers culling cell r, the 4×2-pixel block at column half r % 2 and row
+// pair r / 2, and binning marks an entry with the blocks its bounds reach. Where bounds are
+// about as tall as wide (defocus, no motion) an 8-pixel subgroup culls more as a block than
+// as a row: bounds 6 pixels square reach 3.25 of a tile's blocks on average, but 4.0 of its
+// rows (the 2 M-triangle grid with defocus: 17 % fewer tests). Pixel rows otherwise, which
+// suit bounds that motion stretches along x.
+fn cell_pixel(lid: vec3<u32>) -> vec3<u32> {
+    if PACK > 1u || frame.cull_blocks == 0u {
+        return lid;
     }
-    return ((1u << u32(hi - lo)) - 1u) << u32(lo);
+    return vec3<u32>((lid.y & 1u) * 4u + (lid.x & 3u), (lid.y >> 1u) * 2u + (lid.x >> 2u), 0u);
+}
+
+// The culling cells of invocation `lid`: its pixel's block (`cell_pixel`), or its PACK pixel
+// rows. (The host takes blocks only for chunks of three samples or more, where PACK is 1;
+// should a packed raster meet them, it culls nothing, which is merely slower.)
+fn invocation_cells(lid: vec3<u32>) -> u32 {
+    if frame.cull_blocks != 0u {
+        return select(0xffu, 1u << lid.y, PACK == 1u);
+    }
+    return ((1u << PACK) - 1u) << (lid.y * PACK);
 }
 
 // Tests the batch's four groups against one entry.
@@ -867,7 +885,8 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     }
     // Packed (PACK > 1): one group of four samples from PACK pixel rows; `slot` is the first
     // (with PACK = 1, the invocation's pixel).
-    let slot = packed_slot(tile, lid, 0u);
+    let at = cell_pixel(lid);
+    let slot = packed_slot(tile, at, 0u);
     let first = wg.z * BATCH;
     // The whole workgroup returns or none of it: every lane shares the list's entries
     // (`test_list`), so pixels past the image stay, with nothing live.
@@ -910,8 +929,8 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     var b3 = load_best(r3);
     // The subgroup's pixels (PACK rows per invocation; a packed group's pixels past the
     // image keep nothing live, so counting them in is merely conservative).
-    let rows = subgroup_rows(slot.valid || PACK > 1u, slot.py - tile.y * TILE_SIZE, PACK);
-    let counts = test_list(begin, end, rows, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
+    let cells = subgroup_cells(slot.valid || PACK > 1u, invocation_cells(lid));
+    let counts = test_list(begin, end, cells, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
     if FUSED_SHADE && PACK > 1u {
         shade_packed(tile, lid, r0, b0);
     } else if FUSED_SHADE {

@@ -223,3 +223,74 @@ close = { translate = [0.6, 1.2, -0.3], rotate = [0.0, 30.0, 5.0] }
         assert_agrees_with_oracle(&what, &cells, &cpu, 5e-2);
     }
 }
+
+/// The pixel raster culls a tile's entries per subgroup by the culling cells binning marks
+/// them with: pixel rows, or 4×2-pixel blocks without motion. Both give the same winners,
+/// image and hits, and the oracle's; on a defocused grid of small triangles (bounds about as
+/// tall as wide) blocks test less, and forced onto moving triangles they stay exact. The
+/// image is no multiple of the tile, so some blocks lie past its edge; at 2 spp the raster
+/// packs pixels and keeps rows whatever is forced.
+#[test]
+fn culling_by_blocks_equals_culling_by_rows_and_the_oracle() {
+    let text = r#"
+[camera]
+position = [0.0, 0.0, 5.0]
+look_at = [0.0, 0.0, 0.0]
+fov_y = 40.0
+resolution = [100, 70]
+focal_distance = 4.0
+aperture = 0.05
+
+[[object]]
+shape = { type = "grid", size = [1.6, 1.2], divisions = [24, 24] }
+material = { type = "gradient", from = [1.0, 0.2, 0.0], to = [0.0, 0.4, 1.0], axis = "u" }
+open = { rotate = [0.0, 0.0, 10.0] }
+"#;
+    let still = strata::Scene::from_toml("defocused-grid", text).expect("valid scene");
+    let moving = strata::Scene::from_toml(
+        "moving-grid",
+        &format!("{text}close = {{ translate = [0.3, 0.1, 0.0], rotate = [0.0, 0.0, 25.0] }}\n"),
+    )
+    .expect("valid scene");
+    for (scene, spp, blocks_cull_more) in
+        [(&still, 16, true), (&moving, 12, false), (&still, 2, false)]
+    {
+        let mut s = settings(SamplerKind::Random, spp, [100, 70]);
+        s.record_ids = true;
+        s.seed = 9;
+        let what = format!("{} at {spp} spp", scene.name);
+        let knobs = |blocks| Knobs {
+            blocks: Some(blocks),
+            ..Knobs::default()
+        };
+        let blocks = render_gpu_knobs(scene, &s, knobs(true));
+        let rows = render_gpu_knobs(scene, &s, knobs(false));
+        let (a, b) = (blocks.sample_ids.as_deref(), rows.sample_ids.as_deref());
+        let differ = a
+            .zip(b)
+            .map(|(a, b)| a.iter().zip(b).filter(|(x, y)| x != y).count());
+        assert_eq!(differ, Some(0), "{what}: samples with other winners");
+        assert!(blocks.pixels == rows.pixels, "{what}: image differs");
+        assert_eq!(blocks.stats.hits, rows.stats.hits, "{what}: hits");
+        assert!(blocks.stats.hits > 0, "{what}: nothing hit");
+        if blocks_cull_more {
+            assert!(
+                blocks.stats.sample_tests * 10 < rows.stats.sample_tests * 9,
+                "{what}: blocks test {} against rows {}",
+                blocks.stats.sample_tests,
+                rows.stats.sample_tests
+            );
+        } else if spp < 3 {
+            assert_eq!(blocks.stats.sample_tests, rows.stats.sample_tests, "{what}");
+        }
+        // The renderer's own choice is blocks for the still grid at 16 spp.
+        if scene.name == still.name && spp == 16 {
+            let chosen = render_gpu_knobs(scene, &s, Knobs::default());
+            assert_eq!(
+                chosen.stats.sample_tests, blocks.stats.sample_tests,
+                "{what}"
+            );
+        }
+        assert_agrees_with_oracle(&what, &blocks, &render_cpu(scene, &s), 1e-3);
+    }
+}

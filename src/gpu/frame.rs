@@ -77,7 +77,10 @@ impl GpuRenderer {
             )?;
             Ok((plan, hash_sampler))
         })?;
-        let (plan, hash_sampler) = variant;
+        let (mut plan, hash_sampler) = variant;
+        if let Some(on) = self.cull_blocks {
+            plan.force_cull_blocks(on);
+        }
         let mut spent = Spent::default();
         let device = &self.device;
         let start = Instant::now();

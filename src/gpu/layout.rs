@@ -35,7 +35,10 @@ pub struct FrameUniform {
     pub estimate_cells: u32,
     /// Tile row of workgroup row y: y · row_stride mod tiles_y (`FramePlan::row_stride`).
     pub row_stride: u32,
-    pub _pad: [u32; 2],
+    /// 1: binning marks the 4×2-pixel blocks each entry reaches and the pixel raster's
+    /// workgroup rows are those blocks; 0: pixel rows (`FramePlan::cull_blocks`).
+    pub cull_blocks: u32,
+    pub _pad: u32,
     pub background: [f32; 4],
 }
 
@@ -262,7 +265,8 @@ pub fn frame_uniform(
             0
         },
         row_stride: plan.row_stride(),
-        _pad: [0; 2],
+        cull_blocks: plan.cull_blocks as u32,
+        _pad: 0,
         background: [r, g, b, 0.0],
     }
 }
@@ -319,7 +323,7 @@ mod tests {
             offsets!(FrameUniform: width, height, tiles_x, tiles_y, spp,
                 sample_offset, chunk_spp, seed, table_tile, half_width,
                 half_height, film_per_pixel, focal_distance, aperture, near, time_cells,
-                estimate_cells, row_stride, background),
+                estimate_cells, row_stride, cull_blocks, background),
         );
         check(
             "Triangle",

@@ -45,6 +45,9 @@ pub struct GpuRenderer {
     sample_bounds: bool,
     /// Sample cells forced on or off (`None`: chosen per frame, plan.rs).
     sample_cells: Option<bool>,
+    /// Culling by 4×2-pixel blocks forced on or off (`None`: chosen per frame,
+    /// `FramePlan::cull_blocks`).
+    cull_blocks: Option<bool>,
 }
 
 /// Environment variable forcing the per-sample bounds on (1) or off (0).
@@ -56,6 +59,10 @@ pub const SUBGROUPS_ENV: &str = "STRATA_SUBGROUPS";
 
 /// Environment variable forcing sample-cell binning on (1) or off (0).
 pub const SAMPLE_CELLS_ENV: &str = "STRATA_SAMPLE_CELLS";
+
+/// Environment variable forcing the raster's culling by 4×2-pixel blocks on (1) or by pixel
+/// rows (0); for measurements (images are the same).
+pub const CULL_BLOCKS_ENV: &str = "STRATA_CULL_BLOCKS";
 
 /// A switch forced on (`1`) or off (`0`) by environment variable `name`; `None` otherwise.
 fn env_switch(name: &str) -> Option<bool> {
@@ -96,7 +103,15 @@ impl GpuRenderer {
             raster,
             sample_bounds,
             sample_cells: env_switch(SAMPLE_CELLS_ENV),
+            cull_blocks: env_switch(CULL_BLOCKS_ENV),
         })
+    }
+
+    /// Forces the pixel raster's subgroup culling by 4×2-pixel blocks on or off (pixel rows;
+    /// `None`: blocks where the frame has no motion). Images are the same either way; for
+    /// tests and measurements.
+    pub fn set_cull_blocks(&mut self, on: Option<bool>) {
+        self.cull_blocks = on;
     }
 
     /// Forces time-cell binning on or off (`None`: where the binning's estimate says it

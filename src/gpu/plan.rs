@@ -190,6 +190,12 @@ pub struct FramePlan {
     /// The time cells binning would use (`SampleCells::ONE` without motion); whether it
     /// does is decided after binning without them.
     pub cells: SampleCells,
+    /// Whether binning marks each entry with the 4×2-pixel blocks of its tile that its
+    /// bounds reach, and the pixel raster's subgroups cover those blocks (raster.wgsl
+    /// `cell_pixel`), rather than pixel rows: without motion, where bounds are about as
+    /// tall as wide, blocks cull more (rows suit bounds that motion stretches), and only
+    /// for chunks of three samples or more, whose raster packs no pixels together.
+    pub cull_blocks: bool,
     /// Tile-list entries one raster invocation tests.
     pub raster_slice: u32,
     /// Samples per pixel one shade dispatch handles.
@@ -306,6 +312,7 @@ impl FramePlan {
             chunks: spp.div_ceil(chunk_spp),
             batches,
             cells,
+            cull_blocks: !motion && chunk_spp >= 3,
             raster_slice: raster_slice.min(device.slice_cap.max(1) as u64) as u32,
             shade_samples: shade_samples.min(MAX_CHUNK_SPP as u64) as u32,
             loop_budget: budget,
@@ -315,6 +322,12 @@ impl FramePlan {
 
     pub fn tiles(&self) -> u32 {
         self.tiles_x * self.tiles_y
+    }
+
+    /// Culls by 4×2-pixel blocks (`on`) or pixel rows whatever the frame's motion; blocks
+    /// still only for chunks of three samples or more (see `cull_blocks`).
+    pub fn force_cull_blocks(&mut self, on: bool) {
+        self.cull_blocks = on && self.chunk_spp >= 3;
     }
 
     /// Workgroup row y of a dispatch over the tiles works on tile row y · stride mod tiles_y
@@ -478,6 +491,26 @@ mod tests {
                 "slices stay useful: {}",
                 plan.raster_slice
             );
+        }
+    }
+
+    #[test]
+    fn blocks_cull_frames_without_motion_whose_raster_packs_no_pixels() {
+        let device = lavapipe();
+        let plan = |spp, motion| FramePlan::new([64, 48], 10, spp, motion, false, &device);
+        for (spp, motion, blocks) in [
+            (16, false, true),
+            (3, false, true),
+            (16, true, false),
+            (2, false, false),
+            (1, false, false),
+        ] {
+            let mut plan = plan(spp, motion).expect("plan");
+            assert_eq!(plan.cull_blocks, blocks, "{spp} spp, motion {motion}");
+            plan.force_cull_blocks(true);
+            assert_eq!(plan.cull_blocks, spp >= 3, "forced, {spp} spp");
+            plan.force_cull_blocks(false);
+            assert!(!plan.cull_blocks);
         }
     }
 

@@ -82,6 +82,8 @@ pub struct Knobs {
     pub chunk_cap: Option<u32>,
     /// Time cells forced on or off (`None`: the renderer's choice).
     pub cells: Option<bool>,
+    /// Culling by 4×2-pixel blocks forced on or off (`None`: the renderer's choice).
+    pub blocks: Option<bool>,
 }
 
 pub fn render_gpu_knobs(scene: &Scene, settings: &RenderSettings, knobs: Knobs) -> RenderImage {
@@ -91,12 +93,14 @@ pub fn render_gpu_knobs(scene: &Scene, settings: &RenderSettings, knobs: Knobs) 
         g.set_raster_slice_cap(knobs.slice_cap);
         g.set_chunk_spp_cap(knobs.chunk_cap);
         g.set_sample_cells(knobs.cells);
+        g.set_cull_blocks(knobs.blocks);
     }
     let image = gpu.render(scene, settings, &NoProgress);
     if let Renderer::Gpu(g) = &mut *gpu {
         g.set_raster_slice_cap(None);
         g.set_chunk_spp_cap(None);
         g.set_sample_cells(None);
+        g.set_cull_blocks(None);
     }
     image.unwrap_or_else(|e| panic!("GPU render of {}: {e}", scene.name))
 }
