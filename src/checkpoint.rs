@@ -17,8 +17,9 @@ use crate::gpu::layout::PixelTotal;
 use crate::image_io::write_atomically;
 
 /// The format and sample definitions: 3 since the hashed samplers' lens map changed (its
-/// points moved by up to 10⁻⁷), so older checkpoints, of other samples, start afresh.
-const MAGIC: &[u8; 16] = b"strata-resume-3\n";
+/// points moved by up to 10⁻⁷), 4 since keys and checksums are [`wide_fingerprint`]s; older
+/// checkpoints start afresh.
+const MAGIC: &[u8; 16] = b"strata-resume-4\n";
 /// Magic, key, chunks, chunks done, pixels, tests, hits.
 const HEADER: usize = MAGIC.len() + 8 + 4 + 4 + 8 + 8 + 8;
 /// Checkpoints are written at most this often (a 1024×768 one is 25 MB).
@@ -34,7 +35,8 @@ pub struct Accumulation {
     pub hits: u64,
 }
 
-/// FNV-1a over byte slices: a stable 64-bit fingerprint of a render's inputs.
+/// FNV-1a over byte slices: a stable 64-bit fingerprint (studies key their caches and check
+/// their images with it, so it never changes).
 pub fn fingerprint<'a>(parts: impl IntoIterator<Item = &'a [u8]>) -> u64 {
     let mut h = 0xcbf2_9ce4_8422_2325u64;
     for part in parts {
@@ -44,6 +46,46 @@ pub fn fingerprint<'a>(parts: impl IntoIterator<Item = &'a [u8]>) -> u64 {
         }
     }
     h
+}
+
+/// A stable 64-bit fingerprint of large inputs — a render's geometry runs to hundreds of MB
+/// (a 2 M-triangle grid: 268 MB, ≈ 0.35 s of FNV-1a, whose one multiply per byte is a chain
+/// the CPU cannot overlap): four lanes take 8-byte little-endian words in turn, each mixed
+/// in by xxHash64's round (multiply, add, rotate, multiply), near memory speed. Each part's
+/// tail is zero-padded and its length mixed in, so parts ("ab", "c") and ("a", "bc") differ.
+/// Not cryptographic; checkpoints (keys and checksums) use it, so a change to it needs a new
+/// [`MAGIC`].
+pub fn wide_fingerprint<'a>(parts: impl IntoIterator<Item = &'a [u8]>) -> u64 {
+    const P1: u64 = 0x9e37_79b1_85eb_ca87;
+    const P2: u64 = 0xc2b2_ae3d_27d4_eb4f;
+    const P3: u64 = 0x1656_67b1_9e37_79f9;
+    let round = |acc: u64, w: u64| {
+        acc.wrapping_add(w.wrapping_mul(P2))
+            .rotate_left(31)
+            .wrapping_mul(P1)
+    };
+    let word = |b: &[u8]| u64::from_le_bytes(b.try_into().expect("8 bytes"));
+    let add_block = |lanes: &mut [u64; 4], block: &[u8]| {
+        for (lane, w) in lanes.iter_mut().zip(block.chunks_exact(8)) {
+            *lane = round(*lane, word(w));
+        }
+    };
+    let mut lanes = [1u64, 2, 3, 4].map(|i| i.wrapping_mul(P1));
+    for part in parts {
+        let mut blocks = part.chunks_exact(32);
+        for block in &mut blocks {
+            add_block(&mut lanes, block);
+        }
+        let mut tail = [0u8; 32];
+        tail[..blocks.remainder().len()].copy_from_slice(blocks.remainder());
+        add_block(&mut lanes, &tail);
+        lanes[0] = round(lanes[0], part.len() as u64);
+    }
+    // Fold the lanes, then xxHash64's avalanche, so every lane reaches every bit.
+    let mut h = lanes.iter().fold(P3, |h, &lane| round(h, lane));
+    h = (h ^ (h >> 33)).wrapping_mul(P2);
+    h = (h ^ (h >> 29)).wrapping_mul(P3);
+    h ^ (h >> 32)
 }
 
 /// What a checkpoint file held.
@@ -108,7 +150,7 @@ impl Checkpoint {
             ));
         }
         let (data, sum) = bytes.split_at(HEADER + body);
-        if fingerprint([data]) != u64::from_le_bytes(sum.try_into().expect("8 bytes")) {
+        if wide_fingerprint([data]) != u64::from_le_bytes(sum.try_into().expect("8 bytes")) {
             return reject("checksum mismatch (the file was changed or cut)".into());
         }
         if chunks != self.chunks || chunks_done == 0 || chunks_done >= chunks {
@@ -144,7 +186,7 @@ impl Checkpoint {
         bytes.extend_from_slice(&acc.tests.to_le_bytes());
         bytes.extend_from_slice(&acc.hits.to_le_bytes());
         bytes.extend_from_slice(body);
-        let sum = fingerprint([&bytes[..]]);
+        let sum = wide_fingerprint([&bytes[..]]);
         bytes.extend_from_slice(&sum.to_le_bytes());
         write_atomically(&self.path, |tmp| {
             std::fs::write(tmp, &bytes).map_err(|e| Error::io(tmp, e))
@@ -253,10 +295,42 @@ mod tests {
 
     #[test]
     fn fingerprints_separate_parts() {
-        assert_ne!(
-            fingerprint([&b"ab"[..], b"c"]),
-            fingerprint([&b"a"[..], b"bc"])
+        type Hash = fn([&[u8]; 2]) -> u64;
+        let both: [Hash; 2] = [|p| fingerprint(p), |p| wide_fingerprint(p)];
+        for f in both {
+            assert_ne!(f([b"ab", b"c"]), f([b"a", b"bc"]));
+            assert_ne!(f([b"ab", b""]), f([b"ab\0", b""]), "zero padding");
+            assert_eq!(f([b"ab", b"c"]), f([b"ab", b"c"]));
+        }
+    }
+
+    /// Every single-bit change of an input, in the 32-byte blocks and in the tail, and every
+    /// length from 0 to 100, gives its own fingerprint.
+    #[test]
+    fn wide_fingerprints_tell_every_bit_and_length_apart() {
+        let data: Vec<u8> = (0..100u32).map(|i| (i * 37 + 11) as u8).collect();
+        let mut seen = std::collections::HashSet::new();
+        for len in 0..=data.len() {
+            assert!(
+                seen.insert(wide_fingerprint([&data[..len]])),
+                "length {len}"
+            );
+        }
+        for bit in 0..data.len() * 8 {
+            let mut changed = data.clone();
+            changed[bit / 8] ^= 1 << (bit % 8);
+            assert!(seen.insert(wide_fingerprint([&changed[..]])), "bit {bit}");
+        }
+    }
+
+    /// Checkpoints written by one run are resumed by the next, so the fingerprint of given
+    /// bytes must not change without a new MAGIC (this pins it).
+    #[test]
+    fn wide_fingerprint_is_stable() {
+        let data: Vec<u8> = (0..=255u8).collect();
+        assert_eq!(
+            wide_fingerprint([&data[..], b"strata"]),
+            0xef7c_365a_fc3d_e2a8
         );
-        assert_eq!(fingerprint([&b"ab"[..]]), fingerprint([&b"ab"[..]]));
     }
 }

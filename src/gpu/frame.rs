@@ -4,7 +4,7 @@
 
 use std::time::Instant;
 
-use crate::checkpoint::{Checkpoint, Loaded, fingerprint};
+use crate::checkpoint::{Checkpoint, Loaded, wide_fingerprint};
 use crate::error::{Error, Result};
 use crate::progress::Progress;
 use crate::render::{RenderImage, RenderSettings, RenderStats};
@@ -27,7 +27,7 @@ const RASTER_SUBMIT: usize = 8;
 /// geometry, materials, samples), hashed for its checkpoint.
 fn render_key(uniform: &FrameUniform, frame: &FrameGeometry, source: &SampleSource) -> u64 {
     let (kind, table) = (source.shader_kind(), source.table_samples());
-    fingerprint([
+    wide_fingerprint([
         bytemuck::bytes_of(uniform),
         bytemuck::cast_slice(&frame.triangles),
         bytemuck::cast_slice(&frame.materials),

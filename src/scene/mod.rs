@@ -22,6 +22,7 @@ use std::sync::Arc;
 
 use bytemuck::Zeroable;
 use glam::{DMat4, DQuat, DVec2, DVec3, EulerRot};
+use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use gltf::GltfPart;
@@ -167,31 +168,41 @@ impl Scene {
                     let shift = DMat4::from_translation(step * copy as f64);
                     let to_start = view_open * shift * model_open;
                     let to_end = view_close * shift * model_close;
-                    for &tri in indices {
-                        // Camera-space position at animation time t, linear between the keys.
-                        let corner = |k: usize, t: f64| {
-                            let p0 = to_start.transform_point3(positions[tri[k] as usize]);
-                            let p1 = to_end.transform_point3(positions[tri[k] as usize]);
-                            let p = if t == 0.0 {
-                                p0
-                            } else if t == 1.0 {
-                                p1
-                            } else {
-                                p0.lerp(p1, t)
-                            };
-                            [p.x as f32, p.y as f32, p.z as f32, 1.0]
-                        };
-                        triangles.push(Triangle {
-                            open: [0, 1, 2].map(|k| corner(k, t0)),
-                            close: [0, 1, 2].map(|k| corner(k, t1)),
+                    // Each vertex in camera space at shutter open and close, once (a grid's
+                    // vertex is shared by six triangles), in parallel: a 2 M-triangle mesh
+                    // took ≈ 0.6 s here transforming corners triangle by triangle.
+                    let at = |t: f64| -> Vec<[f32; 4]> {
+                        positions
+                            .par_iter()
+                            .map(|&v| {
+                                // Linear between the keys at animation time t.
+                                let (p0, p1) =
+                                    (to_start.transform_point3(v), to_end.transform_point3(v));
+                                let p = if t == 0.0 {
+                                    p0
+                                } else if t == 1.0 {
+                                    p1
+                                } else {
+                                    p0.lerp(p1, t)
+                                };
+                                [p.x as f32, p.y as f32, p.z as f32, 1.0]
+                            })
+                            .collect()
+                    };
+                    let (open, close) = (at(t0), at(t1));
+                    triangles.par_extend(indices.par_iter().map(|tri| {
+                        let corner = |k: usize| tri[k] as usize;
+                        Triangle {
+                            open: [0, 1, 2].map(|k| open[corner(k)]),
+                            close: [0, 1, 2].map(|k| close[corner(k)]),
                             uv: [0, 1, 2].map(|k| {
-                                let uv = uvs[tri[k] as usize];
+                                let uv = uvs[corner(k)];
                                 [uv.x as f32, uv.y as f32]
                             }),
                             material,
                             flags,
-                        });
-                    }
+                        }
+                    }));
                 }
             }
         }
