@@ -29,24 +29,24 @@ var<workgroup> longest: atomic<u32>;
 // Set when a sum leaves u32: the total then reads 0xffffffff and the host refuses the batch.
 var<workgroup> overflow: atomic<u32>;
 
-// Raster bounds of triangle `i` for the samples of time cell `cell` of `cells`: the pinhole
-// bounds of its interval grown by the largest circle of confusion, as setup grows the whole
-// shutter's.
-fn cell_bounds(i: u32, s: TriSetup, cell: u32, cells: u32) -> vec4<f32> {
+// Raster bounds of a triangle (corners `c`, setup `s`) for the samples of time cell `cell` of
+// `cells`: the pinhole bounds of its interval grown by the largest circle of confusion, as
+// setup grows the whole shutter's.
+fn cell_bounds(c: TriCorners, s: TriSetup, cell: u32, cells: u32) -> vec4<f32> {
     if cells == 1u || (s.flags & FLAG_CROSSES_NEAR) != 0u {
         return s.bounds;
     }
     let t0 = f32(cell) / f32(cells);
     let t1 = f32(cell + 1u) / f32(cells);
-    let slab = slab_bounds(triangles[i], t0, t1);
+    let slab = slab_bounds(c, t0, t1);
     let radius = max(abs(s.coc.x), abs(s.coc.y));
     return vec4<f32>(slab.xy - radius, slab.zw + radius);
 }
 
-// The first and last tile (x0, y0, x1, y1) of triangle `i` in `cell` of `cells`; x0 > x1
-// when none.
-fn cell_tiles(i: u32, s: TriSetup, cell: u32, cells: u32) -> vec4<u32> {
-    let b = cell_bounds(i, s, cell, cells);
+// The first and last tile (x0, y0, x1, y1) of a triangle in `cell` of `cells`; x0 > x1 when
+// none.
+fn cell_tiles(c: TriCorners, s: TriSetup, cell: u32, cells: u32) -> vec4<u32> {
+    let b = cell_bounds(c, s, cell, cells);
     let w = f32(frame.width);
     let h = f32(frame.height);
     if !(b.x < w && b.y < h && b.z >= 0.0 && b.w >= 0.0) {
@@ -78,8 +78,14 @@ fn bin_count(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let cells = frame.time_cells;
+    // Corners, loaded once, only where time cells or their estimate need them (llvmpipe's
+    // loads skip the lanes a branch leaves out).
+    var c: TriCorners;
+    if cells > 1u || frame.estimate_cells > 0u {
+        c = tri_corners(i);
+    }
     for (var cell = 0u; cell < cells; cell++) {
-        let tiles = cell_tiles(i, s, cell, cells);
+        let tiles = cell_tiles(c, s, cell, cells);
         let rows = row_range(tiles, gid.y);
         for (var ty = rows.x; ty < rows.y; ty++) {
             for (var tx = tiles.x; tx <= tiles.z; tx++) {
@@ -91,7 +97,7 @@ fn bin_count(@builtin(global_invocation_id) gid: vec3<u32>) {
     // after the lists; wraps past u32, which the host's second binning then refuses).
     var estimate = 0u;
     for (var cell = 0u; cell < frame.estimate_cells; cell++) {
-        let tiles = cell_tiles(i, s, cell, frame.estimate_cells);
+        let tiles = cell_tiles(c, s, cell, frame.estimate_cells);
         let rows = row_range(tiles, gid.y);
         if tiles.x <= tiles.z {
             estimate += (rows.y - rows.x) * (tiles.z - tiles.x + 1u);
@@ -101,7 +107,7 @@ fn bin_count(@builtin(global_invocation_id) gid: vec3<u32>) {
         atomicAdd(&tile_counts[frame.tiles_x * frame.tiles_y * cells], estimate);
     }
     if cells == 1u {
-        count_kept_rows(s, cell_tiles(i, s, 0u, 1u), gid.y);
+        count_kept_rows(s, cell_tiles(c, s, 0u, 1u), gid.y);
     }
 }
 
@@ -221,8 +227,12 @@ fn bin_scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let cells = frame.time_cells;
+    var c: TriCorners;
+    if cells > 1u {
+        c = tri_corners(i);
+    }
     for (var cell = 0u; cell < cells; cell++) {
-        let tiles = cell_tiles(i, s, cell, cells);
+        let tiles = cell_tiles(c, s, cell, cells);
         let rows = row_range(tiles, gid.y);
         for (var ty = rows.x; ty < rows.y; ty++) {
             for (var tx = tiles.x; tx <= tiles.z; tx++) {

@@ -63,10 +63,11 @@ fn setup(@builtin(global_invocation_id) gid: vec3<u32>) {
         let grow = radius + 0.5;
         bounds = vec4<f32>(lo - grow, hi + grow);
         // Tighter per-sample bounds: by time slab, shifted by the sample's lens offset.
+        let c = tri_corners(i);
         for (var k = 0u; k < TIME_SLABS; k++) {
             let t0 = f32(k) / f32(TIME_SLABS);
             let t1 = f32(k + 1u) / f32(TIME_SLABS);
-            out.slabs[k] = slab_bounds(tri, t0, t1);
+            out.slabs[k] = slab_bounds(c, t0, t1);
         }
         out.coc = coc;
     } else if !behind {

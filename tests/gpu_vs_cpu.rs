@@ -294,3 +294,89 @@ open = { rotate = [0.0, 0.0, 10.0] }
         assert_agrees_with_oracle(&what, &blocks, &render_cpu(scene, &s), 1e-3);
     }
 }
+
+/// Time-cell lists hold, for each interval of the shutter, every tile that a triangle's
+/// bounds over that interval reach — counted here in f64 from the definition (the box of its
+/// vertices' pinhole images at the interval's ends, grown by half a pixel and the circle of
+/// confusion, within its whole-shutter tiles): not one too many, and none missing (with the
+/// circle of confusion left out of setup, this 8×8 grid's lists held 5 508, not 6 360).
+#[test]
+fn time_cell_lists_hold_every_tile_an_interval_reaches() {
+    let (size, divisions, shift, aperture, focus) = (128u32, 8usize, 0.25, 0.05, 4.0);
+    let text = format!(
+        r#"
+[camera]
+position = [0.0, 0.0, 5.0]
+look_at = [0.0, 0.0, 0.0]
+fov_y = 40.0
+resolution = [{size}, {size}]
+focal_distance = {focus}
+aperture = {aperture}
+
+[[object]]
+shape = {{ type = "grid", size = [2.0, 2.0], divisions = [{divisions}, {divisions}] }}
+material = {{ type = "solid", color = [1.0, 1.0, 1.0] }}
+close = {{ translate = [{shift}, 0.0, 0.0] }}
+"#
+    );
+    let scene = strata::Scene::from_toml("moving-grid", &text).expect("valid scene");
+    let s = settings(SamplerKind::Random, 16, [size, size]);
+    let knobs = |cells| Knobs {
+        cells: Some(cells),
+        ..Knobs::default()
+    };
+    let cells = render_gpu_knobs(&scene, &s, knobs(true));
+    let pixels = render_gpu_knobs(&scene, &s, knobs(false));
+    assert_eq!(cells.stats.hits, pixels.stats.hits);
+    let k = cells.stats.time_cells as usize;
+    assert!(k > 1, "cells not used");
+
+    // Camera space looking down −z from z = 5: x right, y down, depth 5 − z; raster
+    // position x / depth / film + size / 2, the film per pixel tan(20°) / (size / 2).
+    let half = size as f64 / 2.0;
+    let film = 20f64.to_radians().tan() / half;
+    let pinhole = |x: f64, y: f64| [x / 5.0 / film + half, -y / 5.0 / film + half];
+    let radius = (aperture * (1.0 / 5.0 - 1.0 / focus) / film).abs() * 1.001;
+    let last = (size / 8 - 1) as i64;
+    let tiles = |t0: f64, t1: f64, corners: &[[f64; 2]]| {
+        let points: Vec<[f64; 2]> = corners
+            .iter()
+            .flat_map(|&[x, y]| [t0, t1].map(|t| pinhole(x + t * shift, y)))
+            .collect();
+        let lo = |a: usize| points.iter().map(|p| p[a]).fold(f64::MAX, f64::min) - 0.5 - radius;
+        let hi = |a: usize| points.iter().map(|p| p[a]).fold(f64::MIN, f64::max) + 0.5 + radius;
+        let tile = |v: f64| ((v.clamp(0.0, size as f64) / 8.0).floor() as i64).min(last);
+        [tile(lo(0)), tile(lo(1)), tile(hi(0)), tile(hi(1))]
+    };
+    let step = 2.0 / divisions as f64;
+    let mut expected = 0;
+    for i in 0..divisions {
+        for j in 0..divisions {
+            // Both triangles of a grid square span its whole box.
+            let (x0, y0) = (-1.0 + i as f64 * step, -1.0 + j as f64 * step);
+            let square = [
+                [x0, y0],
+                [x0 + step, y0],
+                [x0, y0 + step],
+                [x0 + step, y0 + step],
+            ];
+            let whole = tiles(0.0, 1.0, &square);
+            for cell in 0..k {
+                let t = tiles(
+                    cell as f64 / k as f64,
+                    (cell + 1) as f64 / k as f64,
+                    &square,
+                );
+                let (x0, y0) = (t[0].max(whole[0]), t[1].max(whole[1]));
+                let (x1, y1) = (t[2].min(whole[2]), t[3].min(whole[3]));
+                if x0 <= x1 && y0 <= y1 {
+                    expected += 2 * (x1 - x0 + 1) * (y1 - y0 + 1);
+                }
+            }
+        }
+    }
+    assert_eq!(
+        cells.stats.tile_list_entries, expected as u64,
+        "{k} time cells"
+    );
+}
