@@ -246,13 +246,15 @@ fn device_description(renderer: &Renderer) -> String {
     match renderer {
         Renderer::Gpu(gpu) => format!(
             "gpu: {}, per-sample bounds {} (${}=0/1), shared entries (subgroups) {} (${}=0); \
-             cells: time cells per tile (${}=0/1 forces)",
+             cells: time cells per tile (${}=0/1 forces); culling by 4×2-pixel blocks without \
+             motion, by pixel rows with it (${}=0/1 forces)",
             gpu.adapter_name(),
             on_off(gpu.sample_bounds()),
             strata::gpu::SAMPLE_BOUNDS_ENV,
             on_off(gpu.subgroups()),
             strata::gpu::SUBGROUPS_ENV,
-            strata::gpu::SAMPLE_CELLS_ENV
+            strata::gpu::SAMPLE_CELLS_ENV,
+            strata::gpu::CULL_BLOCKS_ENV
         ),
         Renderer::Cpu => format!(
             "cpu oracle (f64, brute force): rayon, {} threads",
