@@ -13,13 +13,9 @@ fn setup(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let tri = triangles[i];
-    var corners: array<vec3<f32>, 6>;
-    corners[0] = tri.open[0].xyz;
-    corners[1] = tri.open[1].xyz;
-    corners[2] = tri.open[2].xyz;
-    corners[3] = tri.close[0].xyz;
-    corners[4] = tri.close[1].xyz;
-    corners[5] = tri.close[2].xyz;
+    let vertices = tri_corners(i);
+    var corners = array<vec3<f32>, 6>(vertices.open0, vertices.open1, vertices.open2,
+                                      vertices.close0, vertices.close1, vertices.close2);
 
     var out: TriSetup;
     var flags = 0u;
@@ -63,11 +59,10 @@ fn setup(@builtin(global_invocation_id) gid: vec3<u32>) {
         let grow = radius + 0.5;
         bounds = vec4<f32>(lo - grow, hi + grow);
         // Tighter per-sample bounds: by time slab, shifted by the sample's lens offset.
-        let c = tri_corners(i);
         for (var k = 0u; k < TIME_SLABS; k++) {
             let t0 = f32(k) / f32(TIME_SLABS);
             let t1 = f32(k + 1u) / f32(TIME_SLABS);
-            out.slabs[k] = slab_bounds(c, t0, t1);
+            out.slabs[k] = slab_bounds(vertices, t0, t1);
         }
         out.coc = coc;
     } else if !behind {

@@ -139,7 +139,7 @@ impl GpuRenderer {
                 plan.chunk_spp.min(plan::RASTER_BATCH).div_ceil(4)
             },
             pack: match plan.chunk_spp {
-                1 | 2 if cells == SampleCells::ONE => 4 / plan.chunk_spp,
+                spp if spp <= plan::MAX_PACKED_SPP && cells == SampleCells::ONE => 4 / spp,
                 _ => 1,
             },
             material_kinds,

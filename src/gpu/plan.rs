@@ -32,6 +32,9 @@ use crate::scene::Triangle;
 pub const LLVMPIPE_LOOP_LIMIT: u64 = 65_535;
 /// Samples per raster invocation (`BATCH` in raster.wgsl).
 pub const RASTER_BATCH: u32 = 16;
+/// Pixel batches of chunks with at most this many samples per pixel pack 4 / spp pixels
+/// into a group of four samples (raster.wgsl `PACK`).
+pub const MAX_PACKED_SPP: u32 = 2;
 /// Samples one chunk may hold (pixels × chunk spp): bounds a chunk's time and the progress
 /// granularity; the per-sample state may lower it further.
 pub const SAMPLES_PER_CHUNK: u64 = 1 << 24;
@@ -194,7 +197,7 @@ pub struct FramePlan {
     /// bounds reach, and the pixel raster's subgroups cover those blocks (raster.wgsl
     /// `cell_pixel`), rather than pixel rows: without motion, where bounds are about as
     /// tall as wide, blocks cull more (rows suit bounds that motion stretches), and only
-    /// for chunks of three samples or more, whose raster packs no pixels together.
+    /// for chunks of more than [`MAX_PACKED_SPP`] samples, whose raster packs no pixels.
     pub cull_blocks: bool,
     /// Tile-list entries one raster invocation tests.
     pub raster_slice: u32,
@@ -312,7 +315,7 @@ impl FramePlan {
             chunks: spp.div_ceil(chunk_spp),
             batches,
             cells,
-            cull_blocks: !motion && chunk_spp >= 3,
+            cull_blocks: !motion && chunk_spp > MAX_PACKED_SPP,
             raster_slice: raster_slice.min(device.slice_cap.max(1) as u64) as u32,
             shade_samples: shade_samples.min(MAX_CHUNK_SPP as u64) as u32,
             loop_budget: budget,
@@ -325,9 +328,9 @@ impl FramePlan {
     }
 
     /// Culls by 4×2-pixel blocks (`on`) or pixel rows whatever the frame's motion; blocks
-    /// still only for chunks of three samples or more (see `cull_blocks`).
+    /// still only where the raster packs no pixels (see `cull_blocks`).
     pub fn force_cull_blocks(&mut self, on: bool) {
-        self.cull_blocks = on && self.chunk_spp >= 3;
+        self.cull_blocks = on && self.chunk_spp > MAX_PACKED_SPP;
     }
 
     /// Workgroup row y of a dispatch over the tiles works on tile row y · stride mod tiles_y
