@@ -24,7 +24,8 @@ fn assert_matches_oracle(
 /// 256 spp made each invocation loop 512 × 256 times, and llvmpipe stopped at 65 535
 /// (PSNR 8.9 dB against the oracle). The quad of scene 02 is tessellated into a 16×16 grid.
 /// The same with time cells forced: the sort loops over 256 samples a pixel and each cell's
-/// batches over its list.
+/// batches over its list; and with the culling by 4×2-pixel blocks forced (the pixel layout
+/// of static frames) onto this moving one.
 #[test]
 fn many_triangles_in_one_tile_at_256_spp_equal_the_oracle() {
     let text = std::fs::read_to_string(concat!(
@@ -50,7 +51,16 @@ fn many_triangles_in_one_tile_at_256_spp_equal_the_oracle() {
         };
         let cells = render_gpu_knobs(&scene, &s, knobs);
         assert_eq!(cells.stats.time_cells, 32, "{sampler}");
-        assert_agrees_with_oracle(&scene.name, &cells, &render_cpu(&scene, &s), 1e-3);
+        let cpu = render_cpu(&scene, &s);
+        assert_agrees_with_oracle(&scene.name, &cells, &cpu, 1e-3);
+        let knobs = Knobs {
+            bounds: true,
+            cells: Some(false),
+            blocks: Some(true),
+            ..Knobs::default()
+        };
+        let blocks = render_gpu_knobs(&scene, &s, knobs);
+        assert_agrees_with_oracle(&scene.name, &blocks, &cpu, 1e-3);
     }
 }
 
