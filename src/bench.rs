@@ -50,6 +50,14 @@ pub struct BenchArgs {
     /// and print what specialisation saves.
     #[arg(long)]
     pub force_effects: bool,
+    /// Instead of the renderer: what the GPU charges for the ways lanes can share a tile-list
+    /// entry's words (shuffles, per-lane loads, workgroup memory, texel fetches) and whether a
+    /// branch no lane takes still costs — the numbers the raster's design rests on.
+    #[arg(long)]
+    pub device_costs: bool,
+    /// Entries each invocation folds in --device-costs (1 … 2048; default 1024).
+    #[arg(long)]
+    pub cost_entries: Option<u32>,
 }
 
 /// Sample-table generation per sampler at 1, 16, 256 spp, hashed-sample evaluation, and
@@ -350,15 +358,33 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "--repeat 0: at least one run per configuration",
         ));
     }
-    if [args.metrics, args.samplers, !args.triangles.is_empty()]
-        .iter()
-        .filter(|&&m| m)
-        .count()
+    if [
+        args.metrics,
+        args.samplers,
+        !args.triangles.is_empty(),
+        args.device_costs,
+    ]
+    .iter()
+    .filter(|&&m| m)
+    .count()
         > 1
     {
         return Err(Error::bad_input(
-            "--metrics, --samplers and --triangles are separate benchmarks: choose one",
+            "--metrics, --samplers, --triangles and --device-costs are separate benchmarks: \
+             choose one",
         ));
+    }
+    if args.cost_entries.is_some() && !args.device_costs {
+        return Err(Error::bad_input(
+            "--cost-entries applies to --device-costs only",
+        ));
+    }
+    if args.device_costs {
+        return crate::device_costs::run(
+            args.adapter.as_deref(),
+            args.cost_entries.unwrap_or(1024),
+            args.repeat,
+        );
     }
     if args.metrics {
         return bench_metrics(args.repeat.max(7));

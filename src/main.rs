@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 mod bench;
 mod compare;
+mod device_costs;
 mod lab;
 mod progress_bar;
 mod study_cli;

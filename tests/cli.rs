@@ -775,3 +775,44 @@ fn an_empty_cache_dir_turns_the_sample_cache_off() {
     names.sort();
     assert_eq!(names, ["out.exr"], "no cache files in the working folder");
 }
+
+#[test]
+fn bench_device_costs_checks_every_kernel_and_prints_its_row() {
+    // Every kernel's folds are compared with the host's before a time is printed, so this
+    // fails when any way of sharing an entry gives a lane other words.
+    let out = run_ok(strata().args([
+        "bench",
+        "--device-costs",
+        "--cost-entries",
+        "48",
+        "--repeat",
+        "1",
+    ]));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let subgroups = !stdout.contains("no subgroup operations");
+    let mut kernels = vec!["baseline", "lane_loads", "workgroup_memory", "texel_fetch"];
+    if subgroups {
+        kernels.extend([
+            "shuffles",
+            "texel_shuffles",
+            "branch_taken",
+            "branch_skipped",
+        ]);
+        kernels.extend(["loop_taken", "loop_skipped"]);
+        assert!(stdout.contains("an if no lane enters costs"), "{stdout}");
+        assert!(stdout.contains("a loop no lane enters costs"), "{stdout}");
+    }
+    for kernel in kernels {
+        let row = stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("{kernel} ")));
+        let row = row.unwrap_or_else(|| panic!("no row for {kernel}: {stdout}"));
+        let ms: f64 = row
+            .split_whitespace()
+            .rev()
+            .nth(1)
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no time in {row:?}"));
+        assert!(ms.is_finite() && ms > 0.0, "{row}");
+    }
+}

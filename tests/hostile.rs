@@ -254,6 +254,26 @@ fn hostile_numbers_and_inputs_fail_clearly_with_nothing_written() {
             "separate benchmarks",
             &[],
         ),
+        case(
+            &["bench", "--device-costs", "--triangles", "10"],
+            "separate benchmarks",
+            &[],
+        ),
+        case(
+            &["bench", "--cost-entries", "64"],
+            "--cost-entries applies to --device-costs only",
+            &[],
+        ),
+        case(
+            &["bench", "--device-costs", "--cost-entries", "0"],
+            "--cost-entries 0: must be 1 … 2048",
+            &[],
+        ),
+        case(
+            &["bench", "--device-costs", "--cost-entries", "4096"],
+            "--cost-entries 4096: must be 1 … 2048",
+            &[],
+        ),
     ];
     for c in cases {
         let result = strata().args(&c.args).output().expect("run strata");

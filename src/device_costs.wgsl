@@ -1,0 +1,300 @@
+// `strata bench --device-costs`: what it costs an invocation to get the words of an entry
+// that every lane of a subgroup needs (the raster's tile-list entries, `test_list`), by each
+// way a compute shader has, and whether work a branch or a loop leaves out still costs. Every
+// kernel folds the same entries in the same order into one word per invocation, so all must
+// agree with the host's fold (a disagreement is an error, not a timing).
+
+struct Params {
+    // Entries each invocation folds; the entry an invocation starts at is its workgroup's.
+    entries: u32,
+    // Entries in `words` (a power of two), ENTRY_WORDS words each.
+    table_entries: u32,
+    // Zero: the branch no lane takes reads its bound from the uniform, so that the compiler
+    // cannot drop it.
+    never: u32,
+    _pad: u32,
+}
+
+const ENTRY_WORDS: u32 = 16u;
+const TEXELS_PER_ENTRY: u32 = 4u;
+// Texels per row of `texels`; a power of two.
+const TEXTURE_WIDTH: u32 = 1024u;
+const WORKGROUP: u32 = 64u;
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> words: array<vec4<u32>>;
+@group(0) @binding(2) var<storage, read_write> folds: array<u32>;
+@group(0) @binding(3) var texels: texture_2d<u32>;
+
+var<workgroup> block_words: array<vec4<u32>, 256>;
+
+fn rotl5(x: u32) -> u32 {
+    return (x << 5u) | (x >> 27u);
+}
+
+// The fold of one entry's four vec4s into `acc`; `host_fold` in device_costs.rs is its twin.
+fn fold(acc: u32, a: vec4<u32>, b: vec4<u32>, c: vec4<u32>, d: vec4<u32>) -> u32 {
+    let v = (a ^ rotl5v(b)) + (c ^ rotl5v(d));
+    return rotl5(acc) ^ (v.x + v.y + v.z + v.w);
+}
+
+fn rotl5v(x: vec4<u32>) -> vec4<u32> {
+    return (x << vec4<u32>(5u)) | (x >> vec4<u32>(27u));
+}
+
+// Entry j of workgroup wg's sequence.
+fn entry_index(wg: u32, j: u32) -> u32 {
+    return (wg * 7u + j) & (params.table_entries - 1u);
+}
+
+fn entry_word(e: u32, w: u32) -> vec4<u32> {
+    return words[e * TEXELS_PER_ENTRY + w];
+}
+
+// Baseline: the same fold of words this lane loaded once, so what remains is the loop and
+// the fold (the other kernels' times minus this one's are what getting the words costs).
+@compute @workgroup_size(8, 8, 1)
+fn baseline(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let e0 = entry_index(wg.x, 0u);
+    let a = entry_word(e0, 0u);
+    let b = entry_word(e0, 1u);
+    let c = entry_word(e0, 2u);
+    let d = entry_word(e0, 3u);
+    var acc = 0u;
+    var j = 0u;
+    loop {
+        let k = vec4<u32>(j);
+        acc = fold(acc, a ^ k, b, c, d);
+        j += 1u;
+        if j >= params.entries {
+            break;
+        }
+    }
+    folds[wg.x * WORKGROUP + lid] = acc;
+}
+
+// Every lane loads the entry from storage itself (the same address in every lane).
+@compute @workgroup_size(8, 8, 1)
+fn lane_loads(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    var acc = 0u;
+    var j = 0u;
+    loop {
+        let e = entry_index(wg.x, j);
+        acc = fold(acc, entry_word(e, 0u), entry_word(e, 1u), entry_word(e, 2u), entry_word(e, 3u));
+        j += 1u;
+        if j >= params.entries {
+            break;
+        }
+    }
+    folds[wg.x * WORKGROUP + lid] = acc;
+}
+
+// The workgroup loads a block of 64 entries into workgroup memory, one word per invocation
+// and pass, then every invocation reads them at the same address.
+@compute @workgroup_size(8, 8, 1)
+fn workgroup_memory(@builtin(workgroup_id) wg: vec3<u32>,
+                    @builtin(local_invocation_index) lid: u32) {
+    var acc = 0u;
+    var block = 0u;
+    loop {
+        workgroupBarrier();
+        for (var w = 0u; w < TEXELS_PER_ENTRY; w++) {
+            let slot = w * WORKGROUP + lid;
+            let e = entry_index(wg.x, block + slot / TEXELS_PER_ENTRY);
+            block_words[slot] = entry_word(e, slot % TEXELS_PER_ENTRY);
+        }
+        workgroupBarrier();
+        let count = min(WORKGROUP, params.entries - block);
+        var k = 0u;
+        loop {
+            let at = k * TEXELS_PER_ENTRY;
+            acc = fold(acc, block_words[at], block_words[at + 1u], block_words[at + 2u],
+                       block_words[at + 3u]);
+            k += 1u;
+            if k >= count {
+                break;
+            }
+        }
+        block += WORKGROUP;
+        if block >= params.entries {
+            break;
+        }
+    }
+    folds[wg.x * WORKGROUP + lid] = acc;
+}
+
+// Every lane fetches the entry's texels from a 2-D texture (the same texels in every lane).
+@compute @workgroup_size(8, 8, 1)
+fn texel_fetch(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    var acc = 0u;
+    var j = 0u;
+    loop {
+        let texel = entry_index(wg.x, j) * TEXELS_PER_ENTRY;
+        let x = texel & (TEXTURE_WIDTH - 1u);
+        let y = texel / TEXTURE_WIDTH;
+        acc = fold(acc, textureLoad(texels, vec2<u32>(x, y), 0),
+                   textureLoad(texels, vec2<u32>(x + 1u, y), 0),
+                   textureLoad(texels, vec2<u32>(x + 2u, y), 0),
+                   textureLoad(texels, vec2<u32>(x + 3u, y), 0));
+        j += 1u;
+        if j >= params.entries {
+            break;
+        }
+    }
+    folds[wg.x * WORKGROUP + lid] = acc;
+}
+
+// -- subgroups --
+// Kernels below need subgroup operations; the host drops them where the device has none.
+
+// The raster's way: each lane of a subgroup loads one entry of a block, then every entry of
+// the block is shared by shuffles in the order a ballot gives (raster.wgsl `test_list`).
+@compute @workgroup_size(8, 8, 1)
+fn shuffles(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let lane = subgroupExclusiveAdd(1u);
+    let lanes = min(subgroupAdd(1u), 32u);
+    var acc = 0u;
+    var block = 0u;
+    loop {
+        let mine = entry_index(wg.x, block + lane);
+        let have = block + lane < params.entries && lane < lanes;
+        var a = vec4<u32>(0u);
+        var b = vec4<u32>(0u);
+        var c = vec4<u32>(0u);
+        var d = vec4<u32>(0u);
+        if have {
+            a = entry_word(mine, 0u);
+            b = entry_word(mine, 1u);
+            c = entry_word(mine, 2u);
+            d = entry_word(mine, 3u);
+        }
+        var todo = subgroupBallot(have).x;
+        loop {
+            let k = firstTrailingBit(todo);
+            acc = fold(acc, subgroupShuffle(a, k), subgroupShuffle(b, k), subgroupShuffle(c, k),
+                       subgroupShuffle(d, k));
+            todo &= todo - 1u;
+            if todo == 0u {
+                break;
+            }
+        }
+        block += lanes;
+        if block >= params.entries {
+            break;
+        }
+    }
+    folds[wg.x * WORKGROUP + lid] = acc;
+}
+
+// As `shuffles`, but each lane fetches its entry of the block from the texture.
+@compute @workgroup_size(8, 8, 1)
+fn texel_shuffles(@builtin(workgroup_id) wg: vec3<u32>,
+                  @builtin(local_invocation_index) lid: u32) {
+    let lane = subgroupExclusiveAdd(1u);
+    let lanes = min(subgroupAdd(1u), 32u);
+    var acc = 0u;
+    var block = 0u;
+    loop {
+        let texel = entry_index(wg.x, block + lane) * TEXELS_PER_ENTRY;
+        let x = texel & (TEXTURE_WIDTH - 1u);
+        let y = texel / TEXTURE_WIDTH;
+        let have = block + lane < params.entries && lane < lanes;
+        let a = textureLoad(texels, vec2<u32>(x, y), 0);
+        let b = textureLoad(texels, vec2<u32>(x + 1u, y), 0);
+        let c = textureLoad(texels, vec2<u32>(x + 2u, y), 0);
+        let d = textureLoad(texels, vec2<u32>(x + 3u, y), 0);
+        var todo = subgroupBallot(have).x;
+        loop {
+            let k = firstTrailingBit(todo);
+            acc = fold(acc, subgroupShuffle(a, k), subgroupShuffle(b, k), subgroupShuffle(c, k),
+                       subgroupShuffle(d, k));
+            todo &= todo - 1u;
+            if todo == 0u {
+                break;
+            }
+        }
+        block += lanes;
+        if block >= params.entries {
+            break;
+        }
+    }
+    folds[wg.x * WORKGROUP + lid] = acc;
+}
+
+// Sixteen folds of an entry's words under an `if` whose condition is the same in every lane
+// of the subgroup, taken while j < `limit`: with a limit of 0 a GPU skips them; the time says
+// whether this device does.
+fn branch_kernel(wg: u32, lid: u32, limit: u32) {
+    let e0 = entry_index(wg, 0u);
+    let a = entry_word(e0, 0u);
+    let b = entry_word(e0, 1u);
+    let c = entry_word(e0, 2u);
+    let d = entry_word(e0, 3u);
+    var acc = 0u;
+    var j = 0u;
+    loop {
+        let k = vec4<u32>(j);
+        acc = fold(acc, a ^ k, b, c, d);
+        if subgroupAny(j < limit) {
+            var inner = acc;
+            for (var i = 0u; i < 16u; i++) {
+                inner = fold(inner, a, b ^ vec4<u32>(i), c, d);
+            }
+            acc ^= inner;
+        }
+        j += 1u;
+        if j >= params.entries {
+            break;
+        }
+    }
+    folds[wg * WORKGROUP + lid] = acc;
+}
+
+@compute @workgroup_size(8, 8, 1)
+fn branch_taken(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    branch_kernel(wg.x, lid, params.entries);
+}
+
+@compute @workgroup_size(8, 8, 1)
+fn branch_skipped(@builtin(workgroup_id) wg: vec3<u32>,
+                  @builtin(local_invocation_index) lid: u32) {
+    branch_kernel(wg.x, lid, params.never);
+}
+
+// The same sixteen folds as a loop of `trips` passes, its test at the top: 16 while j <
+// `limit`, else none. A loop ends when its last lane leaves, so this is how a CPU device
+// skips work — after one more masked pass over the body, the time says.
+fn loop_kernel(wg: u32, lid: u32, limit: u32) {
+    let e0 = entry_index(wg, 0u);
+    let a = entry_word(e0, 0u);
+    let b = entry_word(e0, 1u);
+    let c = entry_word(e0, 2u);
+    let d = entry_word(e0, 3u);
+    var acc = 0u;
+    var j = 0u;
+    loop {
+        let k = vec4<u32>(j);
+        acc = fold(acc, a ^ k, b, c, d);
+        let trips = select(0u, 16u, subgroupAny(j < limit));
+        var inner = acc;
+        for (var i = 0u; i < trips; i++) {
+            inner = fold(inner, a, b ^ vec4<u32>(i), c, d);
+        }
+        acc ^= inner;
+        j += 1u;
+        if j >= params.entries {
+            break;
+        }
+    }
+    folds[wg * WORKGROUP + lid] = acc;
+}
+
+@compute @workgroup_size(8, 8, 1)
+fn loop_taken(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    loop_kernel(wg.x, lid, params.entries);
+}
+
+@compute @workgroup_size(8, 8, 1)
+fn loop_skipped(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    loop_kernel(wg.x, lid, params.never);
+}
