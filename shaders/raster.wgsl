@@ -74,6 +74,8 @@ const BATCH: u32 = 16u;
 @group(0) @binding(2) var<storage, read> setups: array<TriSetup>;
 @group(0) @binding(3) var<storage, read> tile_offsets: array<u32>;
 @group(0) @binding(4) var<storage, read> tile_lists: array<u32>;
+// The batch's corners as setup wrote them (common.wgsl `corner_texel`).
+@group(0) @binding(21) var corner_texels: texture_2d<u32>;
 @group(0) @binding(5) var<storage, read> materials: array<Material>;
 @group(0) @binding(6) var<storage, read> samples: array<Sample>;
 // Nearest hit per chunk sample, pixel-major, in two buffers so that each binding holds
@@ -178,15 +180,26 @@ struct Corners {
     uv2: vec2<f32>,
 }
 
-fn load_corners(id: u32) -> Corners {
+// Texel k of batch triangle `id` (common.wgsl `corner_texel`).
+fn corner_load(id: u32, k: u32) -> vec4<u32> {
+    return textureLoad(corner_texels, corner_texel(id, k, frame.corner_rows), 0);
+}
+
+fn corner(texel: vec4<u32>) -> vec4<f32> {
+    return vec4<f32>(bitcast<vec3<f32>>(texel.xyz), 1.0);
+}
+
+// The corners of batch triangle `id` (with its texels 0 and 1, which also hold the setup
+// flags and `Triangle.flags`).
+fn load_corners(id: u32, t0: vec4<u32>, t1: vec4<u32>) -> Corners {
     var v: Corners;
-    v.open0 = triangles[id].open[0];
-    v.open1 = triangles[id].open[1];
-    v.open2 = triangles[id].open[2];
+    v.open0 = corner(t0);
+    v.open1 = corner(t1);
+    v.open2 = corner(corner_load(id, 2u));
     if MOTION {
-        v.close0 = triangles[id].close[0];
-        v.close1 = triangles[id].close[1];
-        v.close2 = triangles[id].close[2];
+        v.close0 = corner(corner_load(id, 3u));
+        v.close1 = corner(corner_load(id, 4u));
+        v.close2 = corner(corner_load(id, 5u));
     }
     if CARRY_UV {
         v.uv0 = triangles[id].uv[0];
@@ -580,14 +593,15 @@ struct ListEntry {
     coc: vec2<f32>,
 }
 
-fn load_entry(j: u32) -> ListEntry {
+// The entry of tile-list word `word`.
+fn load_entry(word: u32) -> ListEntry {
     var e: ListEntry;
-    e.local = entry_id(tile_lists[j]);
-    e.setup_flags = setups[e.local].flags;
-    if TRANSPARENCY {
-        e.flags = triangles[e.local].flags;
-    }
-    e.corners = load_corners(e.local);
+    e.local = entry_id(word);
+    let t0 = corner_load(e.local, 0u);
+    let t1 = corner_load(e.local, 1u);
+    e.setup_flags = t0.w;
+    e.flags = t1.w;
+    e.corners = load_corners(e.local, t0, t1);
     if SAMPLE_BOUNDS {
         e.slab0 = setups[e.local].slabs[0];
         e.slab1 = setups[e.local].slabs[1];
@@ -634,7 +648,9 @@ fn share_entry(e: ListEntry, k: u32) -> ListEntry {
 // lane of a subgroup walks the same list (one tile, and cell), so the entries are loaded
 // in blocks, one per lane, and each is shared with the others (lanes.wgsl): on llvmpipe a
 // load whose address is not a constant runs lane by lane, so a load every lane made of the
-// same entry cost eight where the block's costs one per lane.
+// same entry cost eight where the block's costs one per lane. The corners come from the
+// batch's corner texture (`corner_load`): a texel fetch costs llvmpipe about a twelfth of a
+// storage load (`strata bench --device-costs`), and the shuffles themselves almost nothing.
 //
 // An entry whose whole-shutter bounds reach none of `cells` — the tile's culling cells that
 // the subgroup's samples lie in (`subgroup_cells`), one on llvmpipe — is not tested at all:
@@ -660,11 +676,13 @@ fn test_list(begin: u32, end: u32, cells: u32, r0: Rays4, r1: Rays4, r2: Rays4, 
             // drops (their corners were ≈ 15 % of a 131 k-triangle frame in motion and
             // defocus).
             var mine: ListEntry;
+            var word = 0u;
             if keep {
-                keep = (entry_cells(tile_lists[block + lane_index]) & cells) != 0u;
+                word = tile_lists[block + lane_index];
+                keep = (entry_cells(word) & cells) != 0u;
             }
             if keep {
-                mine = load_entry(block + lane_index);
+                mine = load_entry(word);
             }
             var todo = lanes_ballot(keep);
             if todo != 0u {

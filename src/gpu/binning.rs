@@ -25,6 +25,8 @@ pub struct Batch {
     pub range: Range<u32>,
     pub triangles: wgpu::Buffer,
     pub setups: wgpu::Buffer,
+    /// The batch's corners as setup wrote them, for the raster (common.wgsl `corner_texel`).
+    pub corner_texels: wgpu::TextureView,
     pub tile_offsets: wgpu::Buffer,
     pub tile_lists: wgpu::Buffer,
     /// Most entries of one tile, all its cells' lists together (sets the raster slices).
@@ -79,13 +81,19 @@ pub fn prepare_batch(
         size_of::<TriSetup>() as u64,
         wgpu::BufferUsages::empty(),
     )?;
+    let corner_texels = device.corner_texture(count, plan.corner_rows)?;
     let p = pipelines;
     let table = device.pass_table(&[batch_params(&range)]);
     let work = device.pass_group(&p.setup, &table, 0);
-    let setup_bg = device.bind_group(
+    let setup_bg = device.bind_resources(
         &bindings::SETUP,
         &p.setup,
-        &[frame_buffer, &triangles, &setups],
+        vec![
+            frame_buffer.as_entire_binding(),
+            triangles.as_entire_binding(),
+            setups.as_entire_binding(),
+            wgpu::BindingResource::TextureView(&corner_texels),
+        ],
     );
     spent.timings.upload_ms += seconds_ms(start);
 
@@ -118,6 +126,7 @@ pub fn prepare_batch(
         range,
         triangles,
         setups,
+        corner_texels,
         tile_offsets: lists.offsets,
         tile_lists: lists.entries,
         longest_list: lists.longest,

@@ -8,7 +8,7 @@ use wgpu::util::DeviceExt;
 use crate::error::{Error, Result};
 
 use super::context::GpuContext;
-use super::layout::{Bindings, PassParams};
+use super::layout::{Bindings, CORNER_TEXTURE_WIDTH, PassParams};
 use super::plan::DeviceLimits;
 
 /// The opened device and the limits a frame plan is checked against.
@@ -117,6 +117,36 @@ impl Device {
                 contents: bytemuck::cast_slice(data),
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
             }))
+    }
+
+    /// The corner texture of a batch of `triangles` (common.wgsl `corner_texel`): `rows`
+    /// texel rows per block of `CORNER_TEXTURE_WIDTH` triangles, which setup writes and the
+    /// raster fetches; checked against the device's texture size.
+    pub fn corner_texture(&self, triangles: u64, rows: u32) -> Result<wgpu::TextureView> {
+        let width = CORNER_TEXTURE_WIDTH as u64;
+        let height = triangles.div_ceil(width).max(1) * rows as u64;
+        let side = self.limits.max_texture_side as u64;
+        if height > side {
+            return Err(Error::Limits(format!(
+                "a batch of {triangles} triangles needs a corner texture {height} texels high; \
+                 this device allows {side}"
+            )));
+        }
+        let texture = self.ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("strata.corner_texels"),
+            size: wgpu::Extent3d {
+                width: triangles.clamp(1, width) as u32,
+                height: height as u32,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba32Uint,
+            usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        });
+        Ok(texture.create_view(&Default::default()))
     }
 
     /// A zeroed storage buffer of `count` items of `item_bytes`, checked against the limit.
@@ -239,20 +269,28 @@ impl Device {
         pipeline: &wgpu::ComputePipeline,
         buffers: &[&wgpu::Buffer],
     ) -> wgpu::BindGroup {
+        let resources = buffers.iter().map(|b| b.as_entire_binding()).collect();
+        self.bind_resources(table, pipeline, resources)
+    }
+
+    /// As `bind_group`, for tables that also bind textures.
+    pub fn bind_resources(
+        &self,
+        table: &Bindings,
+        pipeline: &wgpu::ComputePipeline,
+        resources: Vec<wgpu::BindingResource<'_>>,
+    ) -> wgpu::BindGroup {
         assert_eq!(
             table.slots.len(),
-            buffers.len(),
-            "buffers for {}",
+            resources.len(),
+            "resources for {}",
             table.entry
         );
         let entries: Vec<_> = table
             .slots
             .iter()
-            .zip(buffers)
-            .map(|(&(binding, _), b)| wgpu::BindGroupEntry {
-                binding,
-                resource: b.as_entire_binding(),
-            })
+            .zip(resources)
+            .map(|(&(binding, _), resource)| wgpu::BindGroupEntry { binding, resource })
             .collect();
         self.ctx
             .device

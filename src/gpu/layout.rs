@@ -13,6 +13,15 @@ use super::plan::FramePlan;
 pub const TILE_SIZE: u32 = 8;
 /// Workgroup width of the per-triangle passes (setup, bin_count, bin_scatter).
 pub const TRIANGLE_WORKGROUP: u32 = 64;
+/// Triangles per texel row block of a batch's corner texture; `CORNER_TEXTURE_WIDTH` in
+/// `shaders/common.wgsl` (`corner_texel`).
+pub const CORNER_TEXTURE_WIDTH: u32 = 4096;
+
+/// Texel rows per block of `CORNER_TEXTURE_WIDTH` triangles: the three open corners, and
+/// the three close corners where the frame has motion (`Frame.corner_rows`).
+pub fn corner_rows(motion: bool) -> u32 {
+    if motion { 6 } else { 3 }
+}
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct FrameUniform {
@@ -38,7 +47,8 @@ pub struct FrameUniform {
     /// 1: binning marks the 4×2-pixel blocks each entry reaches and the pixel raster's
     /// workgroup rows are those blocks; 0: pixel rows (`FramePlan::cull_blocks`).
     pub cull_blocks: u32,
-    pub _pad: u32,
+    /// Texel rows per block of a batch's corner texture ([`corner_rows`]).
+    pub corner_rows: u32,
     pub background: [f32; 4],
 }
 
@@ -89,7 +99,12 @@ pub mod bindings {
 
     pub const SETUP: Bindings = Bindings {
         entry: "setup",
-        slots: &[(0, "frame"), (1, "triangles"), (2, "setups")],
+        slots: &[
+            (0, "frame"),
+            (1, "triangles"),
+            (2, "setups"),
+            (3, "corner_texels"),
+        ],
     };
     pub const BIN_COUNT: Bindings = Bindings {
         entry: "bin_count",
@@ -122,6 +137,7 @@ pub mod bindings {
             (2, "setups"),
             (3, "tile_offsets"),
             (4, "tile_lists"),
+            (21, "corner_texels"),
             (5, "materials"),
             (6, "samples"),
             (7, "hit_depth_ids"),
@@ -171,6 +187,7 @@ pub mod bindings {
             (2, "setups"),
             (3, "tile_offsets"),
             (4, "tile_lists"),
+            (21, "corner_texels"),
             (5, "materials"),
             (6, "samples"),
             (7, "hit_depth_ids"),
@@ -266,7 +283,7 @@ pub fn frame_uniform(
         },
         row_stride: plan.row_stride(),
         cull_blocks: plan.cull_blocks as u32,
-        _pad: 0,
+        corner_rows: plan.corner_rows,
         background: [r, g, b, 0.0],
     }
 }
@@ -440,6 +457,8 @@ mod tests {
     #[test]
     fn tile_size_matches_wgsl() {
         assert!(shaders::COMMON.contains(&format!("const TILE_SIZE: u32 = {TILE_SIZE}u;")));
+        let width = format!("const CORNER_TEXTURE_WIDTH: u32 = {CORNER_TEXTURE_WIDTH}u;");
+        assert!(shaders::COMMON.contains(&width));
         for stage in [shaders::RASTER, shaders::RESOLVE] {
             assert!(stage.contains(&format!("@workgroup_size({TILE_SIZE}, {TILE_SIZE})")));
         }

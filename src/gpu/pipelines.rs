@@ -267,10 +267,32 @@ fn entry_layout(device: &Device, generic: &GenericModule, entry: &str) -> wgpu::
         let Some(binding) = var.binding.as_ref().filter(|_| !uses[handle].is_empty()) else {
             continue;
         };
+        let buffer = |ty| wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        };
         let ty = match var.space {
-            naga::AddressSpace::Uniform => wgpu::BufferBindingType::Uniform,
-            naga::AddressSpace::Storage { access } => wgpu::BufferBindingType::Storage {
+            naga::AddressSpace::Uniform => buffer(wgpu::BufferBindingType::Uniform),
+            naga::AddressSpace::Storage { access } => buffer(wgpu::BufferBindingType::Storage {
                 read_only: !access.contains(naga::StorageAccess::STORE),
+            }),
+            // The corner texture (`texture_2d<u32>`), fetched by texel.
+            naga::AddressSpace::Handle => match module.types[var.ty].inner {
+                naga::TypeInner::Image {
+                    dim: naga::ImageDimension::D2,
+                    arrayed: false,
+                    class:
+                        naga::ImageClass::Sampled {
+                            kind: naga::ScalarKind::Uint,
+                            multi: false,
+                        },
+                } => wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Uint,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                ref other => panic!("raster.wgsl binds {:?} of type {other:?}", var.name),
             },
             space => panic!("raster.wgsl binds {:?} in {space:?}", var.name),
         };
@@ -281,11 +303,7 @@ fn entry_layout(device: &Device, generic: &GenericModule, entry: &str) -> wgpu::
         groups[group].push(wgpu::BindGroupLayoutEntry {
             binding: binding.binding,
             visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
+            ty,
             count: None,
         });
     }

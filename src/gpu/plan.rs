@@ -25,7 +25,7 @@ use std::ops::Range;
 
 use crate::error::{Error, Result};
 
-use super::layout::{TILE_SIZE, TRIANGLE_WORKGROUP, TriSetup};
+use super::layout::{CORNER_TEXTURE_WIDTH, TILE_SIZE, TRIANGLE_WORKGROUP, TriSetup, corner_rows};
 use crate::scene::Triangle;
 
 /// llvmpipe's limit on the loop iterations of one invocation (all loops together).
@@ -141,6 +141,8 @@ pub struct DeviceLimits {
     pub slice_cap: u32,
     /// Caps the samples per pixel of a chunk (tests: many chunks on small images).
     pub chunk_spp_cap: u32,
+    /// Texels along each side of a 2-D texture (a batch's corner texture).
+    pub max_texture_side: u32,
 }
 
 impl DeviceLimits {
@@ -153,6 +155,7 @@ impl DeviceLimits {
             loop_budget: loop_budget(device_type),
             slice_cap: u32::MAX,
             chunk_spp_cap: u32::MAX,
+            max_texture_side: limits.max_texture_dimension_2d,
         }
     }
 
@@ -199,6 +202,8 @@ pub struct FramePlan {
     /// tall as wide, blocks cull more (rows suit bounds that motion stretches), and only
     /// for chunks of more than [`MAX_PACKED_SPP`] samples, whose raster packs no pixels.
     pub cull_blocks: bool,
+    /// Texel rows per block of a batch's corner texture (`layout::corner_rows`).
+    pub corner_rows: u32,
     /// Tile-list entries one raster invocation tests.
     pub raster_slice: u32,
     /// Samples per pixel one shade dispatch handles.
@@ -280,10 +285,13 @@ impl FramePlan {
             cells = SampleCells::ONE;
         }
 
-        // Triangle batches: the triangle and setup buffers of a batch fit one binding, and a
-        // batch fits one dispatch.
+        // Triangle batches: the triangle and setup buffers of a batch fit one binding, its
+        // corner texture the device's texture size (with close corners), and a batch fits
+        // one dispatch.
         let per_triangle = size_of::<Triangle>().max(size_of::<TriSetup>()) as u64;
+        let texture_blocks = (device.max_texture_side / corner_rows(true)) as u64;
         let batch = (device.max_binding / per_triangle)
+            .min(texture_blocks * CORNER_TEXTURE_WIDTH as u64)
             .min(most_groups * TRIANGLE_WORKGROUP as u64)
             .max(1);
         // An empty scene still has one (empty) batch, which draws the background.
@@ -316,6 +324,7 @@ impl FramePlan {
             batches,
             cells,
             cull_blocks: !motion && chunk_spp > MAX_PACKED_SPP,
+            corner_rows: corner_rows(motion),
             raster_slice: raster_slice.min(device.slice_cap.max(1) as u64) as u32,
             shade_samples: shade_samples.min(MAX_CHUNK_SPP as u64) as u32,
             loop_budget: budget,
@@ -473,6 +482,7 @@ mod tests {
             loop_budget: LLVMPIPE_LOOP_LIMIT / 2,
             slice_cap: u32::MAX,
             chunk_spp_cap: u32::MAX,
+            max_texture_side: 16384,
         }
     }
 
@@ -532,6 +542,20 @@ mod tests {
             assert!(n * size_of::<Triangle>() as u64 <= device.max_binding);
             assert!(n * size_of::<TriSetup>() as u64 <= device.max_binding);
         }
+        // A device with small textures gets batches whose corner textures fit them.
+        let small = DeviceLimits {
+            max_texture_side: 60,
+            ..device
+        };
+        let plan = FramePlan::new([64, 48], 1 << 20, 4, true, false, &small).expect("plan");
+        for b in &plan.batches {
+            let blocks = (b.end - b.start).div_ceil(CORNER_TEXTURE_WIDTH);
+            assert!(
+                blocks * corner_rows(true) <= small.max_texture_side,
+                "{b:?}"
+            );
+        }
+        assert!(plan.batches.len() >= 10);
     }
 
     #[test]

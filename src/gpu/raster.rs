@@ -397,9 +397,15 @@ impl ChunkWork {
                     "image" => image,
                     other => panic!("no raster buffer for binding {other}"),
                 };
-                let buffers: Vec<&wgpu::Buffer> =
-                    table.slots.iter().map(|&(_, name)| buffer(name)).collect();
-                device.bind_group(table, &pipelines.raster, &buffers)
+                let resources = table
+                    .slots
+                    .iter()
+                    .map(|&(_, name)| match name {
+                        "corner_texels" => wgpu::BindingResource::TextureView(&batch.corner_texels),
+                        name => buffer(name).as_entire_binding(),
+                    })
+                    .collect();
+                device.bind_resources(table, &pipelines.raster, resources)
             })
             .collect()
     }
