@@ -21,7 +21,8 @@
 // subgroup culling keeps (two words, low and high; the host reads back these five).
 // tile_counts has three words more, for the estimates.
 @group(0) @binding(3) var<storage, read_write> tile_offsets: array<u32>;
-@group(0) @binding(4) var<storage, read_write> tile_lists: array<u32>;
+// The lists' entries (common.wgsl `list_texel`).
+@group(0) @binding(4) var list_texels: texture_storage_2d<r32uint, write>;
 
 const SCAN_THREADS: u32 = 256u;
 var<workgroup> partial: array<u32, SCAN_THREADS>;
@@ -238,7 +239,8 @@ fn bin_scatter(@builtin(global_invocation_id) gid: vec3<u32>) {
             for (var tx = tiles.x; tx <= tiles.z; tx++) {
                 let at = (ty * frame.tiles_x + tx) * cells + cell;
                 let slot = atomicAdd(&tile_counts[at], 1u);
-                tile_lists[slot] = i | (reached_cells(s.bounds, tx, ty) << 24u);
+                let entry = i | (reached_cells(s.bounds, tx, ty) << 24u);
+                textureStore(list_texels, list_texel(slot), vec4<u32>(entry, 0u, 0u, 0u));
             }
         }
     }

@@ -86,9 +86,7 @@ struct Frame {
     // The eight culling cells of a tile (bin.wgsl `reached_cells`, raster.wgsl
     // `subgroup_cells`): 1 for 4×2-pixel blocks, 0 for pixel rows.
     cull_blocks: u32,
-    // Texel rows per block of CORNER_TEXTURE_WIDTH triangles in a batch's corner texture
-    // (`corner_texel`): 3 (open corners) or 6 (and close).
-    corner_rows: u32,
+    _pad2: u32,
     background: vec4<f32>,
 }
 
@@ -144,26 +142,35 @@ struct Sample {
 // Time slabs of the shutter with their own pinhole bounds (TriSetup.slabs).
 const TIME_SLABS: u32 = 4u;
 
+// A batch's triangles live in a 2-D texture as well as in `triangles` (a copy of the same
+// bytes): the raster's lanes fetch the entries they share from it, as llvmpipe's texel
+// fetches cost about a twelfth of its storage loads, which run lane by lane (`strata bench
+// --device-costs`). Texel k of triangle i is its bytes 16k … 16k + 15 (TRIANGLE_TEXELS of
+// them: open corners 0–2, close corners 3–5, texture coordinates 6 and 7, then material and
+// flags in 7's z and w), at (t mod TRIANGLE_TEXTURE_WIDTH, t / TRIANGLE_TEXTURE_WIDTH) with
+// t = i · TRIANGLE_TEXELS + k.
+const TRIANGLE_TEXELS: u32 = 8u;
+const TRIANGLE_TEXTURE_WIDTH: u32 = 4096u;
+
+fn triangle_texel(i: u32, k: u32) -> vec2<u32> {
+    let t = i * TRIANGLE_TEXELS + k;
+    return vec2<u32>(t % TRIANGLE_TEXTURE_WIDTH, t / TRIANGLE_TEXTURE_WIDTH);
+}
+
+// A batch's tile lists live in a 2-D texture too (bin.wgsl `bin_scatter` writes it, the
+// raster fetches from it), for the same reason as its triangles: list entry j is texel
+// (j mod LIST_TEXTURE_WIDTH, j / LIST_TEXTURE_WIDTH).
+const LIST_TEXTURE_WIDTH: u32 = 4096u;
+
+fn list_texel(j: u32) -> vec2<u32> {
+    return vec2<u32>(j % LIST_TEXTURE_WIDTH, j / LIST_TEXTURE_WIDTH);
+}
+
 // A tile-list entry (bin.wgsl): the triangle's id within its batch in the low 24 bits (a
 // frame holds at most 2^24 triangles, src/gpu/plan.rs), and above them the tile's culling
 // cells its whole-shutter bounds reach, bit c for cell c (`Frame.cull_blocks`: pixel row c,
 // or the 4×2-pixel block at column half c % 2 and row pair c / 2; never none: the tile is
 // one they reach).
-// A batch's triangle corners live in a 2-D texture as well as in `triangles`, written by
-// setup: the raster's lanes fetch the corners of the entries they share from it, as
-// llvmpipe's texel fetches cost about a twelfth of its storage loads, which run lane by lane
-// (`strata bench --device-costs`). Triangle i's corner k (0–2 at shutter open, 3–5 at close)
-// is texel (i mod CORNER_TEXTURE_WIDTH, (i / CORNER_TEXTURE_WIDTH) · corner_rows + k):
-// xyz its bits, w for corner 0 the setup flags and for corner 1 `Triangle.flags`. Without
-// close rows (a still frame) the close corners are the open ones.
-const CORNER_TEXTURE_WIDTH: u32 = 4096u;
-
-// The texel of corner k of triangle i with `rows` = `Frame.corner_rows`.
-fn corner_texel(i: u32, k: u32, rows: u32) -> vec2<u32> {
-    let row = select(k, k - 3u, k >= rows);
-    return vec2<u32>(i % CORNER_TEXTURE_WIDTH, (i / CORNER_TEXTURE_WIDTH) * rows + row);
-}
-
 fn entry_id(entry: u32) -> u32 {
     return entry & 0xffffffu;
 }

@@ -73,9 +73,10 @@ const BATCH: u32 = 16u;
 @group(0) @binding(1) var<storage, read> triangles: array<Triangle>;
 @group(0) @binding(2) var<storage, read> setups: array<TriSetup>;
 @group(0) @binding(3) var<storage, read> tile_offsets: array<u32>;
-@group(0) @binding(4) var<storage, read> tile_lists: array<u32>;
-// The batch's corners as setup wrote them (common.wgsl `corner_texel`).
-@group(0) @binding(21) var corner_texels: texture_2d<u32>;
+// The batch's tile lists as binning wrote them (common.wgsl `list_texel`).
+@group(0) @binding(4) var list_texels: texture_2d<u32>;
+// The batch's triangles, a copy of `triangles` (common.wgsl `triangle_texel`).
+@group(0) @binding(21) var triangle_texels: texture_2d<u32>;
 @group(0) @binding(5) var<storage, read> materials: array<Material>;
 @group(0) @binding(6) var<storage, read> samples: array<Sample>;
 // Nearest hit per chunk sample, pixel-major, in two buffers so that each binding holds
@@ -180,31 +181,31 @@ struct Corners {
     uv2: vec2<f32>,
 }
 
-// Texel k of batch triangle `id` (common.wgsl `corner_texel`).
-fn corner_load(id: u32, k: u32) -> vec4<u32> {
-    return textureLoad(corner_texels, corner_texel(id, k, frame.corner_rows), 0);
+// Texel k of batch triangle `id` (common.wgsl `triangle_texel`).
+fn triangle_load(id: u32, k: u32) -> vec4<u32> {
+    return textureLoad(triangle_texels, triangle_texel(id, k), 0);
 }
 
 fn corner(texel: vec4<u32>) -> vec4<f32> {
-    return vec4<f32>(bitcast<vec3<f32>>(texel.xyz), 1.0);
+    return bitcast<vec4<f32>>(texel);
 }
 
-// The corners of batch triangle `id` (with its texels 0 and 1, which also hold the setup
-// flags and `Triangle.flags`).
-fn load_corners(id: u32, t0: vec4<u32>, t1: vec4<u32>) -> Corners {
+// The corners (and with CARRY_UV the texture coordinates) of batch triangle `id`.
+fn load_corners(id: u32) -> Corners {
     var v: Corners;
-    v.open0 = corner(t0);
-    v.open1 = corner(t1);
-    v.open2 = corner(corner_load(id, 2u));
+    v.open0 = corner(triangle_load(id, 0u));
+    v.open1 = corner(triangle_load(id, 1u));
+    v.open2 = corner(triangle_load(id, 2u));
     if MOTION {
-        v.close0 = corner(corner_load(id, 3u));
-        v.close1 = corner(corner_load(id, 4u));
-        v.close2 = corner(corner_load(id, 5u));
+        v.close0 = corner(triangle_load(id, 3u));
+        v.close1 = corner(triangle_load(id, 4u));
+        v.close2 = corner(triangle_load(id, 5u));
     }
     if CARRY_UV {
-        v.uv0 = triangles[id].uv[0];
-        v.uv1 = triangles[id].uv[1];
-        v.uv2 = triangles[id].uv[2];
+        let uv01 = bitcast<vec4<f32>>(triangle_load(id, 6u));
+        v.uv0 = uv01.xy;
+        v.uv1 = uv01.zw;
+        v.uv2 = bitcast<vec2<f32>>(triangle_load(id, 7u).xy);
     }
     return v;
 }
@@ -580,10 +581,9 @@ fn test_group(v: Corners, r: Rays4, passing: vec4<bool>, moving: bool, cov: Cove
 }
 
 // What every sample test of one tile-list entry reads: its triangle (batch-local index),
-// setup flags, Triangle.flags (with TRANSPARENCY), corners and (with SAMPLE_BOUNDS) bounds.
+// Triangle.flags (with TRANSPARENCY), corners and (with SAMPLE_BOUNDS) bounds.
 struct ListEntry {
     local: u32,
-    setup_flags: u32,
     flags: u32,
     corners: Corners,
     slab0: vec4<f32>,
@@ -597,11 +597,10 @@ struct ListEntry {
 fn load_entry(word: u32) -> ListEntry {
     var e: ListEntry;
     e.local = entry_id(word);
-    let t0 = corner_load(e.local, 0u);
-    let t1 = corner_load(e.local, 1u);
-    e.setup_flags = t0.w;
-    e.flags = t1.w;
-    e.corners = load_corners(e.local, t0, t1);
+    if TRANSPARENCY {
+        e.flags = triangle_load(e.local, 7u).w;
+    }
+    e.corners = load_corners(e.local);
     if SAMPLE_BOUNDS {
         e.slab0 = setups[e.local].slabs[0];
         e.slab1 = setups[e.local].slabs[1];
@@ -616,7 +615,6 @@ fn load_entry(word: u32) -> ListEntry {
 fn share_entry(e: ListEntry, k: u32) -> ListEntry {
     var out: ListEntry;
     out.local = share_u32(e.local, k);
-    out.setup_flags = share_u32(e.setup_flags, k);
     if TRANSPARENCY {
         out.flags = share_u32(e.flags, k);
     }
@@ -648,9 +646,9 @@ fn share_entry(e: ListEntry, k: u32) -> ListEntry {
 // lane of a subgroup walks the same list (one tile, and cell), so the entries are loaded
 // in blocks, one per lane, and each is shared with the others (lanes.wgsl): on llvmpipe a
 // load whose address is not a constant runs lane by lane, so a load every lane made of the
-// same entry cost eight where the block's costs one per lane. The corners come from the
-// batch's corner texture (`corner_load`): a texel fetch costs llvmpipe about a twelfth of a
-// storage load (`strata bench --device-costs`), and the shuffles themselves almost nothing.
+// same entry cost eight where the block's costs one per lane. The entries come from the
+// batch's textures (`triangle_load`, `list_texel`): a texel fetch costs llvmpipe about a
+// twelfth of a storage load (`strata bench --device-costs`), a shuffle almost nothing.
 //
 // An entry whose whole-shutter bounds reach none of `cells` — the tile's culling cells that
 // the subgroup's samples lie in (`subgroup_cells`), one on llvmpipe — is not tested at all:
@@ -678,7 +676,7 @@ fn test_list(begin: u32, end: u32, cells: u32, r0: Rays4, r1: Rays4, r2: Rays4, 
             var mine: ListEntry;
             var word = 0u;
             if keep {
-                word = tile_lists[block + lane_index];
+                word = textureLoad(list_texels, list_texel(block + lane_index), 0).x;
                 keep = (entry_cells(word) & cells) != 0u;
             }
             if keep {
@@ -740,7 +738,10 @@ fn test_entry(e: ListEntry, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
               b3: ptr<function, Best4>) -> vec2<u32> {
     var counts = vec2<u32>(0u);
     let id = work.id_base + e.local;
-    let moving = (e.setup_flags & FLAG_MOVING) != 0u;
+    // Setup's FLAG_MOVING, from the corners the lanes share.
+    let c = e.corners;
+    let moving = MOTION && (any(c.open0 != c.close0) || any(c.open1 != c.close1)
+        || any(c.open2 != c.close2));
     var cov: Cover;
     if TRANSPARENCY && (e.flags & TRIANGLE_COVERAGE) != 0u {
         cov = load_cover(e.local);

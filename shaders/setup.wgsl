@@ -1,18 +1,10 @@
 // setup: per triangle, conservative raster bounds over the whole shutter and lens, the tile
-// range they cover, and flags. Reads frame, one batch of triangles; writes setups and the
-// batch's corner texture.
+// range they cover, and flags. Reads frame, one batch of triangles; writes setups.
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(1) @binding(0) var<uniform> work: Pass;
 @group(0) @binding(1) var<storage, read> triangles: array<Triangle>;
 @group(0) @binding(2) var<storage, read_write> setups: array<TriSetup>;
-@group(0) @binding(3) var corner_texels: texture_storage_2d<rgba32uint, write>;
-
-// Corner k of triangle i into its texel (common.wgsl `corner_texel`), with `extra` in w.
-fn store_corner(i: u32, k: u32, p: vec3<f32>, extra: u32) {
-    let texel = corner_texel(i, k, frame.corner_rows);
-    textureStore(corner_texels, texel, vec4<u32>(bitcast<vec3<u32>>(p), extra));
-}
 
 @compute @workgroup_size(64)
 fn setup(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -95,12 +87,4 @@ fn setup(@builtin(global_invocation_id) gid: vec3<u32>) {
     out.bounds = bounds;
     out.flags = flags;
     setups[i] = out;
-    store_corner(i, 0u, vertices.open0, flags);
-    store_corner(i, 1u, vertices.open1, tri.flags);
-    store_corner(i, 2u, vertices.open2, 0u);
-    if frame.corner_rows > 3u {
-        store_corner(i, 3u, vertices.close0, 0u);
-        store_corner(i, 4u, vertices.close1, 0u);
-        store_corner(i, 5u, vertices.close2, 0u);
-    }
 }

@@ -25,10 +25,11 @@ pub struct Batch {
     pub range: Range<u32>,
     pub triangles: wgpu::Buffer,
     pub setups: wgpu::Buffer,
-    /// The batch's corners as setup wrote them, for the raster (common.wgsl `corner_texel`).
-    pub corner_texels: wgpu::TextureView,
+    /// A copy of `triangles` for the raster to fetch from (common.wgsl `triangle_texel`).
+    pub triangle_texels: wgpu::TextureView,
     pub tile_offsets: wgpu::Buffer,
-    pub tile_lists: wgpu::Buffer,
+    /// The lists' entries (common.wgsl `list_texel`).
+    pub list_texels: wgpu::TextureView,
     /// Most entries of one tile, all its cells' lists together (sets the raster slices).
     pub longest_list: u32,
     pub entries: u64,
@@ -81,24 +82,19 @@ pub fn prepare_batch(
         size_of::<TriSetup>() as u64,
         wgpu::BufferUsages::empty(),
     )?;
-    let corner_texels = device.corner_texture(count, plan.corner_rows)?;
     let p = pipelines;
     let table = device.pass_table(&[batch_params(&range)]);
     let work = device.pass_group(&p.setup, &table, 0);
-    let setup_bg = device.bind_resources(
+    let setup_bg = device.bind_group(
         &bindings::SETUP,
         &p.setup,
-        vec![
-            frame_buffer.as_entire_binding(),
-            triangles.as_entire_binding(),
-            setups.as_entire_binding(),
-            wgpu::BindingResource::TextureView(&corner_texels),
-        ],
+        &[frame_buffer, &triangles, &setups],
     );
+    let mut encoder = device.encoder("strata.setup");
+    let triangle_texels = device.triangle_texture(&mut encoder, &triangles, count)?;
     spent.timings.upload_ms += seconds_ms(start);
 
     let start = Instant::now();
-    let mut encoder = device.encoder("strata.setup");
     Device::record(
         &mut encoder,
         "strata.setup",
@@ -126,9 +122,9 @@ pub fn prepare_batch(
         range,
         triangles,
         setups,
-        corner_texels,
+        triangle_texels,
         tile_offsets: lists.offsets,
-        tile_lists: lists.entries,
+        list_texels: lists.entries,
         longest_list: lists.longest,
         entries: lists.total,
         cell_estimate: lists.estimate,
@@ -153,7 +149,7 @@ impl Batch {
 
     pub fn set_lists(&mut self, lists: TileLists) {
         self.tile_offsets = lists.offsets;
-        self.tile_lists = lists.entries;
+        self.list_texels = lists.entries;
         self.longest_list = lists.longest;
         self.entries = lists.total;
         self.cell_estimate = lists.estimate;
@@ -164,7 +160,7 @@ impl Batch {
 /// A batch's tile lists: offsets (then the total, the longest tile and the estimate), entries.
 pub struct TileLists {
     offsets: wgpu::Buffer,
-    entries: wgpu::Buffer,
+    entries: wgpu::TextureView,
     longest: u32,
     total: u64,
     /// Entries the frame's `estimate_cells` time cells would give (0 when not asked).
@@ -260,12 +256,17 @@ fn bin(
             u32::MAX
         )));
     }
-    let none = wgpu::BufferUsages::empty();
-    let tile_lists = device.zeroed("tile lists", entries.max(1), "entries", 4, none)?;
-    let scatter_bg = device.bind_group(
+    let list_texels = device.list_texture(entries)?;
+    let scatter_bg = device.bind_resources(
         &bindings::BIN_SCATTER,
         &p.bin_scatter,
-        &[frame_buffer, setups, &tile_counts, &tile_lists, triangles],
+        vec![
+            frame_buffer.as_entire_binding(),
+            setups.as_entire_binding(),
+            tile_counts.as_entire_binding(),
+            wgpu::BindingResource::TextureView(&list_texels),
+            triangles.as_entire_binding(),
+        ],
     );
     let mut encoder = device.encoder("strata.bin_scatter");
     // The scatter pass uses the counts buffer as per-list write cursors, starting at each
@@ -286,7 +287,7 @@ fn bin(
     timings.bin_ms += seconds_ms(start);
     Ok(TileLists {
         offsets: tile_offsets,
-        entries: tile_lists,
+        entries: list_texels,
         longest: longest_list,
         total: entries,
         estimate: estimate as u64,

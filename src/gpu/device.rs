@@ -8,7 +8,9 @@ use wgpu::util::DeviceExt;
 use crate::error::{Error, Result};
 
 use super::context::GpuContext;
-use super::layout::{Bindings, CORNER_TEXTURE_WIDTH, PassParams};
+use super::layout::{
+    Bindings, LIST_TEXTURE_WIDTH, PassParams, TRIANGLE_TEXELS, TRIANGLE_TEXTURE_WIDTH,
+};
 use super::plan::DeviceLimits;
 
 /// The opened device and the limits a frame plan is checked against.
@@ -119,34 +121,100 @@ impl Device {
             }))
     }
 
-    /// The corner texture of a batch of `triangles` (common.wgsl `corner_texel`): `rows`
-    /// texel rows per block of `CORNER_TEXTURE_WIDTH` triangles, which setup writes and the
-    /// raster fetches; checked against the device's texture size.
-    pub fn corner_texture(&self, triangles: u64, rows: u32) -> Result<wgpu::TextureView> {
-        let width = CORNER_TEXTURE_WIDTH as u64;
-        let height = triangles.div_ceil(width).max(1) * rows as u64;
+    /// The triangle texture of a batch (common.wgsl `triangle_texel`): the bytes of its
+    /// `count` triangles in `triangles`, copied by commands recorded in `encoder`, for the
+    /// raster to fetch; checked against the device's texture size.
+    pub fn triangle_texture(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        triangles: &wgpu::Buffer,
+        count: u64,
+    ) -> Result<wgpu::TextureView> {
+        let width = TRIANGLE_TEXTURE_WIDTH as u64;
+        let texels = count * TRIANGLE_TEXELS as u64;
+        let what = format!("a triangle texture for a batch of {count} triangles");
+        let size = [texels.clamp(1, width), texels.div_ceil(width).max(1)];
+        let format = wgpu::TextureFormat::Rgba32Uint;
+        let (texture, view) =
+            self.pass_texture(&what, size, format, wgpu::TextureUsages::COPY_DST)?;
+        // The whole rows, then the last row's texels: a copy's extent is a rectangle.
+        let row_bytes = width * 16;
+        let (rows, rest) = (texels / width, texels % width);
+        for (first_row, rows, row_texels) in [(0, rows, width), (rows, 1, rest)] {
+            if rows == 0 || row_texels == 0 {
+                continue;
+            }
+            encoder.copy_buffer_to_texture(
+                wgpu::TexelCopyBufferInfo {
+                    buffer: triangles,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: first_row * row_bytes,
+                        bytes_per_row: Some(row_bytes as u32),
+                        rows_per_image: None,
+                    },
+                },
+                wgpu::TexelCopyTextureInfo {
+                    texture: &texture,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d {
+                        x: 0,
+                        y: first_row as u32,
+                        z: 0,
+                    },
+                    aspect: wgpu::TextureAspect::All,
+                },
+                wgpu::Extent3d {
+                    width: row_texels as u32,
+                    height: rows as u32,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+        Ok(view)
+    }
+
+    /// The list texture of a batch's `entries` tile-list entries (common.wgsl
+    /// `list_texel`), which binning writes and the raster fetches; checked likewise.
+    pub fn list_texture(&self, entries: u64) -> Result<wgpu::TextureView> {
+        let width = LIST_TEXTURE_WIDTH as u64;
+        let what = format!("a list texture for {entries} tile-list entries");
+        let size = [entries.clamp(1, width), entries.div_ceil(width).max(1)];
+        let format = wgpu::TextureFormat::R32Uint;
+        let usage = wgpu::TextureUsages::STORAGE_BINDING;
+        Ok(self.pass_texture(&what, size, format, usage)?.1)
+    }
+
+    /// A texture that the raster fetches from, `[width, height]` texels, written by a copy
+    /// or a pass (`usage`).
+    fn pass_texture(
+        &self,
+        what: &str,
+        [width, height]: [u64; 2],
+        format: wgpu::TextureFormat,
+        usage: wgpu::TextureUsages,
+    ) -> Result<(wgpu::Texture, wgpu::TextureView)> {
         let side = self.limits.max_texture_side as u64;
-        if height > side {
+        if width.max(height) > side {
             return Err(Error::Limits(format!(
-                "a batch of {triangles} triangles needs a corner texture {height} texels high; \
-                 this device allows {side}"
+                "{what} would be {width}×{height} texels; this device allows {side} a side"
             )));
         }
         let texture = self.ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("strata.corner_texels"),
+            label: Some("strata.pass_texture"),
             size: wgpu::Extent3d {
-                width: triangles.clamp(1, width) as u32,
+                width: width as u32,
                 height: height as u32,
                 depth_or_array_layers: 1,
             },
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba32Uint,
-            usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING,
+            format,
+            usage: usage | wgpu::TextureUsages::TEXTURE_BINDING,
             view_formats: &[],
         });
-        Ok(texture.create_view(&Default::default()))
+        let view = texture.create_view(&Default::default());
+        Ok((texture, view))
     }
 
     /// A zeroed storage buffer of `count` items of `item_bytes`, checked against the limit.

@@ -13,15 +13,15 @@ use super::plan::FramePlan;
 pub const TILE_SIZE: u32 = 8;
 /// Workgroup width of the per-triangle passes (setup, bin_count, bin_scatter).
 pub const TRIANGLE_WORKGROUP: u32 = 64;
-/// Triangles per texel row block of a batch's corner texture; `CORNER_TEXTURE_WIDTH` in
-/// `shaders/common.wgsl` (`corner_texel`).
-pub const CORNER_TEXTURE_WIDTH: u32 = 4096;
+/// Texels per row of a batch's triangle texture and texels per triangle (its bytes, 16 a
+/// texel); `TRIANGLE_TEXTURE_WIDTH` and `TRIANGLE_TEXELS` in `shaders/common.wgsl`
+/// (`triangle_texel`).
+pub const TRIANGLE_TEXTURE_WIDTH: u32 = 4096;
+pub const TRIANGLE_TEXELS: u32 = 8;
+/// Tile-list entries per texel row of a batch's list texture; `LIST_TEXTURE_WIDTH` in
+/// `shaders/common.wgsl` (`list_texel`).
+pub const LIST_TEXTURE_WIDTH: u32 = 4096;
 
-/// Texel rows per block of `CORNER_TEXTURE_WIDTH` triangles: the three open corners, and
-/// the three close corners where the frame has motion (`Frame.corner_rows`).
-pub fn corner_rows(motion: bool) -> u32 {
-    if motion { 6 } else { 3 }
-}
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct FrameUniform {
@@ -47,8 +47,7 @@ pub struct FrameUniform {
     /// 1: binning marks the 4×2-pixel blocks each entry reaches and the pixel raster's
     /// workgroup rows are those blocks; 0: pixel rows (`FramePlan::cull_blocks`).
     pub cull_blocks: u32,
-    /// Texel rows per block of a batch's corner texture ([`corner_rows`]).
-    pub corner_rows: u32,
+    pub _pad: u32,
     pub background: [f32; 4],
 }
 
@@ -99,12 +98,7 @@ pub mod bindings {
 
     pub const SETUP: Bindings = Bindings {
         entry: "setup",
-        slots: &[
-            (0, "frame"),
-            (1, "triangles"),
-            (2, "setups"),
-            (3, "corner_texels"),
-        ],
+        slots: &[(0, "frame"), (1, "triangles"), (2, "setups")],
     };
     pub const BIN_COUNT: Bindings = Bindings {
         entry: "bin_count",
@@ -125,7 +119,7 @@ pub mod bindings {
             (0, "frame"),
             (1, "setups"),
             (2, "tile_counts"),
-            (4, "tile_lists"),
+            (4, "list_texels"),
             (5, "triangles"),
         ],
     };
@@ -136,8 +130,8 @@ pub mod bindings {
             (1, "triangles"),
             (2, "setups"),
             (3, "tile_offsets"),
-            (4, "tile_lists"),
-            (21, "corner_texels"),
+            (4, "list_texels"),
+            (21, "triangle_texels"),
             (5, "materials"),
             (6, "samples"),
             (7, "hit_depth_ids"),
@@ -186,8 +180,8 @@ pub mod bindings {
             (1, "triangles"),
             (2, "setups"),
             (3, "tile_offsets"),
-            (4, "tile_lists"),
-            (21, "corner_texels"),
+            (4, "list_texels"),
+            (21, "triangle_texels"),
             (5, "materials"),
             (6, "samples"),
             (7, "hit_depth_ids"),
@@ -283,7 +277,7 @@ pub fn frame_uniform(
         },
         row_stride: plan.row_stride(),
         cull_blocks: plan.cull_blocks as u32,
-        corner_rows: plan.corner_rows,
+        _pad: 0,
         background: [r, g, b, 0.0],
     }
 }
@@ -457,7 +451,15 @@ mod tests {
     #[test]
     fn tile_size_matches_wgsl() {
         assert!(shaders::COMMON.contains(&format!("const TILE_SIZE: u32 = {TILE_SIZE}u;")));
-        let width = format!("const CORNER_TEXTURE_WIDTH: u32 = {CORNER_TEXTURE_WIDTH}u;");
+        let width = format!("const TRIANGLE_TEXTURE_WIDTH: u32 = {TRIANGLE_TEXTURE_WIDTH}u;");
+        assert!(shaders::COMMON.contains(&width));
+        let texels = format!("const TRIANGLE_TEXELS: u32 = {TRIANGLE_TEXELS}u;");
+        assert!(shaders::COMMON.contains(&texels));
+        // The raster reads texture coordinates from texels 6 and 7 and the flags from 7's w.
+        assert_eq!(size_of::<Triangle>(), TRIANGLE_TEXELS as usize * 16);
+        assert_eq!(offset_of!(Triangle, uv), 6 * 16);
+        assert_eq!(offset_of!(Triangle, flags), 7 * 16 + 12);
+        let width = format!("const LIST_TEXTURE_WIDTH: u32 = {LIST_TEXTURE_WIDTH}u;");
         assert!(shaders::COMMON.contains(&width));
         for stage in [shaders::RASTER, shaders::RESOLVE] {
             assert!(stage.contains(&format!("@workgroup_size({TILE_SIZE}, {TILE_SIZE})")));

@@ -25,7 +25,9 @@ use std::ops::Range;
 
 use crate::error::{Error, Result};
 
-use super::layout::{CORNER_TEXTURE_WIDTH, TILE_SIZE, TRIANGLE_WORKGROUP, TriSetup, corner_rows};
+use super::layout::{
+    TILE_SIZE, TRIANGLE_TEXELS, TRIANGLE_TEXTURE_WIDTH, TRIANGLE_WORKGROUP, TriSetup,
+};
 use crate::scene::Triangle;
 
 /// llvmpipe's limit on the loop iterations of one invocation (all loops together).
@@ -202,8 +204,6 @@ pub struct FramePlan {
     /// tall as wide, blocks cull more (rows suit bounds that motion stretches), and only
     /// for chunks of more than [`MAX_PACKED_SPP`] samples, whose raster packs no pixels.
     pub cull_blocks: bool,
-    /// Texel rows per block of a batch's corner texture (`layout::corner_rows`).
-    pub corner_rows: u32,
     /// Tile-list entries one raster invocation tests.
     pub raster_slice: u32,
     /// Samples per pixel one shade dispatch handles.
@@ -286,12 +286,11 @@ impl FramePlan {
         }
 
         // Triangle batches: the triangle and setup buffers of a batch fit one binding, its
-        // corner texture the device's texture size (with close corners), and a batch fits
-        // one dispatch.
+        // triangle texture the device's texture size, and a batch fits one dispatch.
         let per_triangle = size_of::<Triangle>().max(size_of::<TriSetup>()) as u64;
-        let texture_blocks = (device.max_texture_side / corner_rows(true)) as u64;
+        let texture_texels = device.max_texture_side as u64 * TRIANGLE_TEXTURE_WIDTH as u64;
         let batch = (device.max_binding / per_triangle)
-            .min(texture_blocks * CORNER_TEXTURE_WIDTH as u64)
+            .min(texture_texels / TRIANGLE_TEXELS as u64)
             .min(most_groups * TRIANGLE_WORKGROUP as u64)
             .max(1);
         // An empty scene still has one (empty) batch, which draws the background.
@@ -324,7 +323,6 @@ impl FramePlan {
             batches,
             cells,
             cull_blocks: !motion && chunk_spp > MAX_PACKED_SPP,
-            corner_rows: corner_rows(motion),
             raster_slice: raster_slice.min(device.slice_cap.max(1) as u64) as u32,
             shade_samples: shade_samples.min(MAX_CHUNK_SPP as u64) as u32,
             loop_budget: budget,
@@ -542,20 +540,20 @@ mod tests {
             assert!(n * size_of::<Triangle>() as u64 <= device.max_binding);
             assert!(n * size_of::<TriSetup>() as u64 <= device.max_binding);
         }
-        // A device with small textures gets batches whose corner textures fit them.
+        // A device with small textures gets batches whose triangle textures fit them.
         let small = DeviceLimits {
             max_texture_side: 60,
             ..device
         };
         let plan = FramePlan::new([64, 48], 1 << 20, 4, true, false, &small).expect("plan");
         for b in &plan.batches {
-            let blocks = (b.end - b.start).div_ceil(CORNER_TEXTURE_WIDTH);
+            let texels = (b.end - b.start) * TRIANGLE_TEXELS;
             assert!(
-                blocks * corner_rows(true) <= small.max_texture_side,
+                texels.div_ceil(TRIANGLE_TEXTURE_WIDTH) <= small.max_texture_side,
                 "{b:?}"
             );
         }
-        assert!(plan.batches.len() >= 10);
+        assert!(plan.batches.len() >= 30);
     }
 
     #[test]

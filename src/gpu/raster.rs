@@ -382,7 +382,6 @@ impl ChunkWork {
                     "triangles" => &batch.triangles,
                     "setups" => &batch.setups,
                     "tile_offsets" => &batch.tile_offsets,
-                    "tile_lists" => &batch.tile_lists,
                     "materials" => &s.materials,
                     "samples" => &s.samples,
                     "hit_depth_ids" => &s.hit_depth_ids,
@@ -401,7 +400,10 @@ impl ChunkWork {
                     .slots
                     .iter()
                     .map(|&(_, name)| match name {
-                        "corner_texels" => wgpu::BindingResource::TextureView(&batch.corner_texels),
+                        "triangle_texels" => {
+                            wgpu::BindingResource::TextureView(&batch.triangle_texels)
+                        }
+                        "list_texels" => wgpu::BindingResource::TextureView(&batch.list_texels),
                         name => buffer(name).as_entire_binding(),
                     })
                     .collect();
