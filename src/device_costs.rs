@@ -209,42 +209,72 @@ pub fn run(adapter: Option<&str>, entries: u32, repeat: u32) -> Result<()> {
         mapped_at_creation: false,
     });
 
-    let mut timings = Vec::new();
-    for kernel in KERNELS.iter().filter(|k| subgroups || !k.subgroups) {
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(kernel.entry),
-            layout: None,
-            module: &module,
-            entry_point: Some(kernel.entry),
-            compilation_options: Default::default(),
-            cache: None,
-        });
-        // The derived layout holds only what the entry point uses.
-        let mut bindings = vec![
+    // One layout for every kernel, with all four bindings, whatever each kernel uses.
+    let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty,
+        count: None,
+    };
+    let buffer = |ty| wgpu::BindingType::Buffer {
+        ty,
+        has_dynamic_offset: false,
+        min_binding_size: None,
+    };
+    let storage = |read_only| buffer(wgpu::BufferBindingType::Storage { read_only });
+    let group_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("strata.device_costs"),
+        entries: &[
+            entry(0, buffer(wgpu::BufferBindingType::Uniform)),
+            entry(1, storage(true)),
+            entry(2, storage(false)),
+            entry(
+                3,
+                wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Uint,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+            ),
+        ],
+    });
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("strata.device_costs"),
+        bind_group_layouts: &[Some(&group_layout)],
+        immediate_size: 0,
+    });
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("strata.device_costs"),
+        layout: &group_layout,
+        entries: &[
             wgpu::BindGroupEntry {
                 binding: 0,
                 resource: uniform.as_entire_binding(),
             },
             wgpu::BindGroupEntry {
+                binding: 1,
+                resource: words.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
                 binding: 2,
                 resource: folds.as_entire_binding(),
             },
-        ];
-        bindings.push(if kernel.entry.starts_with("texel") {
             wgpu::BindGroupEntry {
                 binding: 3,
                 resource: wgpu::BindingResource::TextureView(&view),
-            }
-        } else {
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: words.as_entire_binding(),
-            }
-        });
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            },
+        ],
+    });
+
+    let mut timings = Vec::new();
+    for kernel in KERNELS.iter().filter(|k| subgroups || !k.subgroups) {
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(kernel.entry),
-            layout: &pipeline.get_bind_group_layout(0),
-            entries: &bindings,
+            layout: Some(&layout),
+            module: &module,
+            entry_point: Some(kernel.entry),
+            compilation_options: Default::default(),
+            cache: None,
         });
         let mut best_ms = f64::INFINITY;
         for run in 0..=repeat {

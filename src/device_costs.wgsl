@@ -51,20 +51,41 @@ fn entry_word(e: u32, w: u32) -> vec4<u32> {
     return words[e * TEXELS_PER_ENTRY + w];
 }
 
+struct EntryWords {
+    a: vec4<u32>,
+    b: vec4<u32>,
+    c: vec4<u32>,
+    d: vec4<u32>,
+}
+
+// The words of the first entry of workgroup wg's sequence, loaded once by the kernels that
+// fold the same words again and again.
+fn first_entry(wg: u32) -> EntryWords {
+    let e = entry_index(wg, 0u);
+    return EntryWords(entry_word(e, 0u), entry_word(e, 1u), entry_word(e, 2u), entry_word(e, 3u));
+}
+
+// The words of entry e from the texture.
+fn entry_texels(e: u32) -> EntryWords {
+    let texel = e * TEXELS_PER_ENTRY;
+    let x = texel & (TEXTURE_WIDTH - 1u);
+    let y = texel / TEXTURE_WIDTH;
+    return EntryWords(textureLoad(texels, vec2<u32>(x, y), 0),
+                      textureLoad(texels, vec2<u32>(x + 1u, y), 0),
+                      textureLoad(texels, vec2<u32>(x + 2u, y), 0),
+                      textureLoad(texels, vec2<u32>(x + 3u, y), 0));
+}
+
 // Baseline: the same fold of words this lane loaded once, so what remains is the loop and
 // the fold (the other kernels' times minus this one's are what getting the words costs).
 @compute @workgroup_size(8, 8, 1)
 fn baseline(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    let e0 = entry_index(wg.x, 0u);
-    let a = entry_word(e0, 0u);
-    let b = entry_word(e0, 1u);
-    let c = entry_word(e0, 2u);
-    let d = entry_word(e0, 3u);
+    let w = first_entry(wg.x);
     var acc = 0u;
     var j = 0u;
     loop {
         let k = vec4<u32>(j);
-        acc = fold(acc, a ^ k, b, c, d);
+        acc = fold(acc, w.a ^ k, w.b, w.c, w.d);
         j += 1u;
         if j >= params.entries {
             break;
@@ -80,7 +101,8 @@ fn lane_loads(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
     var j = 0u;
     loop {
         let e = entry_index(wg.x, j);
-        acc = fold(acc, entry_word(e, 0u), entry_word(e, 1u), entry_word(e, 2u), entry_word(e, 3u));
+        acc = fold(acc, entry_word(e, 0u), entry_word(e, 1u), entry_word(e, 2u),
+                   entry_word(e, 3u));
         j += 1u;
         if j >= params.entries {
             break;
@@ -129,13 +151,8 @@ fn texel_fetch(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_i
     var acc = 0u;
     var j = 0u;
     loop {
-        let texel = entry_index(wg.x, j) * TEXELS_PER_ENTRY;
-        let x = texel & (TEXTURE_WIDTH - 1u);
-        let y = texel / TEXTURE_WIDTH;
-        acc = fold(acc, textureLoad(texels, vec2<u32>(x, y), 0),
-                   textureLoad(texels, vec2<u32>(x + 1u, y), 0),
-                   textureLoad(texels, vec2<u32>(x + 2u, y), 0),
-                   textureLoad(texels, vec2<u32>(x + 3u, y), 0));
+        let w = entry_texels(entry_index(wg.x, j));
+        acc = fold(acc, w.a, w.b, w.c, w.d);
         j += 1u;
         if j >= params.entries {
             break;
@@ -147,98 +164,86 @@ fn texel_fetch(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_i
 // -- subgroups --
 // Kernels below need subgroup operations; the host drops them where the device has none.
 
-// The raster's way: each lane of a subgroup loads one entry of a block, then every entry of
-// the block is shared by shuffles in the order a ballot gives (raster.wgsl `test_list`).
-@compute @workgroup_size(8, 8, 1)
-fn shuffles(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+// Folds every entry of a block, lane k's words `w` for each lane k whose `have` is set, in
+// lane order: the words shared by shuffles (raster.wgsl `test_list`).
+fn fold_shared(acc_in: u32, w: EntryWords, have: bool) -> u32 {
+    var acc = acc_in;
+    var todo = subgroupBallot(have).x;
+    loop {
+        let k = firstTrailingBit(todo);
+        acc = fold(acc, subgroupShuffle(w.a, k), subgroupShuffle(w.b, k),
+                   subgroupShuffle(w.c, k), subgroupShuffle(w.d, k));
+        todo &= todo - 1u;
+        if todo == 0u {
+            break;
+        }
+    }
+    return acc;
+}
+
+// Each lane of a subgroup loads one entry of a block from storage (`from_texture`: fetches
+// it from the texture), then the block's entries are shared (`fold_shared`).
+fn shared_kernel(wg: u32, lid: u32, from_texture: bool) {
     let lane = subgroupExclusiveAdd(1u);
     let lanes = min(subgroupAdd(1u), 32u);
     var acc = 0u;
     var block = 0u;
     loop {
-        let mine = entry_index(wg.x, block + lane);
+        let mine = entry_index(wg, block + lane);
         let have = block + lane < params.entries && lane < lanes;
-        var a = vec4<u32>(0u);
-        var b = vec4<u32>(0u);
-        var c = vec4<u32>(0u);
-        var d = vec4<u32>(0u);
-        if have {
-            a = entry_word(mine, 0u);
-            b = entry_word(mine, 1u);
-            c = entry_word(mine, 2u);
-            d = entry_word(mine, 3u);
+        var w: EntryWords;
+        if from_texture {
+            w = entry_texels(mine);
+        } else if have {
+            w = EntryWords(entry_word(mine, 0u), entry_word(mine, 1u), entry_word(mine, 2u),
+                           entry_word(mine, 3u));
         }
-        var todo = subgroupBallot(have).x;
-        loop {
-            let k = firstTrailingBit(todo);
-            acc = fold(acc, subgroupShuffle(a, k), subgroupShuffle(b, k), subgroupShuffle(c, k),
-                       subgroupShuffle(d, k));
-            todo &= todo - 1u;
-            if todo == 0u {
-                break;
-            }
-        }
+        acc = fold_shared(acc, w, have);
         block += lanes;
         if block >= params.entries {
             break;
         }
     }
-    folds[wg.x * WORKGROUP + lid] = acc;
+    folds[wg * WORKGROUP + lid] = acc;
 }
 
-// As `shuffles`, but each lane fetches its entry of the block from the texture.
+// The raster's way before the sixth session: one storage load per lane, then shuffles.
+@compute @workgroup_size(8, 8, 1)
+fn shuffles(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    shared_kernel(wg.x, lid, false);
+}
+
+// The raster's way now: one texel fetch per lane, then shuffles.
 @compute @workgroup_size(8, 8, 1)
 fn texel_shuffles(@builtin(workgroup_id) wg: vec3<u32>,
                   @builtin(local_invocation_index) lid: u32) {
-    let lane = subgroupExclusiveAdd(1u);
-    let lanes = min(subgroupAdd(1u), 32u);
-    var acc = 0u;
-    var block = 0u;
-    loop {
-        let texel = entry_index(wg.x, block + lane) * TEXELS_PER_ENTRY;
-        let x = texel & (TEXTURE_WIDTH - 1u);
-        let y = texel / TEXTURE_WIDTH;
-        let have = block + lane < params.entries && lane < lanes;
-        let a = textureLoad(texels, vec2<u32>(x, y), 0);
-        let b = textureLoad(texels, vec2<u32>(x + 1u, y), 0);
-        let c = textureLoad(texels, vec2<u32>(x + 2u, y), 0);
-        let d = textureLoad(texels, vec2<u32>(x + 3u, y), 0);
-        var todo = subgroupBallot(have).x;
-        loop {
-            let k = firstTrailingBit(todo);
-            acc = fold(acc, subgroupShuffle(a, k), subgroupShuffle(b, k), subgroupShuffle(c, k),
-                       subgroupShuffle(d, k));
-            todo &= todo - 1u;
-            if todo == 0u {
-                break;
-            }
-        }
-        block += lanes;
-        if block >= params.entries {
-            break;
-        }
-    }
-    folds[wg.x * WORKGROUP + lid] = acc;
+    shared_kernel(wg.x, lid, true);
 }
 
-// Sixteen folds of an entry's words under an `if` whose condition is the same in every lane
-// of the subgroup, taken while j < `limit`: with a limit of 0 a GPU skips them; the time says
-// whether this device does.
-fn branch_kernel(wg: u32, lid: u32, limit: u32) {
-    let e0 = entry_index(wg, 0u);
-    let a = entry_word(e0, 0u);
-    let b = entry_word(e0, 1u);
-    let c = entry_word(e0, 2u);
-    let d = entry_word(e0, 3u);
+// Sixteen folds of an entry's words that every lane of the subgroup either runs or skips
+// (while j < `limit`): with a limit of 0 a GPU skips them; the time says whether this
+// device does. `as_loop`: the folds are a loop of 16 passes or none, its test at the top
+// (a loop ends when its last lane leaves, so this is how a CPU device skips work, after one
+// more masked pass over the body); otherwise they sit under an `if` on the same condition.
+fn skip_kernel(wg: u32, lid: u32, limit: u32, as_loop: bool) {
+    let w = first_entry(wg);
     var acc = 0u;
     var j = 0u;
     loop {
         let k = vec4<u32>(j);
-        acc = fold(acc, a ^ k, b, c, d);
-        if subgroupAny(j < limit) {
+        acc = fold(acc, w.a ^ k, w.b, w.c, w.d);
+        let enter = subgroupAny(j < limit);
+        if as_loop {
+            let trips = select(0u, 16u, enter);
+            var inner = acc;
+            for (var i = 0u; i < trips; i++) {
+                inner = fold(inner, w.a, w.b ^ vec4<u32>(i), w.c, w.d);
+            }
+            acc ^= inner;
+        } else if enter {
             var inner = acc;
             for (var i = 0u; i < 16u; i++) {
-                inner = fold(inner, a, b ^ vec4<u32>(i), c, d);
+                inner = fold(inner, w.a, w.b ^ vec4<u32>(i), w.c, w.d);
             }
             acc ^= inner;
         }
@@ -252,49 +257,21 @@ fn branch_kernel(wg: u32, lid: u32, limit: u32) {
 
 @compute @workgroup_size(8, 8, 1)
 fn branch_taken(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    branch_kernel(wg.x, lid, params.entries);
+    skip_kernel(wg.x, lid, params.entries, false);
 }
 
 @compute @workgroup_size(8, 8, 1)
 fn branch_skipped(@builtin(workgroup_id) wg: vec3<u32>,
                   @builtin(local_invocation_index) lid: u32) {
-    branch_kernel(wg.x, lid, params.never);
-}
-
-// The same sixteen folds as a loop of `trips` passes, its test at the top: 16 while j <
-// `limit`, else none. A loop ends when its last lane leaves, so this is how a CPU device
-// skips work — after one more masked pass over the body, the time says.
-fn loop_kernel(wg: u32, lid: u32, limit: u32) {
-    let e0 = entry_index(wg, 0u);
-    let a = entry_word(e0, 0u);
-    let b = entry_word(e0, 1u);
-    let c = entry_word(e0, 2u);
-    let d = entry_word(e0, 3u);
-    var acc = 0u;
-    var j = 0u;
-    loop {
-        let k = vec4<u32>(j);
-        acc = fold(acc, a ^ k, b, c, d);
-        let trips = select(0u, 16u, subgroupAny(j < limit));
-        var inner = acc;
-        for (var i = 0u; i < trips; i++) {
-            inner = fold(inner, a, b ^ vec4<u32>(i), c, d);
-        }
-        acc ^= inner;
-        j += 1u;
-        if j >= params.entries {
-            break;
-        }
-    }
-    folds[wg * WORKGROUP + lid] = acc;
+    skip_kernel(wg.x, lid, params.never, false);
 }
 
 @compute @workgroup_size(8, 8, 1)
 fn loop_taken(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    loop_kernel(wg.x, lid, params.entries);
+    skip_kernel(wg.x, lid, params.entries, true);
 }
 
 @compute @workgroup_size(8, 8, 1)
 fn loop_skipped(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    loop_kernel(wg.x, lid, params.never);
+    skip_kernel(wg.x, lid, params.never, true);
 }
