@@ -13,7 +13,8 @@
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(1) @binding(0) var<uniform> work: Pass;
 @group(0) @binding(1) var<storage, read> setups: array<TriSetup>;
-@group(0) @binding(5) var<storage, read> triangles: array<Triangle>;
+// The batch's triangles (common.wgsl `triangle_texel`).
+@group(0) @binding(5) var triangle_texels: texture_2d<u32>;
 // Counts in bin_count; in bin_scatter the same binding holds each tile's write cursor.
 @group(0) @binding(2) var<storage, read_write> tile_counts: array<atomic<u32>>;
 // tiles_x · tiles_y · K + 5 words: the offsets, the total, the most entries of one tile's K

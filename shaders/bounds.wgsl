@@ -14,11 +14,17 @@ struct TriCorners {
     close2: vec3<f32>,
 }
 
-// The corners of triangle `i` of the batch (`triangles` is each stage's binding).
+// Corner texel k of triangle `i` of the batch (common.wgsl `triangle_texel`;
+// `triangle_texels` is each stage's binding): texel fetches cost llvmpipe a twelfth of
+// storage loads.
+fn corner_at(i: u32, k: u32) -> vec3<f32> {
+    return bitcast<vec3<f32>>(textureLoad(triangle_texels, triangle_texel(i, k), 0).xyz);
+}
+
+// The corners of triangle `i` of the batch.
 fn tri_corners(i: u32) -> TriCorners {
-    return TriCorners(triangles[i].open[0].xyz, triangles[i].open[1].xyz,
-                      triangles[i].open[2].xyz, triangles[i].close[0].xyz,
-                      triangles[i].close[1].xyz, triangles[i].close[2].xyz);
+    return TriCorners(corner_at(i, 0u), corner_at(i, 1u), corner_at(i, 2u), corner_at(i, 3u),
+                      corner_at(i, 4u), corner_at(i, 5u));
 }
 
 // Pinhole raster position of a camera-space point in front of the camera.

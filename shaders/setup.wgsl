@@ -3,7 +3,8 @@
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(1) @binding(0) var<uniform> work: Pass;
-@group(0) @binding(1) var<storage, read> triangles: array<Triangle>;
+// The batch's triangles (common.wgsl `triangle_texel`).
+@group(0) @binding(1) var triangle_texels: texture_2d<u32>;
 @group(0) @binding(2) var<storage, read_write> setups: array<TriSetup>;
 
 @compute @workgroup_size(64)
@@ -12,15 +13,14 @@ fn setup(@builtin(global_invocation_id) gid: vec3<u32>) {
     if i >= work.id_count {
         return;
     }
-    let tri = triangles[i];
     let vertices = tri_corners(i);
     var corners = array<vec3<f32>, 6>(vertices.open0, vertices.open1, vertices.open2,
                                       vertices.close0, vertices.close1, vertices.close2);
 
     var out: TriSetup;
     var flags = 0u;
-    if any(tri.open[0] != tri.close[0]) || any(tri.open[1] != tri.close[1])
-        || any(tri.open[2] != tri.close[2]) {
+    if any(vertices.open0 != vertices.close0) || any(vertices.open1 != vertices.close1)
+        || any(vertices.open2 != vertices.close2) {
         flags |= FLAG_MOVING;
     }
     var z_min = corners[0].z;

@@ -85,13 +85,17 @@ pub fn prepare_batch(
     let p = pipelines;
     let table = device.pass_table(&[batch_params(&range)]);
     let work = device.pass_group(&p.setup, &table, 0);
-    let setup_bg = device.bind_group(
-        &bindings::SETUP,
-        &p.setup,
-        &[frame_buffer, &triangles, &setups],
-    );
     let mut encoder = device.encoder("strata.setup");
     let triangle_texels = device.triangle_texture(&mut encoder, &triangles, count)?;
+    let setup_bg = device.bind_resources(
+        &bindings::SETUP,
+        &p.setup,
+        vec![
+            frame_buffer.as_entire_binding(),
+            wgpu::BindingResource::TextureView(&triangle_texels),
+            setups.as_entire_binding(),
+        ],
+    );
     spent.timings.upload_ms += seconds_ms(start);
 
     let start = Instant::now();
@@ -114,7 +118,7 @@ pub fn prepare_batch(
         pipelines,
         frame_buffer,
         plan,
-        (&range, &triangles, &setups),
+        (&range, &triangle_texels, &setups),
         SampleCells::ONE,
         spent,
     )?;
@@ -143,7 +147,7 @@ impl Batch {
         cells: SampleCells,
         spent: &mut Spent,
     ) -> Result<TileLists> {
-        let batch = (&self.range, &self.triangles, &self.setups);
+        let batch = (&self.range, &self.triangle_texels, &self.setups);
         bin(device, pipelines, frame_buffer, plan, batch, cells, spent)
     }
 
@@ -173,14 +177,14 @@ fn triangle_groups(count: u64) -> u32 {
     (count as u32).div_ceil(layout::TRIANGLE_WORKGROUP).max(1)
 }
 
-/// Bins a set-up batch (range, triangles, setups) into exact lists, one per tile and cell
-/// (the frame uniform must name `cells`).
+/// Bins a set-up batch (range, triangle texture, setups) into exact lists, one per tile and
+/// cell (the frame uniform must name `cells`).
 fn bin(
     device: &Device,
     pipelines: &Pipelines,
     frame_buffer: &wgpu::Buffer,
     plan: &FramePlan,
-    (range, triangles, setups): (&Range<u32>, &wgpu::Buffer, &wgpu::Buffer),
+    (range, triangles, setups): (&Range<u32>, &wgpu::TextureView, &wgpu::Buffer),
     cells: SampleCells,
     spent: &mut Spent,
 ) -> Result<TileLists> {
@@ -202,10 +206,15 @@ fn bin(
     let work = [&p.bin_count, &p.bin_scatter].map(|pl| device.pass_group(pl, &table, 0));
     let triangle_groups = triangle_groups(count);
     let row_groups = plan.bin_row_groups(cells);
-    let count_bg = device.bind_group(
+    let count_bg = device.bind_resources(
         &bindings::BIN_COUNT,
         &p.bin_count,
-        &[frame_buffer, setups, &tile_counts, triangles],
+        vec![
+            frame_buffer.as_entire_binding(),
+            setups.as_entire_binding(),
+            tile_counts.as_entire_binding(),
+            wgpu::BindingResource::TextureView(triangles),
+        ],
     );
     let scan_bg = device.bind_group(
         &bindings::BIN_SCAN,
@@ -265,7 +274,7 @@ fn bin(
             setups.as_entire_binding(),
             tile_counts.as_entire_binding(),
             wgpu::BindingResource::TextureView(&list_texels),
-            triangles.as_entire_binding(),
+            wgpu::BindingResource::TextureView(triangles),
         ],
     );
     let mut encoder = device.encoder("strata.bin_scatter");

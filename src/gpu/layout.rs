@@ -98,7 +98,7 @@ pub mod bindings {
 
     pub const SETUP: Bindings = Bindings {
         entry: "setup",
-        slots: &[(0, "frame"), (1, "triangles"), (2, "setups")],
+        slots: &[(0, "frame"), (1, "triangle_texels"), (2, "setups")],
     };
     pub const BIN_COUNT: Bindings = Bindings {
         entry: "bin_count",
@@ -106,7 +106,7 @@ pub mod bindings {
             (0, "frame"),
             (1, "setups"),
             (2, "tile_counts"),
-            (5, "triangles"),
+            (5, "triangle_texels"),
         ],
     };
     pub const BIN_SCAN: Bindings = Bindings {
@@ -120,7 +120,7 @@ pub mod bindings {
             (1, "setups"),
             (2, "tile_counts"),
             (4, "list_texels"),
-            (5, "triangles"),
+            (5, "triangle_texels"),
         ],
     };
     pub const RASTER: Bindings = Bindings {
