@@ -142,10 +142,9 @@ struct Sample {
 // Time slabs of the shutter with their own pinhole bounds (TriSetup.slabs).
 const TIME_SLABS: u32 = 4u;
 
-// A batch's triangles live in a 2-D texture as well as in `triangles` (a copy of the same
-// bytes): the raster's lanes fetch the entries they share from it, as llvmpipe's texel
-// fetches cost about a twelfth of its storage loads, which run lane by lane (`strata bench
-// --device-costs`). Texel k of triangle i is its bytes 16k … 16k + 15 (TRIANGLE_TEXELS of
+// A batch's triangles live in a 2-D texture (the host's bytes, copied in from an upload
+// buffer): every pass fetches them from it, as llvmpipe's texel fetches cost about a
+// twelfth of its storage loads, which run lane by lane (`strata bench --device-costs`). Texel k of triangle i is its bytes 16k … 16k + 15 (TRIANGLE_TEXELS of
 // them: open corners 0–2, close corners 3–5, texture coordinates 6 and 7, then material and
 // flags in 7's z and w), at (t mod TRIANGLE_TEXTURE_WIDTH, t / TRIANGLE_TEXTURE_WIDTH) with
 // t = i · TRIANGLE_TEXELS + k.

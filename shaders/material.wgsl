@@ -36,7 +36,7 @@ fn material_at(local: u32) -> Material {
     if ONE_MATERIAL {
         return material0;
     }
-    return materials[triangles[local].material];
+    return materials[triangle_load(local, 7u).z];
 }
 
 // Mip levels of every texture, and their linear RGBA texels row by row.
@@ -104,6 +104,19 @@ fn sample_texture(tex: TextureRef, st: vec2<f32>, lod: f32) -> vec4<f32> {
     return mix(a, b, l - f32(l0));
 }
 
+// A triangle's texture coordinates per vertex.
+struct TriangleUvs {
+    uv0: vec2<f32>,
+    uv1: vec2<f32>,
+    uv2: vec2<f32>,
+}
+
+// Those of batch triangle `local`, from its texels 6 and 7 (common.wgsl `triangle_texel`).
+fn triangle_uvs(local: u32) -> TriangleUvs {
+    let uv01 = bitcast<vec4<f32>>(triangle_load(local, 6u));
+    return TriangleUvs(uv01.xy, uv01.zw, bitcast<vec2<f32>>(triangle_load(local, 7u).xy));
+}
+
 // A triangle's vertices at time t (camera space).
 struct Vertices {
     p0: vec3<f32>,
@@ -112,15 +125,15 @@ struct Vertices {
 }
 
 fn vertices_at(local: u32, t: f32) -> Vertices {
-    let a0 = triangles[local].open[0].xyz;
-    let a1 = triangles[local].open[1].xyz;
-    let a2 = triangles[local].open[2].xyz;
+    let a0 = corner(triangle_load(local, 0u)).xyz;
+    let a1 = corner(triangle_load(local, 1u)).xyz;
+    let a2 = corner(triangle_load(local, 2u)).xyz;
     if !MOTION {
         return Vertices(a0, a1, a2);
     }
-    let b0 = triangles[local].close[0].xyz;
-    let b1 = triangles[local].close[1].xyz;
-    let b2 = triangles[local].close[2].xyz;
+    let b0 = corner(triangle_load(local, 3u)).xyz;
+    let b1 = corner(triangle_load(local, 4u)).xyz;
+    let b2 = corner(triangle_load(local, 5u)).xyz;
     return Vertices(a0 + t * (b0 - a0), a1 + t * (b1 - a1), a2 + t * (b2 - a2));
 }
 
@@ -141,9 +154,10 @@ fn texture_lod(local: u32, tex: TextureRef, bary: vec3<f32>, ray: LensRay) -> f3
     let scale = frame.film_per_pixel / dot(ray.dir, c);
     let dbx = (vec3<f32>(c0.x, c1.x, c2.x) - bary * c.x) * scale;
     let dby = (vec3<f32>(c0.y, c1.y, c2.y) - bary * c.y) * scale;
-    let uv0 = triangles[local].uv[0];
-    let uv1 = triangles[local].uv[1];
-    let uv2 = triangles[local].uv[2];
+    let uvs = triangle_uvs(local);
+    let uv0 = uvs.uv0;
+    let uv1 = uvs.uv1;
+    let uv2 = uvs.uv2;
     let size = vec2<f32>(f32(texture_levels[tex.first_level].width),
                          f32(texture_levels[tex.first_level].height)) * tex.scale;
     let dx = (dbx.x * uv0 + dbx.y * uv1 + dbx.z * uv2) * size;
@@ -154,9 +168,8 @@ fn texture_lod(local: u32, tex: TextureRef, bary: vec3<f32>, ray: LensRay) -> f3
 // Colour (rgb) and coverage (w) of triangle `local` at barycentrics (1 − b.x − b.y, b.x,
 // b.y) seen by `ray` (the ray matters only for a texture's level of detail).
 fn surface(local: u32, b: vec2<f32>, ray: LensRay) -> vec4<f32> {
-    // Field by field: on a CPU Vulkan every load is a per-lane gather.
-    let uv = surface_uv(b, triangles[local].uv[0], triangles[local].uv[1],
-                        triangles[local].uv[2]);
+    let uvs = triangle_uvs(local);
+    let uv = surface_uv(b, uvs.uv0, uvs.uv1, uvs.uv2);
     return surface_at(local, b, uv, ray);
 }
 
@@ -319,9 +332,10 @@ fn load_cover(local: u32) -> Cover {
     c.opacity = m.a.w;
     if TEXTURES {
         c.tex = m.texture;
-        c.uv0 = triangles[local].uv[0];
-        c.uv1 = triangles[local].uv[1];
-        c.uv2 = triangles[local].uv[2];
+        let uvs = triangle_uvs(local);
+        c.uv0 = uvs.uv0;
+        c.uv1 = uvs.uv1;
+        c.uv2 = uvs.uv2;
         c.level0 = texture_levels[c.tex.first_level];
     }
     return c;

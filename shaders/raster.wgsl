@@ -70,12 +70,11 @@ override CELL_LANES: u32 = 64u;
 const BATCH: u32 = 16u;
 
 @group(0) @binding(0) var<uniform> frame: Frame;
-@group(0) @binding(1) var<storage, read> triangles: array<Triangle>;
 @group(0) @binding(2) var<storage, read> setups: array<TriSetup>;
 @group(0) @binding(3) var<storage, read> tile_offsets: array<u32>;
 // The batch's tile lists as binning wrote them (common.wgsl `list_texel`).
 @group(0) @binding(4) var list_texels: texture_2d<u32>;
-// The batch's triangles, a copy of `triangles` (common.wgsl `triangle_texel`).
+// The batch's triangles (common.wgsl `triangle_texel`).
 @group(0) @binding(21) var triangle_texels: texture_2d<u32>;
 @group(0) @binding(5) var<storage, read> materials: array<Material>;
 @group(0) @binding(6) var<storage, read> samples: array<Sample>;
@@ -202,10 +201,10 @@ fn load_corners(id: u32) -> Corners {
         v.close2 = corner(triangle_load(id, 5u));
     }
     if CARRY_UV {
-        let uv01 = bitcast<vec4<f32>>(triangle_load(id, 6u));
-        v.uv0 = uv01.xy;
-        v.uv1 = uv01.zw;
-        v.uv2 = bitcast<vec2<f32>>(triangle_load(id, 7u).xy);
+        let uvs = triangle_uvs(id);
+        v.uv0 = uvs.uv0;
+        v.uv1 = uvs.uv1;
+        v.uv2 = uvs.uv2;
     }
     return v;
 }

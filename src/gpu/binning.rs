@@ -23,9 +23,10 @@ use super::{Spent, seconds_ms};
 /// One triangle batch on the device, set up and binned once per render.
 pub struct Batch {
     pub range: Range<u32>,
-    pub triangles: wgpu::Buffer,
     pub setups: wgpu::Buffer,
-    /// A copy of `triangles` for the raster to fetch from (common.wgsl `triangle_texel`).
+    /// The batch's triangles, which every pass fetches from (common.wgsl `triangle_texel`;
+    /// uploaded to a buffer and copied in, as llvmpipe's texel fetches cost about a twelfth
+    /// of its storage loads).
     pub triangle_texels: wgpu::TextureView,
     pub tile_offsets: wgpu::Buffer,
     /// The lists' entries (common.wgsl `list_texel`).
@@ -124,7 +125,6 @@ pub fn prepare_batch(
     )?;
     Ok(Batch {
         range,
-        triangles,
         setups,
         triangle_texels,
         tile_offsets: lists.offsets,

@@ -127,7 +127,6 @@ pub mod bindings {
         entry: "raster",
         slots: &[
             (0, "frame"),
-            (1, "triangles"),
             (2, "setups"),
             (3, "tile_offsets"),
             (4, "list_texels"),
@@ -177,7 +176,6 @@ pub mod bindings {
         entry: "raster_cells",
         slots: &[
             (0, "frame"),
-            (1, "triangles"),
             (2, "setups"),
             (3, "tile_offsets"),
             (4, "list_texels"),
@@ -196,7 +194,7 @@ pub mod bindings {
         entry: "shade_samples",
         slots: &[
             (0, "frame"),
-            (1, "triangles"),
+            (21, "triangle_texels"),
             (5, "materials"),
             (6, "samples"),
             (7, "hit_depth_ids"),

@@ -336,22 +336,22 @@ impl ChunkWork {
             shade_resources: batches
                 .iter()
                 .map(|batch| {
-                    device.bind_group(
-                        &bindings::SHADE,
-                        shade_pipeline,
-                        &[
-                            &s.frame,
-                            &batch.triangles,
-                            &s.materials,
-                            &s.samples,
-                            &s.hit_depth_ids,
-                            &s.pixel_sums,
-                            &s.sample_ids,
-                            &s.hit_barycentrics,
-                            &s.texture_levels,
-                            &s.texels,
-                        ],
-                    )
+                    let buffers = [
+                        &s.materials,
+                        &s.samples,
+                        &s.hit_depth_ids,
+                        &s.pixel_sums,
+                        &s.sample_ids,
+                        &s.hit_barycentrics,
+                        &s.texture_levels,
+                        &s.texels,
+                    ];
+                    let mut resources = vec![
+                        s.frame.as_entire_binding(),
+                        wgpu::BindingResource::TextureView(&batch.triangle_texels),
+                    ];
+                    resources.extend(buffers.iter().map(|b| b.as_entire_binding()));
+                    device.bind_resources(&bindings::SHADE, shade_pipeline, resources)
                 })
                 .collect(),
             order,
@@ -379,7 +379,6 @@ impl ChunkWork {
             .map(|batch| {
                 let buffer = |name: &str| match name {
                     "frame" => &s.frame,
-                    "triangles" => &batch.triangles,
                     "setups" => &batch.setups,
                     "tile_offsets" => &batch.tile_offsets,
                     "materials" => &s.materials,
