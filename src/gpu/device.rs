@@ -122,8 +122,8 @@ impl Device {
     }
 
     /// The triangle texture of a batch (common.wgsl `triangle_texel`): the bytes of its
-    /// `count` triangles in `triangles`, copied by commands recorded in `encoder`, for the
-    /// raster to fetch; checked against the device's texture size.
+    /// `count` triangles in `triangles`, copied by commands recorded in `encoder`, for
+    /// setup, binning and the raster to fetch; checked against the device's texture size.
     pub fn triangle_texture(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -184,8 +184,8 @@ impl Device {
         Ok(self.pass_texture(&what, size, format, usage)?.1)
     }
 
-    /// A texture that the raster fetches from, `[width, height]` texels, written by a copy
-    /// or a pass (`usage`).
+    /// A texture that passes fetch from, `[width, height]` texels, written by a copy or a
+    /// pass (`usage`).
     fn pass_texture(
         &self,
         what: &str,
