@@ -144,9 +144,10 @@ const TIME_SLABS: u32 = 4u;
 
 // A batch's triangles live in a 2-D texture (the host's bytes, copied in from an upload
 // buffer): every pass fetches them from it, as llvmpipe's texel fetches cost about a
-// twelfth of its storage loads, which run lane by lane (`strata bench --device-costs`). Texel k of triangle i is its bytes 16k … 16k + 15 (TRIANGLE_TEXELS of
-// them: open corners 0–2, close corners 3–5, texture coordinates 6 and 7, then material and
-// flags in 7's z and w), at (t mod TRIANGLE_TEXTURE_WIDTH, t / TRIANGLE_TEXTURE_WIDTH) with
+// twelfth of its storage loads, which run lane by lane (`strata bench --device-costs`).
+// Texel k of triangle i is its bytes 16k … 16k + 15 (TRIANGLE_TEXELS of them: open corners
+// 0–2, close corners 3–5, texture coordinates 6 and 7, then material and flags in 7's z and
+// w), at (t mod TRIANGLE_TEXTURE_WIDTH, t / TRIANGLE_TEXTURE_WIDTH) with
 // t = i · TRIANGLE_TEXELS + k.
 const TRIANGLE_TEXELS: u32 = 8u;
 const TRIANGLE_TEXTURE_WIDTH: u32 = 4096u;

@@ -58,11 +58,15 @@ struct EntryWords {
     d: vec4<u32>,
 }
 
+// The words of entry e from storage.
+fn entry_words(e: u32) -> EntryWords {
+    return EntryWords(entry_word(e, 0u), entry_word(e, 1u), entry_word(e, 2u), entry_word(e, 3u));
+}
+
 // The words of the first entry of workgroup wg's sequence, loaded once by the kernels that
 // fold the same words again and again.
 fn first_entry(wg: u32) -> EntryWords {
-    let e = entry_index(wg, 0u);
-    return EntryWords(entry_word(e, 0u), entry_word(e, 1u), entry_word(e, 2u), entry_word(e, 3u));
+    return entry_words(entry_index(wg, 0u));
 }
 
 // The words of entry e from the texture.
@@ -100,9 +104,8 @@ fn lane_loads(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
     var acc = 0u;
     var j = 0u;
     loop {
-        let e = entry_index(wg.x, j);
-        acc = fold(acc, entry_word(e, 0u), entry_word(e, 1u), entry_word(e, 2u),
-                   entry_word(e, 3u));
+        let w = entry_words(entry_index(wg.x, j));
+        acc = fold(acc, w.a, w.b, w.c, w.d);
         j += 1u;
         if j >= params.entries {
             break;
@@ -195,8 +198,7 @@ fn shared_kernel(wg: u32, lid: u32, from_texture: bool) {
         if from_texture {
             w = entry_texels(mine);
         } else if have {
-            w = EntryWords(entry_word(mine, 0u), entry_word(mine, 1u), entry_word(mine, 2u),
-                           entry_word(mine, 3u));
+            w = entry_words(mine);
         }
         acc = fold_shared(acc, w, have);
         block += lanes;
