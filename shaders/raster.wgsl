@@ -731,6 +731,15 @@ fn invocation_cells(lid: vec3<u32>) -> u32 {
     return ((1u << PACK) - 1u) << (lid.y * PACK);
 }
 
+// Whether a group of four samples, `passing` those its bounds leave, is tested at all. A
+// test whose samples all fail changes nothing (test4 counts and keeps only passing ones),
+// so the branch is only worth it where the device skips it: without sample bounds a group
+// passes whenever it holds a live sample, and llvmpipe would run the test anyway, paying
+// for the branch's lane mask on top.
+fn worth_testing(passing: vec4<bool>) -> bool {
+    return !SAMPLE_BOUNDS || any(passing);
+}
+
 // Tests the batch's four groups against one entry.
 fn test_entry(e: ListEntry, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
               b0: ptr<function, Best4>, b1: ptr<function, Best4>, b2: ptr<function, Best4>,
@@ -766,16 +775,16 @@ fn test_entry(e: ListEntry, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
             pass3 &= !outside4(r3, slabs, e.coc);
         }
     }
-    if any(pass0) {
+    if worth_testing(pass0) {
         counts += test_group(e.corners, r0, pass0, moving, cov, id, e.flags, b0);
     }
-    if GROUPS > 1u && any(pass1) {
+    if GROUPS > 1u && worth_testing(pass1) {
         counts += test_group(e.corners, r1, pass1, moving, cov, id, e.flags, b1);
     }
-    if GROUPS > 2u && any(pass2) {
+    if GROUPS > 2u && worth_testing(pass2) {
         counts += test_group(e.corners, r2, pass2, moving, cov, id, e.flags, b2);
     }
-    if GROUPS > 3u && any(pass3) {
+    if GROUPS > 3u && worth_testing(pass3) {
         counts += test_group(e.corners, r3, pass3, moving, cov, id, e.flags, b3);
     }
     return counts;
