@@ -358,8 +358,12 @@ fn outside4(r: Rays4, slabs: array<vec4<f32>, 4>, coc: vec2<f32>) -> vec4<bool> 
         | (r.ry < y0 - max(ay, by) - sy) | (r.ry > y1 - min(ay, by) + sy);
 }
 
-fn vertex4(a: vec4<f32>, b: vec4<f32>, t: vec4<f32>, moving: bool) -> P4 {
-    if MOTION && moving {
+// A corner at each sample's time. A triangle that does not move (b = a) takes the same lerp,
+// which gives a exactly: a branch on whether the entry moves cost llvmpipe, which runs both
+// sides under a lane mask, more than the lerp it skipped (131 k triangles in motion and
+// defocus: 27 % of the raster).
+fn vertex4(a: vec4<f32>, b: vec4<f32>, t: vec4<f32>) -> P4 {
+    if MOTION {
         return P4(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.z + t * (b.z - a.z));
     }
     return P4(vec4<f32>(a.x), vec4<f32>(a.y), vec4<f32>(a.z));
@@ -424,11 +428,11 @@ fn covers4(cov: Cover, id: u32, flags: u32, r: Rays4, b1: vec4<f32>, b2: vec4<f3
 // `flags` its Triangle.flags) and keeps the nearer hits in `best` (equal depth goes to the
 // lower id), counting only hits its coverage keeps; returns how many of the live samples
 // hit it geometrically. The CPU oracle decides the same question its own way, in f64.
-fn test4(v: Corners, r: Rays4, moving: bool, cov: Cover, id: u32, flags: u32,
+fn test4(v: Corners, r: Rays4, cov: Cover, id: u32, flags: u32,
          best: ptr<function, Best4>) -> u32 {
-    let pa = vertex4(v.open0, v.close0, r.t, moving);
-    let pb = vertex4(v.open1, v.close1, r.t, moving);
-    let pc = vertex4(v.open2, v.close2, r.t, moving);
+    let pa = vertex4(v.open0, v.close0, r.t);
+    let pb = vertex4(v.open1, v.close1, r.t);
+    let pc = vertex4(v.open2, v.close2, r.t);
     let a = project4(pa, r);
     let b = project4(pb, r);
     let c = project4(pc, r);
@@ -571,12 +575,12 @@ fn shade_best(sum: vec3<f32>, slot: PixelSlot, first: u32, r: Rays4, best: Best4
 
 // Tests the samples `passing` of group `r` against one triangle: (exact tests, geometric
 // hits).
-fn test_group(v: Corners, r: Rays4, passing: vec4<bool>, moving: bool, cov: Cover, id: u32,
+fn test_group(v: Corners, r: Rays4, passing: vec4<bool>, cov: Cover, id: u32,
               flags: u32, best: ptr<function, Best4>) -> vec2<u32> {
     let tests = dot(select(vec4<u32>(0u), vec4<u32>(1u), passing), vec4<u32>(1u));
     var tested = r;
     tested.live = passing;
-    return vec2<u32>(tests, test4(v, tested, moving, cov, id, flags, best));
+    return vec2<u32>(tests, test4(v, tested, cov, id, flags, best));
 }
 
 // What every sample test of one tile-list entry reads: its triangle (batch-local index),
@@ -746,10 +750,6 @@ fn test_entry(e: ListEntry, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
               b3: ptr<function, Best4>) -> vec2<u32> {
     var counts = vec2<u32>(0u);
     let id = work.id_base + e.local;
-    // Setup's FLAG_MOVING, from the corners the lanes share.
-    let c = e.corners;
-    let moving = MOTION && (any(c.open0 != c.close0) || any(c.open1 != c.close1)
-        || any(c.open2 != c.close2));
     var cov: Cover;
     if TRANSPARENCY && (e.flags & TRIANGLE_COVERAGE) != 0u {
         cov = load_cover(e.local);
@@ -776,16 +776,16 @@ fn test_entry(e: ListEntry, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
         }
     }
     if worth_testing(pass0) {
-        counts += test_group(e.corners, r0, pass0, moving, cov, id, e.flags, b0);
+        counts += test_group(e.corners, r0, pass0, cov, id, e.flags, b0);
     }
     if GROUPS > 1u && worth_testing(pass1) {
-        counts += test_group(e.corners, r1, pass1, moving, cov, id, e.flags, b1);
+        counts += test_group(e.corners, r1, pass1, cov, id, e.flags, b1);
     }
     if GROUPS > 2u && worth_testing(pass2) {
-        counts += test_group(e.corners, r2, pass2, moving, cov, id, e.flags, b2);
+        counts += test_group(e.corners, r2, pass2, cov, id, e.flags, b2);
     }
     if GROUPS > 3u && worth_testing(pass3) {
-        counts += test_group(e.corners, r3, pass3, moving, cov, id, e.flags, b3);
+        counts += test_group(e.corners, r3, pass3, cov, id, e.flags, b3);
     }
     return counts;
 }
