@@ -584,10 +584,12 @@ fn test_group(v: Corners, r: Rays4, passing: vec4<bool>, cov: Cover, id: u32,
 }
 
 // What every sample test of one tile-list entry reads: its triangle (batch-local index),
-// Triangle.flags (with TRANSPARENCY), corners and (with SAMPLE_BOUNDS) bounds.
+// Triangle.flags and, where they say its coverage decides, its coverage (with
+// TRANSPARENCY), corners and (with SAMPLE_BOUNDS) bounds.
 struct ListEntry {
     local: u32,
     flags: u32,
+    cover: Cover,
     corners: Corners,
     slab0: vec4<f32>,
     slab1: vec4<f32>,
@@ -602,6 +604,12 @@ fn load_entry(word: u32) -> ListEntry {
     e.local = entry_id(word);
     if TRANSPARENCY {
         e.flags = triangle_load(e.local, 7u).w;
+        // Loaded by the entry's own lane and shared: the material and texture level are
+        // storage loads, which llvmpipe runs lane by lane, so every lane loading the
+        // shared entry's cost eight times as much.
+        if (e.flags & TRIANGLE_COVERAGE) != 0u {
+            e.cover = load_cover(e.local);
+        }
     }
     e.corners = load_corners(e.local);
     if SAMPLE_BOUNDS {
@@ -620,6 +628,7 @@ fn share_entry(e: ListEntry, k: u32) -> ListEntry {
     out.local = share_u32(e.local, k);
     if TRANSPARENCY {
         out.flags = share_u32(e.flags, k);
+        out.cover = share_cover(e.cover, k);
     }
     out.corners.open0 = share_vec4(e.corners.open0, k);
     out.corners.open1 = share_vec4(e.corners.open1, k);
@@ -640,6 +649,34 @@ fn share_entry(e: ListEntry, k: u32) -> ListEntry {
         out.slab2 = share_vec4(e.slab2, k);
         out.slab3 = share_vec4(e.slab3, k);
         out.coc = share_vec2(e.coc, k);
+    }
+    return out;
+}
+
+// Lane k's coverage, as four words at a time.
+fn share_cover(c: Cover, k: u32) -> Cover {
+    let head = share_vec4(vec4<f32>(bitcast<f32>(c.mode), c.cutoff, c.opacity,
+                                    bitcast<f32>(c.tex.first_level)), k);
+    var out: Cover;
+    out.mode = bitcast<u32>(head.x);
+    out.cutoff = head.y;
+    out.opacity = head.z;
+    if TEXTURES {
+        let tex = share_vec4(bitcast<vec4<f32>>(vec4<u32>(c.tex.levels, c.tex.filter_mode,
+                                                          c.tex.wrap, c.level0.offset)), k);
+        let level = share_vec4(vec4<f32>(c.tex.scale, bitcast<vec2<f32>>(
+            vec2<u32>(c.level0.width, c.level0.height))), k);
+        out.tex.first_level = bitcast<u32>(head.w);
+        out.tex.levels = bitcast<u32>(tex.x);
+        out.tex.filter_mode = bitcast<u32>(tex.y);
+        out.tex.wrap = bitcast<u32>(tex.z);
+        out.level0.offset = bitcast<u32>(tex.w);
+        out.tex.scale = level.xy;
+        out.level0.width = bitcast<u32>(level.z);
+        out.level0.height = bitcast<u32>(level.w);
+        out.uv0 = share_vec2(c.uv0, k);
+        out.uv1 = share_vec2(c.uv1, k);
+        out.uv2 = share_vec2(c.uv2, k);
     }
     return out;
 }
@@ -750,10 +787,7 @@ fn test_entry(e: ListEntry, r0: Rays4, r1: Rays4, r2: Rays4, r3: Rays4,
               b3: ptr<function, Best4>) -> vec2<u32> {
     var counts = vec2<u32>(0u);
     let id = work.id_base + e.local;
-    var cov: Cover;
-    if TRANSPARENCY && (e.flags & TRIANGLE_COVERAGE) != 0u {
-        cov = load_cover(e.local);
-    }
+    let cov = e.cover;
     // Groups of four skip the test when none of their live samples can hit: with
     // SAMPLE_BOUNDS, none inside the triangle's bounds for its time slab and lens offset
     // (GPUs skip the branch; CPU Vulkan runs it anyway, which is why the bounds are off
