@@ -166,6 +166,16 @@ fn list_texel(j: u32) -> vec2<u32> {
     return vec2<u32>(j % LIST_TEXTURE_WIDTH, j / LIST_TEXTURE_WIDTH);
 }
 
+// The frame's material textures, every mip level of each row by row (TextureLevel.offset),
+// live in one 2-D texture as well: texel i of that table is texel
+// (i mod IMAGE_TEXTURE_WIDTH, i / IMAGE_TEXTURE_WIDTH). Filtering stays by hand
+// (material.wgsl), so every device filters alike.
+const IMAGE_TEXTURE_WIDTH: u32 = 4096u;
+
+fn image_texel(i: u32) -> vec2<u32> {
+    return vec2<u32>(i % IMAGE_TEXTURE_WIDTH, i / IMAGE_TEXTURE_WIDTH);
+}
+
 // A tile-list entry (bin.wgsl): the triangle's id within its batch in the low 24 bits (a
 // frame holds at most 2^24 triangles, src/gpu/plan.rs), and above them the tile's culling
 // cells its whole-shutter bounds reach, bit c for cell c (`Frame.cull_blocks`: pixel row c,

@@ -1,7 +1,8 @@
 // material: what a hit looks like (colour) and how much of it is there (coverage), for the
 // raster and shade entry points; the oracle's own version is src/cpu/material.rs (f64).
-// Textures are filtered here by hand from two flat tables (so every device filters alike,
-// and the binding count stays two however many textures a scene has).
+// Textures are filtered here by hand from a table of levels and one texture of texels (so
+// every device filters alike, and the binding count stays two however many textures a scene
+// has).
 
 // Specialisation (src/gpu/pipelines.rs): bit k set when the frame has a material of kind k
 // (MATERIAL_*), and a texture filtered by mode k (FILTER_*). A CPU Vulkan runs every branch
@@ -39,9 +40,15 @@ fn material_at(local: u32) -> Material {
     return materials[triangle_load(local, 7u).z];
 }
 
-// Mip levels of every texture, and their linear RGBA texels row by row.
+// Mip levels of every texture, and their linear RGBA texels row by row (common.wgsl
+// `image_texel`): fetched from a texture, as a coverage lookup makes 32 and llvmpipe's
+// texel fetches cost about a twelfth of its storage loads.
 @group(0) @binding(13) var<storage, read> texture_levels: array<TextureLevel>;
-@group(0) @binding(14) var<storage, read> texels: array<vec4<f32>>;
+@group(0) @binding(14) var texels: texture_2d<f32>;
+
+fn image_fetch(i: u32) -> vec4<f32> {
+    return textureLoad(texels, image_texel(i), 0);
+}
 
 // A sample's ray before any axis permutation: origin on the lens (z = 0), direction with
 // z = 1, and its time.
@@ -67,7 +74,7 @@ fn texel_at(level: TextureLevel, x: i32, y: i32, wrap: u32) -> vec4<f32> {
     let h = i32(level.height);
     let tx = wrap_texel(x, w, wrap & 15u);
     let ty = wrap_texel(y, h, (wrap >> 4u) & 15u);
-    return texels[level.offset + u32(ty) * level.width + u32(tx)];
+    return image_fetch(level.offset + u32(ty) * level.width + u32(tx));
 }
 
 // Bilinear between the four texel centres around st (texture coordinates, texel units
@@ -270,7 +277,8 @@ fn texel_alpha4(offset: vec4<u32>, size: vec4<i32>, height: vec4<i32>, x: vec4<i
     let tx = vec4<u32>(wrap_texel4(x, size, wrap & 15u));
     let ty = vec4<u32>(wrap_texel4(y, height, (wrap >> 4u) & 15u));
     let at = offset + ty * vec4<u32>(size) + tx;
-    return vec4<f32>(texels[at.x].w, texels[at.y].w, texels[at.z].w, texels[at.w].w);
+    return vec4<f32>(image_fetch(at.x).w, image_fetch(at.y).w, image_fetch(at.z).w,
+                     image_fetch(at.w).w);
 }
 
 // Bilinear alpha of four samples at (s, t), each on its own level `level`.

@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 
 use super::context::GpuContext;
 use super::layout::{
-    Bindings, LIST_TEXTURE_WIDTH, PassParams, TRIANGLE_TEXELS, TRIANGLE_TEXTURE_WIDTH,
+    Bindings, IMAGE_TEXTURE_WIDTH, LIST_TEXTURE_WIDTH, PassParams, TRIANGLE_TEXELS, TRIANGLE_TEXTURE_WIDTH,
 };
 use super::plan::DeviceLimits;
 
@@ -162,6 +162,51 @@ impl Device {
                         z: 0,
                     },
                     aspect: wgpu::TextureAspect::All,
+                },
+                wgpu::Extent3d {
+                    width: row_texels as u32,
+                    height: rows as u32,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+        Ok(view)
+    }
+
+    /// The frame's material texels (common.wgsl `image_texel`) in a texture, checked against
+    /// the device's texture size; one placeholder texel when the frame has none.
+    pub fn image_texture(&self, texels: &[[f32; 4]]) -> Result<wgpu::TextureView> {
+        let width = IMAGE_TEXTURE_WIDTH as u64;
+        let count = texels.len() as u64;
+        let what = format!("the texture of {count} material texels");
+        let size = [count.clamp(1, width), count.div_ceil(width).max(1)];
+        let format = wgpu::TextureFormat::Rgba32Float;
+        let (texture, view) =
+            self.pass_texture(&what, size, format, wgpu::TextureUsages::COPY_DST)?;
+        // The whole rows, then the last row's texels: a write's extent is a rectangle.
+        let (rows, rest) = (count / width, count % width);
+        for (first_row, rows, row_texels) in [(0, rows, width), (rows, 1, rest)] {
+            if rows == 0 || row_texels == 0 {
+                continue;
+            }
+            let first = (first_row * width) as usize;
+            let data = &texels[first..first + (rows * row_texels) as usize];
+            self.ctx.queue.write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &texture,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d {
+                        x: 0,
+                        y: first_row as u32,
+                        z: 0,
+                    },
+                    aspect: wgpu::TextureAspect::All,
+                },
+                bytemuck::cast_slice(data),
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row_texels as u32 * 16),
+                    rows_per_image: None,
                 },
                 wgpu::Extent3d {
                     width: row_texels as u32,

@@ -21,6 +21,9 @@ pub const TRIANGLE_TEXELS: u32 = 8;
 /// Tile-list entries per texel row of a batch's list texture; `LIST_TEXTURE_WIDTH` in
 /// `shaders/common.wgsl` (`list_texel`).
 pub const LIST_TEXTURE_WIDTH: u32 = 4096;
+/// Material texels per texel row of the frame's image texture; `IMAGE_TEXTURE_WIDTH` in
+/// `shaders/common.wgsl` (`image_texel`).
+pub const IMAGE_TEXTURE_WIDTH: u32 = 4096;
 
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
@@ -458,6 +461,8 @@ mod tests {
         assert_eq!(offset_of!(Triangle, uv), 6 * 16);
         assert_eq!(offset_of!(Triangle, flags), 7 * 16 + 12);
         let width = format!("const LIST_TEXTURE_WIDTH: u32 = {LIST_TEXTURE_WIDTH}u;");
+        assert!(shaders::COMMON.contains(&width));
+        let width = format!("const IMAGE_TEXTURE_WIDTH: u32 = {IMAGE_TEXTURE_WIDTH}u;");
         assert!(shaders::COMMON.contains(&width));
         for stage in [shaders::RASTER, shaders::RESOLVE] {
             assert!(stage.contains(&format!("@workgroup_size({TILE_SIZE}, {TILE_SIZE})")));

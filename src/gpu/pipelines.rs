@@ -277,18 +277,21 @@ fn entry_layout(device: &Device, generic: &GenericModule, entry: &str) -> wgpu::
             naga::AddressSpace::Storage { access } => buffer(wgpu::BufferBindingType::Storage {
                 read_only: !access.contains(naga::StorageAccess::STORE),
             }),
-            // The corner texture (`texture_2d<u32>`), fetched by texel.
+            // The triangle and list textures (`texture_2d<u32>`) and the material texels
+            // (`texture_2d<f32>`), fetched by texel, never filtered.
             naga::AddressSpace::Handle => match module.types[var.ty].inner {
                 naga::TypeInner::Image {
                     dim: naga::ImageDimension::D2,
                     arrayed: false,
-                    class:
-                        naga::ImageClass::Sampled {
-                            kind: naga::ScalarKind::Uint,
-                            multi: false,
-                        },
+                    class: naga::ImageClass::Sampled { kind, multi: false },
                 } => wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Uint,
+                    sample_type: match kind {
+                        naga::ScalarKind::Uint => wgpu::TextureSampleType::Uint,
+                        naga::ScalarKind::Float => {
+                            wgpu::TextureSampleType::Float { filterable: false }
+                        }
+                        other => panic!("raster.wgsl binds {:?}, a {other:?} texture", var.name),
+                    },
                     view_dimension: wgpu::TextureViewDimension::D2,
                     multisampled: false,
                 },

@@ -19,7 +19,7 @@ pub struct SharedBuffers {
     pub materials: wgpu::Buffer,
     /// The frame's textures: mip levels and texels (material.wgsl).
     pub texture_levels: wgpu::Buffer,
-    pub texels: wgpu::Buffer,
+    pub texels: wgpu::TextureView,
     pub samples: wgpu::Buffer,
     /// Nearest hit per chunk sample: (depth, id), and barycentrics. One placeholder sample
     /// until `allocate_hit_state`: a raster that shades itself never touches them.
@@ -73,12 +73,7 @@ impl SharedBuffers {
                 &frame.textures.levels,
                 Zeroable::zeroed(),
             )?,
-            texels: device.storage(
-                "texels",
-                "texels",
-                &frame.textures.texels,
-                Zeroable::zeroed(),
-            )?,
+            texels: device.image_texture(&frame.textures.texels)?,
             samples: device.storage(
                 "sample table",
                 "samples",
@@ -344,13 +339,13 @@ impl ChunkWork {
                         &s.sample_ids,
                         &s.hit_barycentrics,
                         &s.texture_levels,
-                        &s.texels,
                     ];
                     let mut resources = vec![
                         s.frame.as_entire_binding(),
                         wgpu::BindingResource::TextureView(&batch.triangle_texels),
                     ];
                     resources.extend(buffers.iter().map(|b| b.as_entire_binding()));
+                    resources.push(wgpu::BindingResource::TextureView(&s.texels));
                     device.bind_resources(&bindings::SHADE, shade_pipeline, resources)
                 })
                 .collect(),
@@ -389,7 +384,6 @@ impl ChunkWork {
                     "tile_tests" => &s.tile_tests,
                     "sample_ids" => &s.sample_ids,
                     "texture_levels" => &s.texture_levels,
-                    "texels" => &s.texels,
                     "sample_order" => sorted.expect("a cells table has the sample order"),
                     "tile_order" => tile_order,
                     "image" => image,
@@ -403,6 +397,7 @@ impl ChunkWork {
                             wgpu::BindingResource::TextureView(&batch.triangle_texels)
                         }
                         "list_texels" => wgpu::BindingResource::TextureView(&batch.list_texels),
+                        "texels" => wgpu::BindingResource::TextureView(&s.texels),
                         name => buffer(name).as_entire_binding(),
                     })
                     .collect();
