@@ -358,10 +358,38 @@ fn outside4(r: Rays4, slabs: array<vec4<f32>, 4>, coc: vec2<f32>) -> vec4<bool> 
         | (r.ry < y0 - max(ay, by) - sy) | (r.ry > y1 - min(ay, by) + sy);
 }
 
-// A corner at each sample's time. A triangle that does not move (b = a) takes the same lerp,
+// One sample's ray, as the test reads it: the components k of a group's rays. The test runs
+// sample by sample rather than on a group's vec4s, which llvmpipe computes side by side: its
+// code keeps one sample's values live instead of four, so far fewer of them spill to the
+// stack (which was about a third of the raster's instructions).
+struct Ray1 {
+    ox: f32,
+    oy: f32,
+    sx: f32,
+    sy: f32,
+    sz: f32,
+    kx: u32,
+    ky: u32,
+    kz: u32,
+    t: f32,
+}
+
+fn ray1(r: Rays4, k: u32) -> Ray1 {
+    return Ray1(r.ox[k], r.oy[k], r.sx[k], r.sy[k], r.sz[k], r.kx[k], r.ky[k], r.kz[k], r.t[k]);
+}
+
+// A corner at the sample's time. A triangle that does not move (b = a) takes the same lerp,
 // which gives a exactly: a branch on whether the entry moves cost llvmpipe, which runs both
 // sides under a lane mask, more than the lerp it skipped (131 k triangles in motion and
 // defocus: 27 % of the raster).
+fn vertex1(a: vec4<f32>, b: vec4<f32>, t: f32) -> vec3<f32> {
+    if MOTION {
+        return a.xyz + t * (b.xyz - a.xyz);
+    }
+    return a.xyz;
+}
+
+// The same corners for four samples (coverage lookups).
 fn vertex4(a: vec4<f32>, b: vec4<f32>, t: vec4<f32>) -> P4 {
     if MOTION {
         return P4(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.z + t * (b.z - a.z));
@@ -369,38 +397,79 @@ fn vertex4(a: vec4<f32>, b: vec4<f32>, t: vec4<f32>) -> P4 {
     return P4(vec4<f32>(a.x), vec4<f32>(a.y), vec4<f32>(a.z));
 }
 
-fn pick(a: vec4<f32>, b: vec4<f32>, c: vec4<f32>, k: vec4<u32>) -> vec4<f32> {
-    return select(select(c, b, k == vec4<u32>(1u)), a, k == vec4<u32>(0u));
+fn pick(p: vec3<f32>, k: u32) -> f32 {
+    return select(select(p.z, p.y, k == 1u), p.x, k == 0u);
 }
 
 // Sheared projection (Woop, Benthin & Wald 2013): the ray becomes the origin of a 2-D plane,
-// and z the ray parameter's share of the vertex; with `PERMUTE_AXES` each sample's dominant
+// and z the ray parameter's share of the vertex; with `PERMUTE_AXES` the sample's dominant
 // axis becomes z.
-fn project4(p: P4, r: Rays4) -> P4 {
+fn project1(p: vec3<f32>, r: Ray1) -> vec3<f32> {
     if !PERMUTE_AXES {
-        return P4((p.x - r.ox) - r.sx * p.z, (p.y - r.oy) - r.sy * p.z, p.z);
+        return vec3<f32>((p.x - r.ox) - r.sx * p.z, (p.y - r.oy) - r.sy * p.z, p.z);
     }
-    let dx = p.x - r.ox;
-    let dy = p.y - r.oy;
-    let z = pick(dx, dy, p.z, r.kz);
-    return P4(pick(dx, dy, p.z, r.kx) - r.sx * z, pick(dx, dy, p.z, r.ky) - r.sy * z, r.sz * z);
+    let d = vec3<f32>(p.x - r.ox, p.y - r.oy, p.z);
+    let z = pick(d, r.kz);
+    return vec3<f32>(pick(d, r.kx) - r.sx * z, pick(d, r.ky) - r.sy * z, r.sz * z);
 }
 
 // Whether a ray is inside one edge, top-left fill rule included: of two triangles sharing
 // an edge exactly one owns it. The edge function e and the edge's direction (dx, dy) arrive
-// with the determinant's sign folded in (`flip4`, and `neg_dx` = −dx), so one test serves
+// with the determinant's sign folded in (`flip1`, and `neg_dx` = −dx), so one test serves
 // both windings: inside when e > 0, or e = 0 on an owned edge — dy > 0, or dy = 0 and
 // dx < 0. Written as the sign of one value chosen by selects (a zero or NaN goes to the
 // next tie-breaker, a NaN compares false), which is cheaper than the and-or of compares.
-fn inside4(e: vec4<f32>, neg_dx: vec4<f32>, dy: vec4<f32>) -> vec4<bool> {
-    let zero = vec4<f32>(0.0);
-    let owner = select(neg_dx, dy, dy != zero);
-    return select(owner, e, e != zero) > zero;
+fn inside1(e: f32, neg_dx: f32, dy: f32) -> bool {
+    let owner = select(neg_dx, dy, dy != 0.0);
+    return select(owner, e, e != 0.0) > 0.0;
 }
 
-// x with the sign bits of `sign` toggled: exact negation where the sign is set.
-fn flip4(x: vec4<f32>, sign: vec4<u32>) -> vec4<f32> {
-    return bitcast<vec4<f32>>(bitcast<vec4<u32>>(x) ^ sign);
+// x with the sign bit of `sign` toggled: exact negation where it is set.
+fn flip1(x: f32, sign: u32) -> f32 {
+    return bitcast<f32>(bitcast<u32>(x) ^ sign);
+}
+
+// What one sample's ray makes of one triangle: whether it hits (its depth past near) and
+// where (depth, barycentrics of corners 1 and 2).
+struct Hit1 {
+    depth: f32,
+    b1: f32,
+    b2: f32,
+    valid: bool,
+}
+
+// The watertight ray–triangle test of one sample against corners `v`. The CPU oracle decides
+// the same question its own way, in f64.
+fn hit1(v: Corners, r: Ray1) -> Hit1 {
+    let pa = vertex1(v.open0, v.close0, r.t);
+    let pb = vertex1(v.open1, v.close1, r.t);
+    let pc = vertex1(v.open2, v.close2, r.t);
+    let a = project1(pa, r);
+    let b = project1(pb, r);
+    let c = project1(pc, r);
+    // Edge functions: e0 for edge b→c (weight of a), e1 for c→a, e2 for a→b.
+    let e0 = b.x * c.y - b.y * c.x;
+    let e1 = c.x * a.y - c.y * a.x;
+    let e2 = a.x * b.y - a.y * b.x;
+    let det = e0 + e1 + e2;
+    // A negative determinant (clockwise) negates every edge function and direction; the
+    // sign of zero or NaN does not matter, as det = 0 is refused and a NaN from inf − inf
+    // leaves edges of both signs, which no winding passes.
+    let sign = bitcast<u32>(det) & 0x80000000u;
+    let neg = sign ^ 0x80000000u;
+    // `&`, not `&&`: no branch (llvmpipe would run both sides of one).
+    let inside = (det != 0.0)
+        & inside1(flip1(e0, sign), flip1(c.x - b.x, neg), flip1(c.y - b.y, sign))
+        & inside1(flip1(e1, sign), flip1(a.x - c.x, neg), flip1(a.y - c.y, sign))
+        & inside1(flip1(e2, sign), flip1(b.x - a.x, neg), flip1(b.y - a.y, sign));
+    // The ray parameter is the hit's depth (origin z = 0, direction z = 1). The near-plane
+    // rule, shared with setup and the oracle: a hit counts when its depth, clamped to the
+    // vertices' depth range it lies in, exceeds near; so a triangle whose vertices are all
+    // at or behind near (which setup drops) is never hit, whatever the rounding.
+    let z_lo = min(pa.z, min(pb.z, pc.z));
+    let z_hi = max(pa.z, max(pb.z, pc.z));
+    let depth = clamp((e0 * a.z + e1 * b.z + e2 * c.z) / det, z_lo, z_hi);
+    return Hit1(depth, e1 / det, e2 / det, inside & (depth > frame.near));
 }
 
 // This invocation's pixel's transparency seed (set once by `raster`).
@@ -424,48 +493,28 @@ fn covers4(cov: Cover, id: u32, flags: u32, r: Rays4, b1: vec4<f32>, b2: vec4<f3
     return keeps4(cov.mode, cov.cutoff, c, thresholds4(r.alpha, r.index, id, r.seed));
 }
 
-// The watertight ray–triangle test for four samples: tests triangle `local` (global `id`,
-// `flags` its Triangle.flags) and keeps the nearer hits in `best` (equal depth goes to the
-// lower id), counting only hits its coverage keeps; returns how many of the live samples
-// hit it geometrically. The CPU oracle decides the same question its own way, in f64.
+// Tests four samples against one triangle (global `id`, `flags` its Triangle.flags) and keeps
+// the nearer hits in `best` (equal depth goes to the lower id), counting only hits its
+// coverage keeps; returns how many of the live samples hit it geometrically.
 fn test4(v: Corners, r: Rays4, cov: Cover, id: u32, flags: u32,
          best: ptr<function, Best4>) -> u32 {
-    let pa = vertex4(v.open0, v.close0, r.t);
-    let pb = vertex4(v.open1, v.close1, r.t);
-    let pc = vertex4(v.open2, v.close2, r.t);
-    let a = project4(pa, r);
-    let b = project4(pb, r);
-    let c = project4(pc, r);
-    // Edge functions: e0 for edge b→c (weight of a), e1 for c→a, e2 for a→b.
-    let e0 = b.x * c.y - b.y * c.x;
-    let e1 = c.x * a.y - c.y * a.x;
-    let e2 = a.x * b.y - a.y * b.x;
-    let det = e0 + e1 + e2;
-    // A negative determinant (clockwise) negates every edge function and direction; the
-    // sign of zero or NaN does not matter, as det = 0 is refused and a NaN from inf − inf
-    // leaves edges of both signs, which no winding passes.
-    let sign = bitcast<vec4<u32>>(det) & vec4<u32>(0x80000000u);
-    let neg = sign ^ vec4<u32>(0x80000000u);
-    let inside = (det != vec4<f32>(0.0))
-        & inside4(flip4(e0, sign), flip4(c.x - b.x, neg), flip4(c.y - b.y, sign))
-        & inside4(flip4(e1, sign), flip4(a.x - c.x, neg), flip4(a.y - c.y, sign))
-        & inside4(flip4(e2, sign), flip4(b.x - a.x, neg), flip4(b.y - a.y, sign));
-    // The ray parameter is the hit's depth (origin z = 0, direction z = 1). The near-plane
-    // rule, shared with setup and the oracle: a hit counts when its depth, clamped to the
-    // vertices' depth range it lies in, exceeds near; so a triangle whose vertices are all
-    // at or behind near (which setup drops) is never hit, whatever the rounding.
-    let z_lo = min(pa.z, min(pb.z, pc.z));
-    let z_hi = max(pa.z, max(pb.z, pc.z));
-    let depth = clamp((e0 * a.z + e1 * b.z + e2 * c.z) / det, z_lo, z_hi);
-    let valid = r.live & inside & (depth > vec4<f32>(frame.near));
-    let b1 = e1 / det;
-    let b2 = e2 / det;
+    let h0 = hit1(v, ray1(r, 0u));
+    let h1 = hit1(v, ray1(r, 1u));
+    let h2 = hit1(v, ray1(r, 2u));
+    let h3 = hit1(v, ray1(r, 3u));
+    let depth = vec4<f32>(h0.depth, h1.depth, h2.depth, h3.depth);
+    let b1 = vec4<f32>(h0.b1, h1.b1, h2.b1, h3.b1);
+    let b2 = vec4<f32>(h0.b2, h1.b2, h2.b2, h3.b2);
+    let valid = r.live & vec4<bool>(h0.valid, h1.valid, h2.valid, h3.valid);
     let ids = vec4<u32>(id);
     var closer = valid & ((depth < (*best).depth) | ((depth == (*best).depth) & (ids < (*best).id)));
     // Coverage matters only for hits that would win, and is looked up only when one of the
     // four would (a GPU skips the branch then; llvmpipe runs it masked, but its loads skip
     // the lanes the mask leaves out).
     if TRANSPARENCY && (flags & TRIANGLE_COVERAGE) != 0u && any(closer) {
+        let pa = vertex4(v.open0, v.close0, r.t);
+        let pb = vertex4(v.open1, v.close1, r.t);
+        let pc = vertex4(v.open2, v.close2, r.t);
         closer &= covers4(cov, id, flags, r, b1, b2, pa, pb, pc);
     }
     (*best).depth = select((*best).depth, depth, closer);
