@@ -38,6 +38,15 @@ override FUSED_SHADE: bool = false;
 // winner's id at shading time, they were per-lane gathers, about half of a textured
 // billboard's raster on llvmpipe.
 override CARRY_UV: bool = FUSED_SHADE && (HAS_GRADIENT || HAS_CHECKER || HAS_TEXTURE);
+// The list walk carries only each sample's nearest depth and id, and the winners'
+// barycentrics are found after it (`finish_best`): on llvmpipe every value the walk's loop
+// carries costs a masked blend and a trip to the stack per entry (2 M-triangle grids: 11–18 %
+// of the raster), but finding them again costs a test per sample (billboards: 30–60 %;
+// 131 k-triangle grids: even). The host sets it for frames of several triangle batches,
+// whose lists are long, and for no other: the winners are the same either way, but the
+// barycentrics the walk and `finish_best` compute may differ in their last bit, and every
+// way of rendering one frame (time cells or pixel batches, slices, chunks) gives the same.
+override DEFER_BARYCENTRICS: bool = false;
 // Some triangle's coverage decides its visibility (alpha mask, stochastic transparency),
 // and some material reads a texture (material.wgsl).
 override TRANSPARENCY: bool = true;
@@ -494,8 +503,9 @@ fn covers4(cov: Cover, id: u32, flags: u32, r: Rays4, b1: vec4<f32>, b2: vec4<f3
 }
 
 // Tests four samples against one triangle (global `id`, `flags` its Triangle.flags) and keeps
-// the nearer hits in `best` (equal depth goes to the lower id), counting only hits its
-// coverage keeps; returns how many of the live samples hit it geometrically.
+// the nearer hits in `best` (equal depth goes to the lower id; with DEFER_BARYCENTRICS their
+// depth and id only), counting only hits its coverage keeps; returns how many of the live
+// samples hit it geometrically.
 fn test4(v: Corners, r: Rays4, cov: Cover, id: u32, flags: u32,
          best: ptr<function, Best4>) -> u32 {
     let h0 = hit1(v, ray1(r, 0u));
@@ -503,14 +513,14 @@ fn test4(v: Corners, r: Rays4, cov: Cover, id: u32, flags: u32,
     let h2 = hit1(v, ray1(r, 2u));
     let h3 = hit1(v, ray1(r, 3u));
     let depth = vec4<f32>(h0.depth, h1.depth, h2.depth, h3.depth);
-    let b1 = vec4<f32>(h0.b1, h1.b1, h2.b1, h3.b1);
-    let b2 = vec4<f32>(h0.b2, h1.b2, h2.b2, h3.b2);
     let valid = r.live & vec4<bool>(h0.valid, h1.valid, h2.valid, h3.valid);
     let ids = vec4<u32>(id);
     var closer = valid & ((depth < (*best).depth) | ((depth == (*best).depth) & (ids < (*best).id)));
     // Coverage matters only for hits that would win, and is looked up only when one of the
     // four would (a GPU skips the branch then; llvmpipe runs it masked, but its loads skip
     // the lanes the mask leaves out).
+    let b1 = vec4<f32>(h0.b1, h1.b1, h2.b1, h3.b1);
+    let b2 = vec4<f32>(h0.b2, h1.b2, h2.b2, h3.b2);
     if TRANSPARENCY && (flags & TRIANGLE_COVERAGE) != 0u && any(closer) {
         let pa = vertex4(v.open0, v.close0, r.t);
         let pb = vertex4(v.open1, v.close1, r.t);
@@ -519,8 +529,10 @@ fn test4(v: Corners, r: Rays4, cov: Cover, id: u32, flags: u32,
     }
     (*best).depth = select((*best).depth, depth, closer);
     (*best).id = select((*best).id, ids, closer);
-    (*best).b1 = select((*best).b1, b1, closer);
-    (*best).b2 = select((*best).b2, b2, closer);
+    if !DEFER_BARYCENTRICS {
+        (*best).b1 = select((*best).b1, b1, closer);
+        (*best).b2 = select((*best).b2, b2, closer);
+    }
     if CARRY_UV {
         // As material.wgsl `surface_uv` computes them, so fusing changes no bit.
         let b0 = 1.0 - b1 - b2;
@@ -530,6 +542,26 @@ fn test4(v: Corners, r: Rays4, cov: Cover, id: u32, flags: u32,
         (*best).v = select((*best).v, tex_v, closer);
     }
     return dot(select(vec4<u32>(0u), vec4<u32>(1u), valid), vec4<u32>(1u));
+}
+
+// The barycentrics of component k's winner, when this dispatch's batch holds it: the same
+// test of the same ray against the same corners (up to the compiler's fusing of multiplies
+// and adds, which may round the last bit differently). Hits from other batches keep what
+// the hit state held.
+fn finish_one(r: Rays4, best: ptr<function, Best4>, k: u32) {
+    let local = (*best).id[k] - work.id_base;
+    let mine = local < work.id_count;
+    let h = hit1(load_corners(select(0u, local, mine)), ray1(r, k));
+    (*best).b1[k] = select((*best).b1[k], h.b1, mine);
+    (*best).b2[k] = select((*best).b2[k], h.b2, mine);
+}
+
+// With DEFER_BARYCENTRICS, the barycentrics of the winners the list walk kept.
+fn finish_best(r: Rays4, best: ptr<function, Best4>) {
+    finish_one(r, best, 0u);
+    finish_one(r, best, 1u);
+    finish_one(r, best, 2u);
+    finish_one(r, best, 3u);
 }
 
 // The stored hit of one chunk sample: (depth bits, id, barycentric bits).
@@ -786,6 +818,18 @@ fn test_list(begin: u32, end: u32, cells: u32, r0: Rays4, r1: Rays4, r2: Rays4, 
             if block >= end {
                 break;
             }
+        }
+    }
+    if DEFER_BARYCENTRICS {
+        finish_best(r0, b0);
+        if GROUPS > 1u {
+            finish_best(r1, b1);
+        }
+        if GROUPS > 2u {
+            finish_best(r2, b2);
+        }
+        if GROUPS > 3u {
+            finish_best(r3, b3);
         }
     }
     return counts;

@@ -64,6 +64,49 @@ fn many_triangles_in_one_tile_at_256_spp_equal_the_oracle() {
     }
 }
 
+/// Frames of several triangle batches find their winners' barycentrics after each batch's
+/// list walk (raster.wgsl `DEFER_BARYCENTRICS`) and keep those of winners from other
+/// batches: a gradient over a coarse grid in motion and defocus, cut into batches of five
+/// triangles, has the winners of the same frame in one batch, its image within rounding, and
+/// agrees with the oracle pixel by pixel (a stale or missing barycentric moves the gradient
+/// by up to a cell, an eighth of the image).
+#[test]
+fn barycentrics_across_triangle_batches_equal_the_oracle() {
+    let text = r#"
+background = [0.1, 0.2, 0.3]
+
+[camera]
+position = [0.0, 0.0, 5.0]
+look_at = [0.0, 0.0, 0.0]
+fov_y = 40.0
+resolution = [48, 36]
+focal_distance = 4.5
+aperture = 0.05
+
+[[object]]
+shape = { type = "grid", size = [3.0, 2.2], divisions = [8, 5] }
+material = { type = "gradient", from = [0.0, 0.1, 1.0], to = [1.0, 0.9, 0.0], axis = "u" }
+open = { rotate = [0.0, 0.0, 5.0] }
+close = { translate = [0.3, 0.1, 0.0], rotate = [0.0, 0.0, 8.0] }
+"#;
+    let scene = Scene::from_toml("batched-gradient", text).expect("valid scene");
+    let mut s = settings(SamplerKind::Stratified, 8, [48, 36]);
+    s.record_ids = true;
+    let batched = Knobs {
+        batch_cap: Some(5),
+        ..Knobs::default()
+    };
+    let gpu = render_gpu_knobs(&scene, &s, batched);
+    assert!(gpu.stats.triangle_batches >= 16, "{:?}", gpu.stats);
+    let whole = render_gpu_knobs(&scene, &s, Knobs::default());
+    assert_eq!(whole.stats.triangle_batches, 1);
+    assert_eq!(gpu.sample_ids, whole.sample_ids, "winners");
+    let diff = max_abs_diff(&gpu.pixels, &whole.pixels);
+    assert!(diff < 1e-5, "batched image differs by {diff}");
+    let cpu = render_cpu(&scene, &s);
+    assert_agrees_with_oracle(&scene.name, &gpu, &cpu, 1e-2);
+}
+
 /// More than a million triangles: two triangle batches (lavapipe's 128 MiB binding holds
 /// 1 048 576), and a tile list of every triangle, tested in dozens of bounded slices.
 #[test]

@@ -125,6 +125,7 @@ impl GpuRenderer {
             sample_bounds: self.sample_bounds,
             permute_axes: needs_axis_permutation(&frame.camera, frame.effects.defocus),
             fused_shade,
+            defer_barycentrics: plan.batches.len() > 1,
             compact_tiles: plan.compact_tiles(fused_shade, settings.record_ids),
             write_image: fused_shade && plan.chunks == 1,
             cell_lanes: if cells != SampleCells::ONE {

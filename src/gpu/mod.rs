@@ -151,6 +151,12 @@ impl GpuRenderer {
         self.device.limits.slice_cap = cap.unwrap_or(u32::MAX);
     }
 
+    /// Caps the triangles of one batch (`None`: as the device's bindings allow). For tests:
+    /// several batches on small scenes.
+    pub fn set_batch_cap(&mut self, cap: Option<u32>) {
+        self.device.limits.batch_cap = cap.unwrap_or(u32::MAX);
+    }
+
     /// Caps the samples per pixel of one chunk (`None`: as memory allows). For tests: many
     /// chunks on small images.
     pub fn set_chunk_spp_cap(&mut self, cap: Option<u32>) {

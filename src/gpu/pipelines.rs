@@ -64,6 +64,9 @@ pub struct RasterVariant {
     pub sample_bounds: bool,
     pub permute_axes: bool,
     pub fused_shade: bool,
+    /// The list walk keeps depth and id only, and the winners' barycentrics are found after
+    /// it (raster.wgsl `DEFER_BARYCENTRICS`: frames of several triangle batches).
+    pub defer_barycentrics: bool,
     /// The raster runs only on busy tiles (raster.wgsl `COMPACT_TILES`; needs `fused_shade`).
     pub compact_tiles: bool,
     /// The raster writes the frame's image (raster.wgsl `WRITE_IMAGE`: a fused raster of a
@@ -115,7 +118,7 @@ impl RasterVariant {
         }
     }
 
-    fn constants(&self) -> [(&'static str, f64); 17] {
+    fn constants(&self) -> [(&'static str, f64); 18] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
@@ -127,6 +130,7 @@ impl RasterVariant {
             ("SAMPLE_BOUNDS", flag(self.sample_bounds)),
             ("PERMUTE_AXES", flag(self.permute_axes)),
             ("FUSED_SHADE", flag(self.fused_shade)),
+            ("DEFER_BARYCENTRICS", flag(self.defer_barycentrics)),
             ("COMPACT_TILES", flag(self.compact_tiles)),
             ("WRITE_IMAGE", flag(self.write_image)),
             ("GROUPS", self.groups as f64),

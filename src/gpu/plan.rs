@@ -141,6 +141,9 @@ pub struct DeviceLimits {
     /// Caps the tile-list entries per raster slice below what the budget allows (tests use
     /// it to exercise many slices on small scenes); `u32::MAX` normally.
     pub slice_cap: u32,
+    /// Caps the triangles per batch below what the device holds (tests: several batches on
+    /// small scenes); `u32::MAX` normally.
+    pub batch_cap: u32,
     /// Caps the samples per pixel of a chunk (tests: many chunks on small images).
     pub chunk_spp_cap: u32,
     /// Texels along each side of a 2-D texture (a batch's corner texture).
@@ -156,6 +159,7 @@ impl DeviceLimits {
             max_workgroups: limits.max_compute_workgroups_per_dimension,
             loop_budget: loop_budget(device_type),
             slice_cap: u32::MAX,
+            batch_cap: u32::MAX,
             chunk_spp_cap: u32::MAX,
             max_texture_side: limits.max_texture_dimension_2d,
         }
@@ -292,6 +296,7 @@ impl FramePlan {
         let batch = (device.max_binding / per_triangle)
             .min(texture_texels / TRIANGLE_TEXELS as u64)
             .min(most_groups * TRIANGLE_WORKGROUP as u64)
+            .min(device.batch_cap as u64)
             .max(1);
         // An empty scene still has one (empty) batch, which draws the background.
         let batches = (0..triangles.div_ceil(batch).max(1))
@@ -479,6 +484,7 @@ mod tests {
             max_workgroups: 65_535,
             loop_budget: LLVMPIPE_LOOP_LIMIT / 2,
             slice_cap: u32::MAX,
+            batch_cap: u32::MAX,
             chunk_spp_cap: u32::MAX,
             max_texture_side: 16384,
         }

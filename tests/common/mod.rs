@@ -80,6 +80,8 @@ pub struct Knobs {
     pub slice_cap: Option<u32>,
     /// At most this many samples per pixel per chunk.
     pub chunk_cap: Option<u32>,
+    /// At most this many triangles per triangle batch.
+    pub batch_cap: Option<u32>,
     /// Time cells forced on or off (`None`: the renderer's choice).
     pub cells: Option<bool>,
     /// Culling by 4×2-pixel blocks forced on or off (`None`: the renderer's choice).
@@ -92,6 +94,7 @@ pub fn render_gpu_knobs(scene: &Scene, settings: &RenderSettings, knobs: Knobs) 
         g.set_sample_bounds(knobs.bounds);
         g.set_raster_slice_cap(knobs.slice_cap);
         g.set_chunk_spp_cap(knobs.chunk_cap);
+        g.set_batch_cap(knobs.batch_cap);
         g.set_sample_cells(knobs.cells);
         g.set_cull_blocks(knobs.blocks);
     }
@@ -99,6 +102,7 @@ pub fn render_gpu_knobs(scene: &Scene, settings: &RenderSettings, knobs: Knobs) 
     if let Renderer::Gpu(g) = &mut *gpu {
         g.set_raster_slice_cap(None);
         g.set_chunk_spp_cap(None);
+        g.set_batch_cap(None);
         g.set_sample_cells(None);
         g.set_cull_blocks(None);
     }
