@@ -9,7 +9,8 @@ use crate::error::{Error, Result};
 
 use super::context::GpuContext;
 use super::layout::{
-    Bindings, IMAGE_TEXTURE_WIDTH, LIST_TEXTURE_WIDTH, PassParams, TRIANGLE_TEXELS, TRIANGLE_TEXTURE_WIDTH,
+    Bindings, IMAGE_TEXTURE_WIDTH, LIST_TEXTURE_WIDTH, PassParams, TRIANGLE_TEXELS,
+    TRIANGLE_TEXTURE_WIDTH,
 };
 use super::plan::DeviceLimits;
 
