@@ -138,13 +138,8 @@ impl Device {
         let format = wgpu::TextureFormat::Rgba32Uint;
         let (texture, view) =
             self.pass_texture(&what, size, format, wgpu::TextureUsages::COPY_DST)?;
-        // The whole rows, then the last row's texels: a copy's extent is a rectangle.
         let row_bytes = width * 16;
-        let (rows, rest) = (texels / width, texels % width);
-        for (first_row, rows, row_texels) in [(0, rows, width), (rows, 1, rest)] {
-            if rows == 0 || row_texels == 0 {
-                continue;
-            }
+        for (first_row, rows, row_texels) in texel_rows(texels, width) {
             encoder.copy_buffer_to_texture(
                 wgpu::TexelCopyBufferInfo {
                     buffer: triangles,
@@ -154,21 +149,8 @@ impl Device {
                         rows_per_image: None,
                     },
                 },
-                wgpu::TexelCopyTextureInfo {
-                    texture: &texture,
-                    mip_level: 0,
-                    origin: wgpu::Origin3d {
-                        x: 0,
-                        y: first_row as u32,
-                        z: 0,
-                    },
-                    aspect: wgpu::TextureAspect::All,
-                },
-                wgpu::Extent3d {
-                    width: row_texels as u32,
-                    height: rows as u32,
-                    depth_or_array_layers: 1,
-                },
+                texture_rows(&texture, first_row),
+                texel_extent(rows, row_texels),
             );
         }
         Ok(view)
@@ -184,36 +166,18 @@ impl Device {
         let format = wgpu::TextureFormat::Rgba32Float;
         let (texture, view) =
             self.pass_texture(&what, size, format, wgpu::TextureUsages::COPY_DST)?;
-        // The whole rows, then the last row's texels: a write's extent is a rectangle.
-        let (rows, rest) = (count / width, count % width);
-        for (first_row, rows, row_texels) in [(0, rows, width), (rows, 1, rest)] {
-            if rows == 0 || row_texels == 0 {
-                continue;
-            }
+        for (first_row, rows, row_texels) in texel_rows(count, width) {
             let first = (first_row * width) as usize;
             let data = &texels[first..first + (rows * row_texels) as usize];
             self.ctx.queue.write_texture(
-                wgpu::TexelCopyTextureInfo {
-                    texture: &texture,
-                    mip_level: 0,
-                    origin: wgpu::Origin3d {
-                        x: 0,
-                        y: first_row as u32,
-                        z: 0,
-                    },
-                    aspect: wgpu::TextureAspect::All,
-                },
+                texture_rows(&texture, first_row),
                 bytemuck::cast_slice(data),
                 wgpu::TexelCopyBufferLayout {
                     offset: 0,
                     bytes_per_row: Some(row_texels as u32 * 16),
                     rows_per_image: None,
                 },
-                wgpu::Extent3d {
-                    width: row_texels as u32,
-                    height: rows as u32,
-                    depth_or_array_layers: 1,
-                },
+                texel_extent(rows, row_texels),
             );
         }
         Ok(view)
@@ -536,5 +500,55 @@ impl Device {
         drop(view);
         mapped.unmap();
         Ok(values)
+    }
+}
+
+/// The parts of `texels` texels laid out `width` a row that one copy each can write, as
+/// (first row, rows, texels a row): the whole rows, then the last row's texels (a copy's
+/// extent is a rectangle); empty parts left out.
+fn texel_rows(texels: u64, width: u64) -> impl Iterator<Item = (u64, u64, u64)> {
+    let (rows, rest) = (texels / width, texels % width);
+    [(0, rows, width), (rows, 1, rest)]
+        .into_iter()
+        .filter(|&(_, rows, row_texels)| rows > 0 && row_texels > 0)
+}
+
+/// `texture` from row `first_row` on, as a copy's destination.
+fn texture_rows(texture: &wgpu::Texture, first_row: u64) -> wgpu::TexelCopyTextureInfo<'_> {
+    wgpu::TexelCopyTextureInfo {
+        texture,
+        mip_level: 0,
+        origin: wgpu::Origin3d {
+            x: 0,
+            y: first_row as u32,
+            z: 0,
+        },
+        aspect: wgpu::TextureAspect::All,
+    }
+}
+
+fn texel_extent(rows: u64, row_texels: u64) -> wgpu::Extent3d {
+    wgpu::Extent3d {
+        width: row_texels as u32,
+        height: rows as u32,
+        depth_or_array_layers: 1,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::texel_rows;
+
+    #[test]
+    fn texel_rows_cover_every_texel_once_in_rectangles() {
+        let rows = |texels, width| texel_rows(texels, width).collect::<Vec<_>>();
+        assert_eq!(rows(10, 4), [(0, 2, 4), (2, 1, 2)]);
+        assert_eq!(rows(8, 4), [(0, 2, 4)]);
+        assert_eq!(rows(3, 4), [(0, 1, 3)]);
+        assert!(rows(0, 4).is_empty());
+        for texels in 0..40 {
+            let covered: u64 = rows(texels, 7).iter().map(|&(_, r, w)| r * w).sum();
+            assert_eq!(covered, texels);
+        }
     }
 }
