@@ -152,9 +152,13 @@ const TIME_SLABS: u32 = 4u;
 const TRIANGLE_TEXELS: u32 = 8u;
 const TRIANGLE_TEXTURE_WIDTH: u32 = 4096u;
 
+// Texel i of a texture that holds a table `width` texels a row.
+fn row_texel(i: u32, width: u32) -> vec2<u32> {
+    return vec2<u32>(i % width, i / width);
+}
+
 fn triangle_texel(i: u32, k: u32) -> vec2<u32> {
-    let t = i * TRIANGLE_TEXELS + k;
-    return vec2<u32>(t % TRIANGLE_TEXTURE_WIDTH, t / TRIANGLE_TEXTURE_WIDTH);
+    return row_texel(i * TRIANGLE_TEXELS + k, TRIANGLE_TEXTURE_WIDTH);
 }
 
 // A batch's tile lists live in a 2-D texture too (bin.wgsl `bin_scatter` writes it, the
@@ -163,7 +167,7 @@ fn triangle_texel(i: u32, k: u32) -> vec2<u32> {
 const LIST_TEXTURE_WIDTH: u32 = 4096u;
 
 fn list_texel(j: u32) -> vec2<u32> {
-    return vec2<u32>(j % LIST_TEXTURE_WIDTH, j / LIST_TEXTURE_WIDTH);
+    return row_texel(j, LIST_TEXTURE_WIDTH);
 }
 
 // The frame's material textures, every mip level of each row by row (TextureLevel.offset),
@@ -173,7 +177,7 @@ fn list_texel(j: u32) -> vec2<u32> {
 const IMAGE_TEXTURE_WIDTH: u32 = 4096u;
 
 fn image_texel(i: u32) -> vec2<u32> {
-    return vec2<u32>(i % IMAGE_TEXTURE_WIDTH, i / IMAGE_TEXTURE_WIDTH);
+    return row_texel(i, IMAGE_TEXTURE_WIDTH);
 }
 
 // A tile-list entry (bin.wgsl): the triangle's id within its batch in the low 24 bits (a

@@ -516,11 +516,11 @@ fn test4(v: Corners, r: Rays4, cov: Cover, id: u32, flags: u32,
     let valid = r.live & vec4<bool>(h0.valid, h1.valid, h2.valid, h3.valid);
     let ids = vec4<u32>(id);
     var closer = valid & ((depth < (*best).depth) | ((depth == (*best).depth) & (ids < (*best).id)));
+    let b1 = vec4<f32>(h0.b1, h1.b1, h2.b1, h3.b1);
+    let b2 = vec4<f32>(h0.b2, h1.b2, h2.b2, h3.b2);
     // Coverage matters only for hits that would win, and is looked up only when one of the
     // four would (a GPU skips the branch then; llvmpipe runs it masked, but its loads skip
     // the lanes the mask leaves out).
-    let b1 = vec4<f32>(h0.b1, h1.b1, h2.b1, h3.b1);
-    let b2 = vec4<f32>(h0.b2, h1.b2, h2.b2, h3.b2);
     if TRANSPARENCY && (flags & TRIANGLE_COVERAGE) != 0u && any(closer) {
         let pa = vertex4(v.open0, v.close0, r.t);
         let pb = vertex4(v.open1, v.close1, r.t);

@@ -134,10 +134,9 @@ impl Device {
         let width = TRIANGLE_TEXTURE_WIDTH as u64;
         let texels = count * TRIANGLE_TEXELS as u64;
         let what = format!("a triangle texture for a batch of {count} triangles");
-        let size = [texels.clamp(1, width), texels.div_ceil(width).max(1)];
         let format = wgpu::TextureFormat::Rgba32Uint;
         let (texture, view) =
-            self.pass_texture(&what, size, format, wgpu::TextureUsages::COPY_DST)?;
+            self.pass_texture(&what, texels, width, format, wgpu::TextureUsages::COPY_DST)?;
         let row_bytes = width * 16;
         for (first_row, rows, row_texels) in texel_rows(texels, width) {
             encoder.copy_buffer_to_texture(
@@ -162,10 +161,9 @@ impl Device {
         let width = IMAGE_TEXTURE_WIDTH as u64;
         let count = texels.len() as u64;
         let what = format!("the texture of {count} material texels");
-        let size = [count.clamp(1, width), count.div_ceil(width).max(1)];
         let format = wgpu::TextureFormat::Rgba32Float;
         let (texture, view) =
-            self.pass_texture(&what, size, format, wgpu::TextureUsages::COPY_DST)?;
+            self.pass_texture(&what, count, width, format, wgpu::TextureUsages::COPY_DST)?;
         for (first_row, rows, row_texels) in texel_rows(count, width) {
             let first = (first_row * width) as usize;
             let data = &texels[first..first + (rows * row_texels) as usize];
@@ -188,21 +186,22 @@ impl Device {
     pub fn list_texture(&self, entries: u64) -> Result<wgpu::TextureView> {
         let width = LIST_TEXTURE_WIDTH as u64;
         let what = format!("a list texture for {entries} tile-list entries");
-        let size = [entries.clamp(1, width), entries.div_ceil(width).max(1)];
         let format = wgpu::TextureFormat::R32Uint;
         let usage = wgpu::TextureUsages::STORAGE_BINDING;
-        Ok(self.pass_texture(&what, size, format, usage)?.1)
+        Ok(self.pass_texture(&what, entries, width, format, usage)?.1)
     }
 
-    /// A texture that passes fetch from, `[width, height]` texels, written by a copy or a
-    /// pass (`usage`).
+    /// A texture that passes fetch from, holding `texels` texels `row` a row (at least one),
+    /// written by a copy or a pass (`usage`).
     fn pass_texture(
         &self,
         what: &str,
-        [width, height]: [u64; 2],
+        texels: u64,
+        row: u64,
         format: wgpu::TextureFormat,
         usage: wgpu::TextureUsages,
     ) -> Result<(wgpu::Texture, wgpu::TextureView)> {
+        let (width, height) = (texels.clamp(1, row), texels.div_ceil(row).max(1));
         let side = self.limits.max_texture_side as u64;
         if width.max(height) > side {
             return Err(Error::Limits(format!(
