@@ -139,11 +139,11 @@ struct Sample {
     square: vec2<f32>,
 }
 
-// Time slabs of the shutter with their own pinhole bounds (TriSetup.slabs).
+// Time slabs of the shutter with their own pinhole bounds (SlabBounds).
 const TIME_SLABS: u32 = 4u;
 
-// A batch's triangles live in a 2-D texture (the host's bytes, copied in from an upload
-// buffer): every pass fetches them from it, as llvmpipe's texel fetches cost about a
+// A batch's triangles live in a 2-D texture (the host's bytes, written to it directly):
+// every pass fetches them from it, as llvmpipe's texel fetches cost about a
 // twelfth of its storage loads, which run lane by lane (`strata bench --device-costs`).
 // Texel k of triangle i is its bytes 16k … 16k + 15 (TRIANGLE_TEXELS of them: open corners
 // 0–2, close corners 3–5, texture coordinates 6 and 7, then material and flags in 7's z and
@@ -194,13 +194,19 @@ fn entry_cells(entry: u32) -> u32 {
 }
 
 // Written by setup: conservative raster-space bounds over the shutter and lens.
+// Written by setup only for frames whose raster rejects samples by them (raster.wgsl
+// `SAMPLE_BOUNDS`; setup.wgsl `SLABS`): per time slab k, the pinhole-projection bounds for t
+// in [k/4, (k+1)/4], with slack. Kept apart from TriSetup so that other frames neither
+// compute nor store them (a 2 M-triangle batch's setups shrink from 224 to 96 MB).
+struct SlabBounds {
+    slabs: array<vec4<f32>, TIME_SLABS>,
+}
+
 struct TriSetup {
     // Over the whole shutter and lens, for binning: min x, min y, max x, max y in pixels.
     bounds: vec4<f32>,
     // First and last tile, inclusive: x0, y0, x1, y1.
     tiles: vec4<u32>,
-    // Pinhole-projection bounds for t in [k/4, (k+1)/4], with slack.
-    slabs: array<vec4<f32>, 4>,
     // Signed circle of confusion in pixels per unit lens offset, min and max over the
     // corners: a sample at lens point l sees the triangle shifted by −l·c, c in this range.
     coc: vec2<f32>,

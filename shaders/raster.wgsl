@@ -80,6 +80,8 @@ const BATCH: u32 = 16u;
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(0) @binding(2) var<storage, read> setups: array<TriSetup>;
+// Per-sample time-slab bounds (read only with SAMPLE_BOUNDS; a placeholder otherwise).
+@group(0) @binding(22) var<storage, read> sample_slabs: array<SlabBounds>;
 @group(0) @binding(3) var<storage, read> tile_offsets: array<u32>;
 // The batch's tile lists as binning wrote them (common.wgsl `list_texel`).
 @group(0) @binding(4) var list_texels: texture_2d<u32>;
@@ -694,10 +696,10 @@ fn load_entry(word: u32) -> ListEntry {
     }
     e.corners = load_corners(e.local);
     if SAMPLE_BOUNDS {
-        e.slab0 = setups[e.local].slabs[0];
-        e.slab1 = setups[e.local].slabs[1];
-        e.slab2 = setups[e.local].slabs[2];
-        e.slab3 = setups[e.local].slabs[3];
+        e.slab0 = sample_slabs[e.local].slabs[0];
+        e.slab1 = sample_slabs[e.local].slabs[1];
+        e.slab2 = sample_slabs[e.local].slabs[2];
+        e.slab3 = sample_slabs[e.local].slabs[3];
         e.coc = setups[e.local].coc;
     }
     return e;

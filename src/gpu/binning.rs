@@ -9,13 +9,11 @@
 use std::ops::Range;
 use std::time::Instant;
 
-use bytemuck::Zeroable;
-
 use crate::error::{Error, Result};
 use crate::scene::Triangle;
 
 use super::device::{Device, Dispatch};
-use super::layout::{self, PassParams, TriSetup, bindings};
+use super::layout::{self, PassParams, SlabBounds, TriSetup, bindings};
 use super::pipelines::Pipelines;
 use super::plan::{FramePlan, SampleCells};
 use super::{Spent, seconds_ms};
@@ -24,9 +22,11 @@ use super::{Spent, seconds_ms};
 pub struct Batch {
     pub range: Range<u32>,
     pub setups: wgpu::Buffer,
-    /// The batch's triangles, which every pass fetches from (common.wgsl `triangle_texel`;
-    /// uploaded to a buffer and copied in, as llvmpipe's texel fetches cost about a twelfth
-    /// of its storage loads).
+    /// Per-sample time-slab bounds (common.wgsl `SlabBounds`): one placeholder unless the
+    /// frame's raster reads them.
+    pub sample_slabs: wgpu::Buffer,
+    /// The batch's triangles, which every pass fetches from (common.wgsl `triangle_texel`:
+    /// llvmpipe's texel fetches cost about a twelfth of its storage loads).
     pub triangle_texels: wgpu::TextureView,
     pub tile_offsets: wgpu::Buffer,
     /// The lists' entries (common.wgsl `list_texel`).
@@ -57,7 +57,8 @@ impl Batch {
 }
 
 /// Uploads one triangle batch, sets it up and bins it into exact whole-shutter tile lists
-/// (the estimate of time-cell entries counted on the way).
+/// (the estimate of time-cell entries counted on the way); with `sample_bounds` setup also
+/// writes the per-sample time-slab bounds.
 pub fn prepare_batch(
     device: &Device,
     pipelines: &Pipelines,
@@ -65,17 +66,13 @@ pub fn prepare_batch(
     plan: &FramePlan,
     triangles: &[Triangle],
     range: Range<u32>,
+    sample_bounds: bool,
     spent: &mut Spent,
 ) -> Result<Batch> {
     let start = Instant::now();
     let count = (range.end - range.start) as u64;
-    let batch_triangles = &triangles[range.start as usize..range.end as usize];
-    let triangles = device.storage(
-        "triangle batch",
-        "triangles",
-        batch_triangles,
-        Triangle::zeroed(),
-    )?;
+    let triangle_texels =
+        device.triangle_texture(&triangles[range.start as usize..range.end as usize])?;
     let setups = device.zeroed(
         "triangle setups",
         count.max(1),
@@ -83,18 +80,30 @@ pub fn prepare_batch(
         size_of::<TriSetup>() as u64,
         wgpu::BufferUsages::empty(),
     )?;
+    let sample_slabs = device.zeroed(
+        "per-sample time-slab bounds",
+        if sample_bounds { count.max(1) } else { 1 },
+        "triangles",
+        size_of::<SlabBounds>() as u64,
+        wgpu::BufferUsages::empty(),
+    )?;
     let p = pipelines;
+    let setup = if sample_bounds {
+        &p.setup_slabs
+    } else {
+        &p.setup
+    };
     let table = device.pass_table(&[batch_params(&range)]);
-    let work = device.pass_group(&p.setup, &table, 0);
+    let work = device.pass_group(setup, &table, 0);
     let mut encoder = device.encoder("strata.setup");
-    let triangle_texels = device.triangle_texture(&mut encoder, &triangles, count)?;
     let setup_bg = device.bind_resources(
         &bindings::SETUP,
-        &p.setup,
+        setup,
         vec![
             frame_buffer.as_entire_binding(),
             wgpu::BindingResource::TextureView(&triangle_texels),
             setups.as_entire_binding(),
+            sample_slabs.as_entire_binding(),
         ],
     );
     spent.timings.upload_ms += seconds_ms(start);
@@ -104,7 +113,7 @@ pub fn prepare_batch(
         &mut encoder,
         "strata.setup",
         &[Dispatch {
-            pipeline: &p.setup,
+            pipeline: setup,
             resources: &setup_bg,
             work: Some(&work),
             workgroups: (triangle_groups(count), 1, 1),
@@ -126,6 +135,7 @@ pub fn prepare_batch(
     Ok(Batch {
         range,
         setups,
+        sample_slabs,
         triangle_texels,
         tile_offsets: lists.offsets,
         list_texels: lists.entries,

@@ -8,9 +8,10 @@ use wgpu::util::DeviceExt;
 use crate::error::{Error, Result};
 
 use super::context::GpuContext;
+use crate::scene::Triangle;
+
 use super::layout::{
-    Bindings, IMAGE_TEXTURE_WIDTH, LIST_TEXTURE_WIDTH, PassParams, TRIANGLE_TEXELS,
-    TRIANGLE_TEXTURE_WIDTH,
+    Bindings, IMAGE_TEXTURE_WIDTH, LIST_TEXTURE_WIDTH, PassParams, TRIANGLE_TEXTURE_WIDTH,
 };
 use super::plan::DeviceLimits;
 
@@ -78,13 +79,14 @@ impl Device {
             })
     }
 
-    /// The compute pipeline of `entry`: with `layout`, or with the one wgpu derives from what
-    /// the entry point uses.
+    /// The compute pipeline of `entry` with override `constants`: with `layout`, or with the
+    /// one wgpu derives from what the entry point uses.
     pub fn pipeline(
         &self,
         module: &wgpu::ShaderModule,
         entry: &str,
         layout: Option<&wgpu::PipelineLayout>,
+        constants: &[(&str, f64)],
     ) -> wgpu::ComputePipeline {
         self.ctx
             .device
@@ -93,7 +95,10 @@ impl Device {
                 layout,
                 module,
                 entry_point: Some(entry),
-                compilation_options: Default::default(),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants,
+                    ..Default::default()
+                },
                 cache: None,
             })
     }
@@ -122,54 +127,52 @@ impl Device {
             }))
     }
 
-    /// The triangle texture of a batch (common.wgsl `triangle_texel`): the bytes of its
-    /// `count` triangles in `triangles`, copied by commands recorded in `encoder`, for
-    /// setup, binning and the raster to fetch; checked against the device's texture size.
-    pub fn triangle_texture(
-        &self,
-        encoder: &mut wgpu::CommandEncoder,
-        triangles: &wgpu::Buffer,
-        count: u64,
-    ) -> Result<wgpu::TextureView> {
-        let width = TRIANGLE_TEXTURE_WIDTH as u64;
-        let texels = count * TRIANGLE_TEXELS as u64;
-        let what = format!("a triangle texture for a batch of {count} triangles");
-        let format = wgpu::TextureFormat::Rgba32Uint;
-        let (texture, view) =
-            self.pass_texture(&what, texels, width, format, wgpu::TextureUsages::COPY_DST)?;
-        let row_bytes = width * 16;
-        for (first_row, rows, row_texels) in texel_rows(texels, width) {
-            encoder.copy_buffer_to_texture(
-                wgpu::TexelCopyBufferInfo {
-                    buffer: triangles,
-                    layout: wgpu::TexelCopyBufferLayout {
-                        offset: first_row * row_bytes,
-                        bytes_per_row: Some(row_bytes as u32),
-                        rows_per_image: None,
-                    },
-                },
-                texture_rows(&texture, first_row),
-                texel_extent(rows, row_texels),
-            );
-        }
-        Ok(view)
+    /// The triangle texture of a batch (common.wgsl `triangle_texel`), written from the
+    /// host, for setup, binning and the raster to fetch; checked against the device's texture
+    /// size. (Written directly rather than copied from a storage buffer: lavapipe's copies and
+    /// the buffer's first-touched pages cost a 2 M-triangle frame ≈ 0.5 s.)
+    pub fn triangle_texture(&self, triangles: &[Triangle]) -> Result<wgpu::TextureView> {
+        let what = format!(
+            "a triangle texture for a batch of {} triangles",
+            triangles.len()
+        );
+        self.texel_texture(
+            &what,
+            bytemuck::cast_slice(triangles),
+            TRIANGLE_TEXTURE_WIDTH as u64,
+            wgpu::TextureFormat::Rgba32Uint,
+        )
     }
 
     /// The frame's material texels (common.wgsl `image_texel`) in a texture, checked against
     /// the device's texture size; one placeholder texel when the frame has none.
     pub fn image_texture(&self, texels: &[[f32; 4]]) -> Result<wgpu::TextureView> {
-        let width = IMAGE_TEXTURE_WIDTH as u64;
-        let count = texels.len() as u64;
-        let what = format!("the texture of {count} material texels");
-        let format = wgpu::TextureFormat::Rgba32Float;
-        let (texture, view) =
-            self.pass_texture(&what, count, width, format, wgpu::TextureUsages::COPY_DST)?;
-        for (first_row, rows, row_texels) in texel_rows(count, width) {
-            let first = (first_row * width) as usize;
-            let data = &texels[first..first + (rows * row_texels) as usize];
+        let what = format!("the texture of {} material texels", texels.len());
+        self.texel_texture(
+            &what,
+            bytemuck::cast_slice(texels),
+            IMAGE_TEXTURE_WIDTH as u64,
+            wgpu::TextureFormat::Rgba32Float,
+        )
+    }
+
+    /// A texture of 16-byte texels holding `bytes`, `width` texels a row, written from the host.
+    fn texel_texture(
+        &self,
+        what: &str,
+        bytes: &[u8],
+        width: u64,
+        format: wgpu::TextureFormat,
+    ) -> Result<wgpu::TextureView> {
+        let texels = (bytes.len() / 16) as u64;
+        let usage = wgpu::TextureUsages::COPY_DST;
+        let (texture, view) = self.pass_texture(what, texels, width, format, usage)?;
+        for (first_row, rows, row_texels) in texel_rows(texels, width) {
+            let first = (first_row * width * 16) as usize;
+            let data = &bytes[first..first + (rows * row_texels * 16) as usize];
             self.ctx.queue.write_texture(
                 texture_rows(&texture, first_row),
-                bytemuck::cast_slice(data),
+                data,
                 wgpu::TexelCopyBufferLayout {
                     offset: 0,
                     bytes_per_row: Some(row_texels as u32 * 16),

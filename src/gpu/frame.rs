@@ -99,6 +99,7 @@ impl GpuRenderer {
                     &plan,
                     &frame.triangles,
                     range.clone(),
+                    self.sample_bounds,
                     &mut spent,
                 )
             })?);

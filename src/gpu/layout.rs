@@ -59,10 +59,17 @@ pub struct FrameUniform {
 pub struct TriSetup {
     pub bounds: [f32; 4],
     pub tiles: [u32; 4],
-    pub slabs: [[f32; 4]; 4],
     pub coc: [f32; 2],
     pub flags: u32,
     pub _pad: u32,
+}
+
+/// A triangle's per-sample time-slab bounds (common.wgsl `SlabBounds`), written by setup
+/// only for frames whose raster reads them.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct SlabBounds {
+    pub slabs: [[f32; 4]; 4],
 }
 
 /// One pixel's running colour totals, as resolve.wgsl keeps them in two buffers (and the
@@ -101,7 +108,12 @@ pub mod bindings {
 
     pub const SETUP: Bindings = Bindings {
         entry: "setup",
-        slots: &[(0, "frame"), (1, "triangle_texels"), (2, "setups")],
+        slots: &[
+            (0, "frame"),
+            (1, "triangle_texels"),
+            (2, "setups"),
+            (3, "sample_slabs"),
+        ],
     };
     pub const BIN_COUNT: Bindings = Bindings {
         entry: "bin_count",
@@ -131,6 +143,7 @@ pub mod bindings {
         slots: &[
             (0, "frame"),
             (2, "setups"),
+            (22, "sample_slabs"),
             (3, "tile_offsets"),
             (4, "list_texels"),
             (21, "triangle_texels"),
@@ -180,6 +193,7 @@ pub mod bindings {
         slots: &[
             (0, "frame"),
             (2, "setups"),
+            (22, "sample_slabs"),
             (3, "tile_offsets"),
             (4, "list_texels"),
             (21, "triangle_texels"),
@@ -365,7 +379,12 @@ mod tests {
         check(
             "TriSetup",
             size_of::<TriSetup>(),
-            offsets!(TriSetup: bounds, tiles, flags),
+            offsets!(TriSetup: bounds, tiles, coc, flags),
+        );
+        check(
+            "SlabBounds",
+            size_of::<SlabBounds>(),
+            offsets!(SlabBounds: slabs),
         );
         check(
             "Pass",

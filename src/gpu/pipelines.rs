@@ -17,6 +17,9 @@ use crate::error::{Error, Result};
 /// The passes every frame runs the same way.
 pub struct Pipelines {
     pub setup: wgpu::ComputePipeline,
+    /// Setup that also writes the per-sample time-slab bounds (setup.wgsl `SLABS`), for
+    /// frames whose raster rejects samples by them.
+    pub setup_slabs: wgpu::ComputePipeline,
     pub bin_count: wgpu::ComputePipeline,
     pub bin_scan: wgpu::ComputePipeline,
     pub bin_scatter: wgpu::ComputePipeline,
@@ -31,13 +34,14 @@ impl Pipelines {
         let bin = device.shader_module("bin", shaders::BIN);
         let resolve = device.shader_module("resolve", shaders::RESOLVE);
         Self {
-            setup: device.pipeline(&setup, "setup", None),
-            bin_count: device.pipeline(&bin, "bin_count", None),
-            bin_scan: device.pipeline(&bin, "bin_scan", None),
-            bin_scatter: device.pipeline(&bin, "bin_scatter", None),
-            resolve: device.pipeline(&resolve, "resolve", None),
-            add_counts: device.pipeline(&resolve, "add_counts", None),
-            finish_image: device.pipeline(&resolve, "finish_image", None),
+            setup: device.pipeline(&setup, "setup", None, &[("SLABS", 0.0)]),
+            setup_slabs: device.pipeline(&setup, "setup", None, &[("SLABS", 1.0)]),
+            bin_count: device.pipeline(&bin, "bin_count", None, &[]),
+            bin_scan: device.pipeline(&bin, "bin_scan", None, &[]),
+            bin_scatter: device.pipeline(&bin, "bin_scatter", None, &[]),
+            resolve: device.pipeline(&resolve, "resolve", None, &[]),
+            add_counts: device.pipeline(&resolve, "add_counts", None, &[]),
+            finish_image: device.pipeline(&resolve, "finish_image", None, &[]),
         }
     }
 }
@@ -212,7 +216,7 @@ impl RasterCache {
                 label: Some(&format!("strata.{entry}")),
                 source: wgpu::ShaderSource::Naga(std::borrow::Cow::Owned(module)),
             });
-        Ok(device.pipeline(&module, entry, Some(layout)))
+        Ok(device.pipeline(&module, entry, Some(layout), &[]))
     }
 
     /// `dump_samples` for the sampler kind `hash_sampler` (0: a table), compiled once.

@@ -26,9 +26,8 @@ use std::ops::Range;
 use crate::error::{Error, Result};
 
 use super::layout::{
-    TILE_SIZE, TRIANGLE_TEXELS, TRIANGLE_TEXTURE_WIDTH, TRIANGLE_WORKGROUP, TriSetup,
+    SlabBounds, TILE_SIZE, TRIANGLE_TEXELS, TRIANGLE_TEXTURE_WIDTH, TRIANGLE_WORKGROUP, TriSetup,
 };
-use crate::scene::Triangle;
 
 /// llvmpipe's limit on the loop iterations of one invocation (all loops together).
 pub const LLVMPIPE_LOOP_LIMIT: u64 = 65_535;
@@ -289,9 +288,10 @@ impl FramePlan {
             cells = SampleCells::ONE;
         }
 
-        // Triangle batches: the triangle and setup buffers of a batch fit one binding, its
-        // triangle texture the device's texture size, and a batch fits one dispatch.
-        let per_triangle = size_of::<Triangle>().max(size_of::<TriSetup>()) as u64;
+        // Triangle batches: the setup buffers of a batch fit one binding (the per-sample slab
+        // bounds too, for the frames that have them), its triangle texture the device's
+        // texture size, and a batch fits one dispatch.
+        let per_triangle = size_of::<TriSetup>().max(size_of::<SlabBounds>()) as u64;
         let texture_texels = device.max_texture_side as u64 * TRIANGLE_TEXTURE_WIDTH as u64;
         let batch = (device.max_binding / per_triangle)
             .min(texture_texels / TRIANGLE_TEXELS as u64)
@@ -534,17 +534,19 @@ mod tests {
     #[test]
     fn large_meshes_split_into_batches_that_fit_a_binding() {
         let device = lavapipe();
-        let plan = FramePlan::new([64, 48], 4 << 20, 4, false, false, &device).expect("plan");
+        let plan = FramePlan::new([64, 48], 9 << 20, 4, false, false, &device).expect("plan");
         assert!(plan.batches.len() >= 4);
         assert_eq!(plan.batches.first().map(|b| b.start), Some(0));
-        assert_eq!(plan.batches.last().map(|b| b.end), Some(4 << 20));
+        assert_eq!(plan.batches.last().map(|b| b.end), Some(9 << 20));
         for pair in plan.batches.windows(2) {
             assert_eq!(pair[0].end, pair[1].start);
         }
         for b in &plan.batches {
             let n = (b.end - b.start) as u64;
-            assert!(n * size_of::<Triangle>() as u64 <= device.max_binding);
             assert!(n * size_of::<TriSetup>() as u64 <= device.max_binding);
+            assert!(n * size_of::<SlabBounds>() as u64 <= device.max_binding);
+            let texture_texels = device.max_texture_side as u64 * TRIANGLE_TEXTURE_WIDTH as u64;
+            assert!(n * TRIANGLE_TEXELS as u64 <= texture_texels);
         }
         // A device with small textures gets batches whose triangle textures fit them.
         let small = DeviceLimits {

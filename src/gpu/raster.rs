@@ -375,6 +375,7 @@ impl ChunkWork {
                 let buffer = |name: &str| match name {
                     "frame" => &s.frame,
                     "setups" => &batch.setups,
+                    "sample_slabs" => &batch.sample_slabs,
                     "tile_offsets" => &batch.tile_offsets,
                     "materials" => &s.materials,
                     "samples" => &s.samples,
