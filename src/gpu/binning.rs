@@ -56,16 +56,15 @@ impl Batch {
     }
 }
 
-/// Uploads one triangle batch, sets it up and bins it into exact whole-shutter tile lists
-/// (the estimate of time-cell entries counted on the way); with `sample_bounds` setup also
-/// writes the per-sample time-slab bounds.
+/// Uploads triangle batch `range` of the frame's `triangles`, sets it up and bins it into
+/// exact whole-shutter tile lists (the estimate of time-cell entries counted on the way);
+/// with `sample_bounds` setup also writes the per-sample time-slab bounds.
 pub fn prepare_batch(
     device: &Device,
     pipelines: &Pipelines,
     frame_buffer: &wgpu::Buffer,
     plan: &FramePlan,
-    triangles: &[Triangle],
-    range: Range<u32>,
+    (triangles, range): (&[Triangle], Range<u32>),
     sample_bounds: bool,
     spent: &mut Spent,
 ) -> Result<Batch> {

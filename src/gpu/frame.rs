@@ -97,8 +97,7 @@ impl GpuRenderer {
                     &self.pipelines,
                     &shared.frame,
                     &plan,
-                    &frame.triangles,
-                    range.clone(),
+                    (&frame.triangles, range.clone()),
                     self.sample_bounds,
                     &mut spent,
                 )
