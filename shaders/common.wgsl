@@ -193,7 +193,6 @@ fn entry_cells(entry: u32) -> u32 {
     return entry >> 24u;
 }
 
-// Written by setup: conservative raster-space bounds over the shutter and lens.
 // Written by setup only for frames whose raster rejects samples by them (raster.wgsl
 // `SAMPLE_BOUNDS`; setup.wgsl `SLABS`): per time slab k, the pinhole-projection bounds for t
 // in [k/4, (k+1)/4], with slack. Kept apart from TriSetup so that other frames neither
@@ -202,6 +201,7 @@ struct SlabBounds {
     slabs: array<vec4<f32>, TIME_SLABS>,
 }
 
+// Written by setup: conservative raster-space bounds over the shutter and lens.
 struct TriSetup {
     // Over the whole shutter and lens, for binning: min x, min y, max x, max y in pixels.
     bounds: vec4<f32>,

@@ -6,10 +6,9 @@ use std::sync::Mutex;
 use wgpu::util::DeviceExt;
 
 use crate::error::{Error, Result};
-
-use super::context::GpuContext;
 use crate::scene::Triangle;
 
+use super::context::GpuContext;
 use super::layout::{
     Bindings, IMAGE_TEXTURE_WIDTH, LIST_TEXTURE_WIDTH, PassParams, TRIANGLE_TEXTURE_WIDTH,
 };
@@ -129,8 +128,9 @@ impl Device {
 
     /// The triangle texture of a batch (common.wgsl `triangle_texel`), written from the
     /// host, for setup, binning and the raster to fetch; checked against the device's texture
-    /// size. (Written directly rather than copied from a storage buffer: lavapipe's copies and
-    /// the buffer's first-touched pages cost a 2 M-triangle frame ≈ 0.5 s.)
+    /// size. Written directly rather than copied in from a storage buffer: one buffer of the
+    /// batch's size and one copy of it fewer (first-touched pages and copies are much of what
+    /// a large batch costs before its raster on lavapipe).
     pub fn triangle_texture(&self, triangles: &[Triangle]) -> Result<wgpu::TextureView> {
         let what = format!(
             "a triangle texture for a batch of {} triangles",
