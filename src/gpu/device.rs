@@ -156,23 +156,24 @@ impl Device {
         )
     }
 
-    /// A texture of 16-byte texels holding `bytes`, `width` texels a row, written from the host.
+    /// A texture holding `texels` (their 16 bytes each, as the texture's format reads them),
+    /// `width` a row, written from the host.
     fn texel_texture(
         &self,
         what: &str,
-        bytes: &[u8],
+        texels: &[[u32; 4]],
         width: u64,
         format: wgpu::TextureFormat,
     ) -> Result<wgpu::TextureView> {
-        let texels = (bytes.len() / 16) as u64;
+        let count = texels.len() as u64;
         let usage = wgpu::TextureUsages::COPY_DST;
-        let (texture, view) = self.pass_texture(what, texels, width, format, usage)?;
-        for (first_row, rows, row_texels) in texel_rows(texels, width) {
-            let first = (first_row * width * 16) as usize;
-            let data = &bytes[first..first + (rows * row_texels * 16) as usize];
+        let (texture, view) = self.pass_texture(what, count, width, format, usage)?;
+        for (first_row, rows, row_texels) in texel_rows(count, width) {
+            let first = (first_row * width) as usize;
+            let data = &texels[first..first + (rows * row_texels) as usize];
             self.ctx.queue.write_texture(
                 texture_rows(&texture, first_row),
-                data,
+                bytemuck::cast_slice(data),
                 wgpu::TexelCopyBufferLayout {
                     offset: 0,
                     bytes_per_row: Some(row_texels as u32 * 16),

@@ -541,11 +541,11 @@ mod tests {
         for pair in plan.batches.windows(2) {
             assert_eq!(pair[0].end, pair[1].start);
         }
+        let texture_texels = device.max_texture_side as u64 * TRIANGLE_TEXTURE_WIDTH as u64;
         for b in &plan.batches {
             let n = (b.end - b.start) as u64;
             assert!(n * size_of::<TriSetup>() as u64 <= device.max_binding);
             assert!(n * size_of::<SlabBounds>() as u64 <= device.max_binding);
-            let texture_texels = device.max_texture_side as u64 * TRIANGLE_TEXTURE_WIDTH as u64;
             assert!(n * TRIANGLE_TEXELS as u64 <= texture_texels);
         }
         // A device with small textures gets batches whose triangle textures fit them.
