@@ -23,7 +23,7 @@ pub struct BenchArgs {
     /// Image sizes as WxH.
     #[arg(long, num_args = 1.., default_values = ["256x256", "1024x768"])]
     pub sizes: Vec<String>,
-    #[arg(long, num_args = 1.., default_values_t = [1, 4, 16, 64])]
+    #[arg(long, num_args = 1.., default_values_t = [1, 4, 16, 64], value_parser = crate::spp_range())]
     pub spp: Vec<u32>,
     /// Backends to time: gpu, cpu.
     #[arg(long, num_args = 1.., default_values = ["gpu", "cpu"])]
@@ -307,7 +307,8 @@ fn bench_triangles(args: &BenchArgs, sampler: SamplerKind, sizes: &[[u32; 2]]) -
     );
     for backend in &args.backends {
         let backend: Backend = backend.parse()?;
-        let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
+        let mut renderer = Renderer::new(backend, args.adapter.as_deref())
+            .map_err(|e| crate::with_cpu_hint(e, "--backends cpu"))?;
         println!("\n{}", device_description(&renderer));
         println!(
             "{:>10} {:>10} {:>5} {:>10} {:>10} {:>9} {:>7} {:>8} {:>11} {:>9}",
@@ -428,7 +429,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     // The reference case per backend: 1024×768, motion + defocus, 16 spp.
     let mut reference_rates: Vec<(String, f64)> = Vec::new();
     for backend in backends {
-        let mut renderer = Renderer::new(backend, args.adapter.as_deref())?;
+        let mut renderer = Renderer::new(backend, args.adapter.as_deref())
+            .map_err(|e| crate::with_cpu_hint(e, "--backends cpu"))?;
         let device = device_description(&renderer);
         println!("\n{device}");
         print!(

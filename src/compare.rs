@@ -42,7 +42,7 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
     let test = read_image(&args.test)?;
     bpmse::check_same_size(&reference, &test)
         .with_context(|| format!("{} vs {}", args.reference.display(), args.test.display()))?;
-    let weights = weights::parse_weights(&args.weights)?;
+    let weights = weights::parse_weights(&args.weights).context("--weights")?;
     let mut metrics = Metric::parse_list(&args.metric)?;
     if args.mono {
         metrics

@@ -22,6 +22,10 @@ pub enum Error {
         total: u32,
         checkpoint: PathBuf,
     },
+    /// A study folder already holds results of the same study: `StudyOptions::resume`
+    /// continues it.
+    #[error("{} already holds this study's results; resume the study to continue it, or choose another folder", dir.display())]
+    StudyStarted { dir: PathBuf },
     /// Reading or writing a file failed.
     #[error("{}: {cause}", path.display())]
     Io {

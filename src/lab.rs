@@ -32,7 +32,7 @@ fn source(sampler: &str, spp: u32, seed: u32) -> Result<(SamplerKind, SampleSour
 pub struct SamplesArgs {
     #[arg(long)]
     sampler: String,
-    #[arg(long)]
+    #[arg(long, value_parser = crate::spp_range())]
     spp: u32,
     /// Region of pixels to export, WxH from pixel (0, 0).
     #[arg(long, default_value = "4x4")]
@@ -94,7 +94,7 @@ pub fn samples(args: &SamplesArgs) -> Result<()> {
 pub struct DiscrepancyArgs {
     #[arg(long)]
     sampler: String,
-    #[arg(long)]
+    #[arg(long, value_parser = crate::spp_range())]
     spp: u32,
     /// Tile width K in pixels: the samples of K×K pixels, x, y normalised over the tile.
     #[arg(long, default_value_t = 2)]
@@ -107,7 +107,8 @@ pub struct DiscrepancyArgs {
 }
 
 pub fn discrepancy(args: &DiscrepancyArgs) -> Result<()> {
-    strata::analysis::discrepancy::check_tiles(args.spp, args.tile, args.tiles)?;
+    strata::analysis::discrepancy::check_tiles(args.spp, args.tile, args.tiles)
+        .with_context(|| format!("--tile {} --tiles {}", args.tile, args.tiles))?;
     let (kind, source) = source(&args.sampler, args.spp, args.seed)?;
     let start = Instant::now();
     let values = tile_discrepancies(
@@ -164,7 +165,7 @@ pub fn discrepancy(args: &DiscrepancyArgs) -> Result<()> {
 pub struct SpectrumArgs {
     #[arg(long)]
     sampler: String,
-    #[arg(long)]
+    #[arg(long, value_parser = crate::spp_range())]
     spp: u32,
     /// The 2-D projection: two of x, y, t, u, v.
     #[arg(long, default_value = "x,y")]

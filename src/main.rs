@@ -81,7 +81,8 @@ impl DeviceArgs {
 
     /// The renderer on the chosen backend and adapter.
     pub fn renderer(&self) -> Result<Renderer> {
-        Ok(Renderer::new(self.backend()?, self.adapter.as_deref())?)
+        Renderer::new(self.backend()?, self.adapter.as_deref())
+            .map_err(|e| with_cpu_hint(e, "--backend cpu").into())
     }
 }
 
@@ -127,7 +128,7 @@ struct RenderArgs {
     #[arg(long, default_value = "stratified")]
     sampler: String,
     /// Samples per pixel.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = 16, value_parser = crate::spp_range())]
     spp: u32,
 }
 
@@ -136,7 +137,7 @@ struct ReferenceArgs {
     #[command(flatten)]
     frame: FrameArgs,
     /// Samples per pixel (padded stratified, like the study's references).
-    #[arg(long, default_value_t = 16384)]
+    #[arg(long, default_value_t = 16384, value_parser = crate::spp_range())]
     spp: u32,
 }
 
@@ -144,7 +145,7 @@ struct ReferenceArgs {
 struct ReferenceQualityArgs {
     /// Scene files; default: the study's scenes in scenes/ (files named NN-…).
     scenes: Vec<PathBuf>,
-    #[arg(long, default_value_t = 16384)]
+    #[arg(long, default_value_t = 16384, value_parser = crate::spp_range())]
     spp: u32,
     /// Render every scene this wide (aspect kept); default: the scene's own size.
     #[arg(long)]
@@ -285,6 +286,22 @@ fn run(cli: Cli) -> Result<()> {
         Command::Samples(args) => lab::samples(&args),
         Command::Discrepancy(args) => lab::discrepancy(&args),
         Command::Spectrum(args) => lab::spectrum(&args),
+    }
+}
+
+/// Samples per pixel as the library accepts them (`strata::sampling::MAX_SPP`), checked
+/// where the flag is parsed so that its error names the flag.
+pub fn spp_range() -> clap::builder::RangedI64ValueParser<u32> {
+    clap::value_parser!(u32).range(1..=i64::from(strata::sampling::MAX_SPP))
+}
+
+/// A GPU that cannot be opened: the library's error, and the flag that renders without one.
+pub fn with_cpu_hint(e: strata::Error, flag: &str) -> strata::Error {
+    match e {
+        strata::Error::Device(msg) => {
+            strata::Error::Device(format!("{msg}; {flag} renders without a GPU"))
+        }
+        e => e,
     }
 }
 

@@ -87,7 +87,12 @@ fn run_study(args: StudyArgs) -> Result<Finished> {
         bail!("strata study needs a study file and -o FOLDER");
     };
     let study = Study::load(&file)?;
-    let shard: Option<Shard> = args.shard.as_deref().map(str::parse).transpose()?;
+    let shard: Option<Shard> = args
+        .shard
+        .as_deref()
+        .map(str::parse)
+        .transpose()
+        .context("--shard")?;
     let mut renderer = args.device.renderer()?;
     let options = StudyOptions {
         shard,
@@ -95,8 +100,13 @@ fn run_study(args: StudyArgs) -> Result<Finished> {
         stop_after_runs: args.stop_after_runs,
     };
     let progress = StudyProgress::new();
-    let outcome = study::run_study(&study, &output, &mut renderer, &options, &progress)
-        .with_context(|| format!("study {}", file.display()))?;
+    let outcome = match study::run_study(&study, &output, &mut renderer, &options, &progress) {
+        Err(strata::Error::StudyStarted { dir }) => bail!(
+            "{} already holds this study's results; pass --resume to continue it, or choose another folder",
+            dir.display()
+        ),
+        outcome => outcome.with_context(|| format!("study {}", file.display()))?,
+    };
     let stages: Vec<String> = outcome
         .stage_seconds
         .iter()

@@ -153,7 +153,18 @@ fn bad_flags_fail_with_a_clear_message_and_no_output() {
         &["--sampler", "sobol-ish"],
         &["unknown sampler 'sobol-ish'", "stratified"],
     );
-    expect_render_error(d, Some(&good), &["--spp", "0"], &["--spp 0"]);
+    expect_render_error(
+        d,
+        Some(&good),
+        &["--spp", "0"],
+        &["'--spp <SPP>'", "0 is not in 1..="],
+    );
+    expect_render_error(
+        d,
+        Some(&good),
+        &["--spp", "70000"],
+        &["'--spp <SPP>'", "70000 is not in 1..=65536"],
+    );
     expect_render_error(
         d,
         Some(&good),
@@ -334,7 +345,7 @@ fn compare_reports_metrics_and_rejects_bad_images() {
             "--weights".as_ref(),
             "1,2".as_ref(),
         ],
-        &["--weights 1,2"],
+        &["--weights: '1,2' are not band weights"],
     );
 }
 

@@ -295,7 +295,10 @@ fn bad_study_files_and_folders_give_one_clear_error() {
         .arg(tmp.path().join("o"))
         .output()
         .expect("run");
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--shard 4/3: expected K/N"));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("--shard: '4/3' is not a shard: expected K/N")
+    );
     let out = strata()
         .args(["study", "report"])
         .arg(&busy)

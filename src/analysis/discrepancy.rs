@@ -68,11 +68,13 @@ pub const MAX_POINTS_PER_TILE: u64 = 16384;
 pub fn check_tiles(spp: u32, tile: u32, tiles: u32) -> crate::Result<()> {
     let points = (tile as u64 * tile as u64).saturating_mul(spp as u64);
     if tile == 0 || tiles == 0 {
-        return Err(crate::Error::bad_input("--tile and --tiles must be ≥ 1"));
+        return Err(crate::Error::bad_input(
+            "tile width and tile count must be ≥ 1",
+        ));
     }
     if tile > MAX_TILE || tiles > MAX_TILES || points > MAX_POINTS_PER_TILE {
         return Err(crate::Error::Limits(format!(
-            "--tile {tile} --tiles {tiles} at {spp} spp: {points} points per tile; at most {MAX_TILE} pixels wide, {MAX_TILES} tiles and {MAX_POINTS_PER_TILE} points per tile"
+            "{tiles} tiles {tile} pixels wide at {spp} spp: {points} points per tile; at most {MAX_TILE} pixels wide, {MAX_TILES} tiles and {MAX_POINTS_PER_TILE} points per tile"
         )));
     }
     Ok(())

@@ -47,8 +47,8 @@ impl GpuContext {
         if adapters.is_empty() {
             return Err(Error::Device(
                 "no Vulkan adapter found: install Mesa's Vulkan drivers \
-                 (apt-get install mesa-vulkan-drivers), or use the CPU oracle: --backend cpu \
-                 (bench: --backends cpu)"
+                 (apt-get install mesa-vulkan-drivers), or render on the CPU backend (the f64 \
+                 oracle) instead"
                     .into(),
             ));
         }

@@ -55,7 +55,7 @@ pub fn parse_weights(text: &str) -> Result<[f64; BANDS]> {
 
 fn weights_error(text: &str) -> Error {
     Error::bad_input(format!(
-        "--weights {text}: expected csf, evolved, or six non-negative numbers W1,…,W6"
+        "'{text}' are not band weights: expected csf, evolved, or six non-negative numbers W1,…,W6"
     ))
 }
 

@@ -207,11 +207,13 @@ impl SampleSource {
         use_cache: bool,
     ) -> Result<Self> {
         if spp == 0 {
-            return Err(Error::bad_input("--spp 0: at least 1 sample per pixel"));
+            return Err(Error::bad_input(
+                "0 samples per pixel: a render needs at least 1",
+            ));
         }
         if spp > MAX_SPP {
             return Err(Error::Limits(format!(
-                "--spp {spp}: at most {MAX_SPP} samples per pixel (a table of one pixel's samples stays ≤ 2 MiB; render more chunks of fewer samples and average for more)"
+                "{spp} samples per pixel: at most {MAX_SPP} samples per pixel (a table of one pixel's samples stays ≤ 2 MiB; render more chunks of fewer samples and average for more)"
             )));
         }
         let tile = kind.tile_size(spp);

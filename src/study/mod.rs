@@ -321,10 +321,7 @@ fn prepare_folder(dir: &Path, manifest: &Manifest, resume: bool) -> Result<()> {
                 )));
             }
             if !resume {
-                return Err(Error::bad_input(format!(
-                    "{} already holds this study's results; pass --resume to continue it, or choose another folder",
-                    dir.display()
-                )));
+                return Err(Error::StudyStarted { dir: dir.into() });
             }
             Ok(())
         }
@@ -608,7 +605,7 @@ pub fn report_folder(dir: &Path) -> Result<()> {
         .count();
     if missing > 0 {
         return Err(Error::bad_input(format!(
-            "{}: {missing} of {} runs are missing; finish the study (--resume) or merge all its shards first",
+            "{}: {missing} of {} runs are missing; resume the study to finish it, or merge all its shards first",
             dir.display(),
             runs.len()
         )));

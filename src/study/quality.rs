@@ -92,7 +92,7 @@ pub fn measure(
     let scene_bytes = scene_bytes.as_slice();
     if seeds[0] == seeds[1] {
         return Err(Error::bad_input(format!(
-            "--seeds {} {}: two different seeds",
+            "seeds {} and {}: a reference's quality is measured between two different seeds",
             seeds[0], seeds[1]
         )));
     }

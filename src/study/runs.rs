@@ -71,7 +71,7 @@ impl std::str::FromStr for Shard {
     fn from_str(text: &str) -> Result<Self> {
         let bad = || {
             Error::bad_input(format!(
-                "--shard {text}: expected K/N with 1 ≤ K ≤ N ≤ 10000, e.g. 2/8"
+                "'{text}' is not a shard: expected K/N with 1 ≤ K ≤ N ≤ 10000, e.g. 2/8"
             ))
         };
         let (k, n) = text.split_once('/').ok_or_else(bad)?;
