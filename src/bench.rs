@@ -36,6 +36,10 @@ pub struct BenchArgs {
     /// Vulkan adapter name (substring); also $STRATA_ADAPTER.
     #[arg(long)]
     pub adapter: Option<String>,
+    /// GPU backends: per-sample bounds on or off (default: on GPUs, off on CPU Vulkan; also
+    /// $STRATA_SAMPLE_BOUNDS=1/0).
+    #[arg(long, value_name = "on|off", value_parser = clap::builder::BoolishValueParser::new())]
+    pub sample_bounds: Option<bool>,
     /// Time the image metrics on a 1024×768 RGB pair instead of the renderer.
     #[arg(long)]
     pub metrics: bool,
@@ -253,7 +257,7 @@ fn device_description(renderer: &Renderer) -> String {
     let on_off = |on: bool| if on { "on" } else { "off" };
     match renderer {
         Renderer::Gpu(gpu) => format!(
-            "gpu: {}, per-sample bounds {} (${}=0/1), shared entries (subgroups) {} (${}=0); \
+            "gpu: {}, per-sample bounds {} (--sample-bounds, ${}=0/1), shared entries (subgroups) {} (${}=0); \
              cells: time cells per tile (${}=0/1 forces); culling by 4×2-pixel blocks without \
              motion, by pixel rows with it (${}=0/1 forces)",
             gpu.adapter_name(),
@@ -309,6 +313,7 @@ fn bench_triangles(args: &BenchArgs, sampler: SamplerKind, sizes: &[[u32; 2]]) -
         let backend: Backend = backend.parse()?;
         let mut renderer = Renderer::new(backend, args.adapter.as_deref())
             .map_err(|e| crate::with_cpu_hint(e, "--backends cpu"))?;
+        crate::set_sample_bounds(&mut renderer, args.sample_bounds);
         println!("\n{}", device_description(&renderer));
         println!(
             "{:>10} {:>10} {:>5} {:>10} {:>10} {:>9} {:>7} {:>8} {:>11} {:>9}",
@@ -431,6 +436,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     for backend in backends {
         let mut renderer = Renderer::new(backend, args.adapter.as_deref())
             .map_err(|e| crate::with_cpu_hint(e, "--backends cpu"))?;
+        crate::set_sample_bounds(&mut renderer, args.sample_bounds);
         let device = device_description(&renderer);
         println!("\n{device}");
         print!(

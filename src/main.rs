@@ -72,6 +72,12 @@ pub struct DeviceArgs {
     /// Vulkan adapter name (substring); also $STRATA_ADAPTER.
     #[arg(long)]
     adapter: Option<String>,
+    /// GPU: reject samples by per-sample bounds (time slab, lens offset) before the exact
+    /// test, on or off; default on GPUs, off on CPU Vulkan, which runs rejected tests
+    /// masked (also $STRATA_SAMPLE_BOUNDS=1/0). The image is the same; the exact tests
+    /// (STE) and the time differ.
+    #[arg(long, value_name = "on|off", value_parser = clap::builder::BoolishValueParser::new())]
+    sample_bounds: Option<bool>,
 }
 
 impl DeviceArgs {
@@ -81,8 +87,14 @@ impl DeviceArgs {
 
     /// The renderer on the chosen backend and adapter.
     pub fn renderer(&self) -> Result<Renderer> {
-        Renderer::new(self.backend()?, self.adapter.as_deref())
-            .map_err(|e| with_cpu_hint(e, "--backend cpu").into())
+        let backend = self.backend()?;
+        if self.sample_bounds.is_some() && backend == Backend::Cpu {
+            anyhow::bail!("--sample-bounds: a setting of the GPU raster; the CPU oracle has none");
+        }
+        let mut renderer = Renderer::new(backend, self.adapter.as_deref())
+            .map_err(|e| with_cpu_hint(e, "--backend cpu"))?;
+        set_sample_bounds(&mut renderer, self.sample_bounds);
+        Ok(renderer)
     }
 }
 
@@ -295,6 +307,13 @@ pub fn spp_range() -> clap::builder::RangedI64ValueParser<u32> {
     clap::value_parser!(u32).range(1..=i64::from(strata::sampling::MAX_SPP))
 }
 
+/// Forces a GPU renderer's per-sample bounds on or off (`None`: the device's default).
+pub fn set_sample_bounds(renderer: &mut Renderer, on: Option<bool>) {
+    if let (Renderer::Gpu(gpu), Some(on)) = (renderer, on) {
+        gpu.set_sample_bounds(on);
+    }
+}
+
 /// A GPU that cannot be opened: the library's error, and the flag that renders without one.
 pub fn with_cpu_hint(e: strata::Error, flag: &str) -> strata::Error {
     match e {
@@ -431,7 +450,7 @@ fn render(
         })?;
     }
     eprintln!(
-        "{}: {}×{} {} {} spp on {} ({}) in {:.1} ms — {:.2} M samples/s, {:.2} M tests/s, STE {:.3}",
+        "{}: {}×{} {} {} spp on {} ({}) in {:.1} ms — {:.2} M samples/s, {:.2} M tests/s, STE {:.3}{}",
         s.scene,
         s.width,
         s.height,
@@ -442,7 +461,12 @@ fn render(
         s.timings.total_ms,
         s.samples_per_second * 1e-6,
         s.sample_tests as f64 / (s.timings.total_ms * 1e-3) * 1e-6,
-        s.ste
+        s.ste,
+        match s.sample_bounds {
+            Some(true) => " (per-sample bounds on)",
+            Some(false) => " (per-sample bounds off)",
+            None => "",
+        }
     );
     Ok(())
 }

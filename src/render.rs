@@ -132,6 +132,9 @@ pub struct RenderStats {
     pub ste: f64,
     /// Triangle references in all tile lists after binning.
     pub tile_list_entries: u64,
+    /// Whether the GPU raster rejected samples by per-sample bounds before the exact test
+    /// (`None` on the CPU oracle). Only `sample_tests` and the time depend on it.
+    pub sample_bounds: Option<bool>,
     /// Time cells the GPU binned per tile (1: pixel batches over whole-shutter lists; the
     /// CPU oracle has none).
     pub time_cells: u32,
@@ -170,6 +173,7 @@ impl RenderStats {
             hits: 0,
             ste: 0.0,
             tile_list_entries: 0,
+            sample_bounds: None,
             time_cells: 1,
             chunks: 0,
             triangle_batches: 0,

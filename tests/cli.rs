@@ -247,6 +247,47 @@ fn render_writes_exr_png_and_stats() {
     assert!(json["timings"]["total_ms"].as_f64().expect("number") > 0.0);
 }
 
+/// `--sample-bounds` changes which exact tests the GPU raster makes, never the image, and the
+/// stats say which setting ran.
+#[test]
+fn the_sample_bounds_flag_changes_the_tests_and_not_the_image() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/02-billboard-motion-defocus.toml"
+    );
+    let render = |bounds: &str| {
+        let out = dir.path().join(format!("bounds-{bounds}.exr"));
+        let stats = dir.path().join(format!("bounds-{bounds}.json"));
+        run_ok(
+            strata()
+                .args([
+                    "render", scene, "--spp", "8", "--width", "48", "--height", "36",
+                ])
+                .args(["--backend", "gpu", "--sample-bounds", bounds, "-o"])
+                .arg(&out)
+                .arg("--stats")
+                .arg(&stats),
+        );
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&stats).expect("stats")).expect("JSON");
+        (strata::image_io::read_exr(&out).expect("EXR").2, json)
+    };
+    let (on, on_stats) = render("on");
+    let (off, off_stats) = render("off");
+    assert_eq!(on, off, "the bounds only skip tests that cannot hit");
+    assert_eq!(on_stats["sample_bounds"], true);
+    assert_eq!(off_stats["sample_bounds"], false);
+    assert_eq!(on_stats["hits"], off_stats["hits"]);
+    let tests = |s: &serde_json::Value| s["sample_tests"].as_u64().expect("count");
+    assert!(
+        tests(&on_stats) < tests(&off_stats),
+        "bounds on: {} tests, off: {}",
+        tests(&on_stats),
+        tests(&off_stats)
+    );
+}
+
 fn write_exr(path: &Path, w: u32, h: u32, f: impl Fn(u32, u32) -> [f32; 3]) {
     let pixels = (0..w * h).map(|i| f(i % w, i / w)).collect::<Vec<_>>();
     strata::image_io::write_exr(path, w, h, &pixels).expect("write EXR");

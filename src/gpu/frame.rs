@@ -205,6 +205,7 @@ impl GpuRenderer {
         let resumed_chunks = resumed.map_or(0, |a| a.chunks_done);
         base_stats.tile_list_entries = entries;
         base_stats.time_cells = cells.time;
+        base_stats.sample_bounds = Some(self.sample_bounds);
         base_stats.triangle_batches = batches.len() as u32;
         base_stats.raster_dispatches_per_chunk = work.raster_dispatch_count() as u32;
         base_stats.chunks = plan.chunks;
