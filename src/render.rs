@@ -133,7 +133,8 @@ pub struct RenderStats {
     /// Triangle references in all tile lists after binning.
     pub tile_list_entries: u64,
     /// Whether the GPU raster rejected samples by per-sample bounds before the exact test
-    /// (`None` on the CPU oracle). Only `sample_tests` and the time depend on it.
+    /// (`None` on the CPU oracle). Only `sample_tests` and the time depend on it (a resumed
+    /// render's tests include its checkpoint's, whatever setting those chunks ran with).
     pub sample_bounds: Option<bool>,
     /// Time cells the GPU binned per tile (1: pixel batches over whole-shutter lists; the
     /// CPU oracle has none).

@@ -213,7 +213,7 @@ impl SampleSource {
         }
         if spp > MAX_SPP {
             return Err(Error::Limits(format!(
-                "{spp} samples per pixel: at most {MAX_SPP} samples per pixel (a table of one pixel's samples stays ≤ 2 MiB; render more chunks of fewer samples and average for more)"
+                "{spp} samples per pixel: at most {MAX_SPP} (a table of one pixel's samples stays ≤ 2 MiB; render more chunks of fewer samples and average for more)"
             )));
         }
         let tile = kind.tile_size(spp);
