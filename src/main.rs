@@ -309,7 +309,7 @@ pub fn spp_range() -> clap::builder::RangedI64ValueParser<u32> {
 
 /// Forces a GPU renderer's per-sample bounds on or off (`None`: the device's default).
 pub fn set_sample_bounds(renderer: &mut Renderer, on: Option<bool>) {
-    if let (Renderer::Gpu(gpu), Some(on)) = (renderer, on) {
+    if let Renderer::Gpu(gpu) = renderer {
         gpu.set_sample_bounds(on);
     }
 }

@@ -41,8 +41,10 @@ pub struct GpuRenderer {
     pipelines: Pipelines,
     /// Raster variants specialised per frame, compiled on first use.
     raster: RasterCache,
-    /// Per-sample time-slab and lens bounds (see raster.wgsl `SAMPLE_BOUNDS`).
+    /// Per-sample time-slab and lens bounds (see raster.wgsl `SAMPLE_BOUNDS`), and the
+    /// device's default for them.
     sample_bounds: bool,
+    default_sample_bounds: bool,
     /// Sample cells forced on or off (`None`: chosen per frame, plan.rs).
     sample_cells: Option<bool>,
     /// Culling by 4×2-pixel blocks forced on or off (`None`: chosen per frame,
@@ -102,6 +104,7 @@ impl GpuRenderer {
             pipelines,
             raster,
             sample_bounds,
+            default_sample_bounds: sample_bounds,
             sample_cells: env_switch(SAMPLE_CELLS_ENV),
             cull_blocks: env_switch(CULL_BLOCKS_ENV),
         })
@@ -141,8 +144,11 @@ impl GpuRenderer {
         self.sample_bounds
     }
 
-    pub fn set_sample_bounds(&mut self, on: bool) {
-        self.sample_bounds = on;
+    /// Forces the per-sample bounds on or off (`None`: the device's default — on GPUs, off on
+    /// CPU Vulkan, which runs rejected tests masked — or `$STRATA_SAMPLE_BOUNDS`). Images
+    /// are the same either way; the exact tests and the time differ.
+    pub fn set_sample_bounds(&mut self, on: Option<bool>) {
+        self.sample_bounds = on.unwrap_or(self.default_sample_bounds);
     }
 
     /// Caps the triangles one raster dispatch tests per tile (`None`: as the device's loop

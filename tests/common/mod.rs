@@ -91,7 +91,7 @@ pub struct Knobs {
 pub fn render_gpu_knobs(scene: &Scene, settings: &RenderSettings, knobs: Knobs) -> RenderImage {
     let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
     if let Renderer::Gpu(g) = &mut *gpu {
-        g.set_sample_bounds(knobs.bounds);
+        g.set_sample_bounds(Some(knobs.bounds));
         g.set_raster_slice_cap(knobs.slice_cap);
         g.set_chunk_spp_cap(knobs.chunk_cap);
         g.set_batch_cap(knobs.batch_cap);

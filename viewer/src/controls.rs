@@ -70,6 +70,17 @@ pub fn show(ui: &mut egui::Ui, app: &mut ViewerApp) {
             ui.radio_value(&mut s.gpu, false, "cpu");
         });
         ui.end_row();
+        // Only the GPU raster has them (the CPU oracle tests every sample).
+        if s.gpu {
+            ui.label("per-sample bounds")
+                .on_hover_text("the same image; fewer exact tests (STE), and the time they cost");
+            ui.horizontal(|ui| {
+                ui.radio_value(&mut s.sample_bounds, None, "default");
+                ui.radio_value(&mut s.sample_bounds, Some(true), "on");
+                ui.radio_value(&mut s.sample_bounds, Some(false), "off");
+            });
+            ui.end_row();
+        }
     });
     ui.checkbox(
         &mut s.force_effects,

@@ -26,6 +26,8 @@ pub struct Request {
     pub width: Option<u32>,
     pub backend: Backend,
     pub force_effects: bool,
+    /// GPU: per-sample bounds forced on or off (`None`: the device's default).
+    pub sample_bounds: Option<bool>,
     pub reference_spp: u32,
     /// BPMSE weights: the CSF-derived ones or the study's evolved ones.
     pub evolved_weights: bool,
@@ -190,6 +192,9 @@ impl Worker {
         };
         let out = self.out.clone();
         let renderer = self.renderer(request.backend)?;
+        if let Renderer::Gpu(gpu) = renderer {
+            gpu.set_sample_bounds(request.sample_bounds);
+        }
         let mut frame = renderer.begin(&scene, &settings, &NoProgress)?;
         let mut render_ms = 0.0;
         loop {
@@ -205,7 +210,7 @@ impl Worker {
                 (false, false) => "static, in focus",
             };
             let summary = format!(
-                "{} {}×{} ({effects}{}) {} on {} ({}), STE {:.3}",
+                "{} {}×{} ({effects}{}) {} on {} ({}), STE {:.3}{}",
                 s.scene,
                 s.width,
                 s.height,
@@ -217,7 +222,11 @@ impl Worker {
                 s.sampler,
                 s.backend,
                 s.adapter,
-                s.ste
+                s.ste,
+                match s.sample_bounds {
+                    Some(true) => " with per-sample bounds",
+                    _ => "",
+                }
             );
             let image = Image::new(snapshot.width, snapshot.height, snapshot.pixels);
             let status = frame.status();
