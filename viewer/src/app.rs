@@ -316,14 +316,26 @@ impl ViewerApp {
         }
     }
 
+    /// What tells the current curve from others: the sampling, and what changes its time.
+    fn curve_label(&self) -> String {
+        let s = &self.settings;
+        let mut label = format!("{} {} spp seed {}", s.sampler, s.spp, s.seed);
+        if !s.gpu {
+            label += ", cpu";
+        } else if let Some(on) = s.sample_bounds {
+            label += if on { ", bounds on" } else { ", bounds off" };
+        }
+        if s.force_effects {
+            label += ", every effect";
+        }
+        label
+    }
+
     /// Pins the current curve onto the plot.
     pub fn pin(&mut self) {
         if !self.curve.is_empty() {
             self.pinned.push(Pinned {
-                label: format!(
-                    "{} {} spp seed {}",
-                    self.settings.sampler, self.settings.spp, self.settings.seed
-                ),
+                label: self.curve_label(),
                 points: self.curve.clone(),
             });
         }
