@@ -23,7 +23,7 @@ pub struct BenchArgs {
     /// Image sizes as WxH.
     #[arg(long, num_args = 1.., default_values = ["256x256", "1024x768"])]
     pub sizes: Vec<String>,
-    #[arg(long, num_args = 1.., default_values_t = [1, 4, 16, 64], value_parser = crate::spp_range())]
+    #[arg(long, num_args = 1.., default_values_t = [1, 4, 16, 64])]
     pub spp: Vec<u32>,
     /// Backends to time: gpu, cpu.
     #[arg(long, num_args = 1.., default_values = ["gpu", "cpu"])]
@@ -363,6 +363,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         return Err(Error::bad_input(
             "--repeat 0: at least one run per configuration",
         ));
+    }
+    for &spp in &args.spp {
+        strata::sampling::check_spp(spp).map_err(|e| Error::bad_input(format!("--spp: {e}")))?;
     }
     if [
         args.metrics,

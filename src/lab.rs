@@ -22,6 +22,7 @@ const MAX_SPECTRUM_WORK: u64 = 20_000_000_000;
 
 fn source(sampler: &str, spp: u32, seed: u32) -> Result<(SamplerKind, SampleSource)> {
     let kind: SamplerKind = sampler.parse()?;
+    crate::check_spp_flag(spp)?;
     Ok((
         kind,
         SampleSource::new(kind, spp, seed, &TerminalProgress::new())?,
@@ -32,7 +33,7 @@ fn source(sampler: &str, spp: u32, seed: u32) -> Result<(SamplerKind, SampleSour
 pub struct SamplesArgs {
     #[arg(long)]
     sampler: String,
-    #[arg(long, value_parser = crate::spp_range())]
+    #[arg(long)]
     spp: u32,
     /// Region of pixels to export, WxH from pixel (0, 0).
     #[arg(long, default_value = "4x4")]
@@ -94,7 +95,7 @@ pub fn samples(args: &SamplesArgs) -> Result<()> {
 pub struct DiscrepancyArgs {
     #[arg(long)]
     sampler: String,
-    #[arg(long, value_parser = crate::spp_range())]
+    #[arg(long)]
     spp: u32,
     /// Tile width K in pixels: the samples of K×K pixels, x, y normalised over the tile.
     #[arg(long, default_value_t = 2)]
@@ -165,7 +166,7 @@ pub fn discrepancy(args: &DiscrepancyArgs) -> Result<()> {
 pub struct SpectrumArgs {
     #[arg(long)]
     sampler: String,
-    #[arg(long, value_parser = crate::spp_range())]
+    #[arg(long)]
     spp: u32,
     /// The 2-D projection: two of x, y, t, u, v.
     #[arg(long, default_value = "x,y")]

@@ -140,7 +140,7 @@ struct RenderArgs {
     #[arg(long, default_value = "stratified")]
     sampler: String,
     /// Samples per pixel.
-    #[arg(long, default_value_t = 16, value_parser = crate::spp_range())]
+    #[arg(long, default_value_t = 16)]
     spp: u32,
 }
 
@@ -149,7 +149,7 @@ struct ReferenceArgs {
     #[command(flatten)]
     frame: FrameArgs,
     /// Samples per pixel (padded stratified, like the study's references).
-    #[arg(long, default_value_t = 16384, value_parser = crate::spp_range())]
+    #[arg(long, default_value_t = 16384)]
     spp: u32,
 }
 
@@ -157,7 +157,7 @@ struct ReferenceArgs {
 struct ReferenceQualityArgs {
     /// Scene files; default: the study's scenes in scenes/ (files named NN-…).
     scenes: Vec<PathBuf>,
-    #[arg(long, default_value_t = 16384, value_parser = crate::spp_range())]
+    #[arg(long, default_value_t = 16384)]
     spp: u32,
     /// Render every scene this wide (aspect kept); default: the scene's own size.
     #[arg(long)]
@@ -173,6 +173,7 @@ struct ReferenceQualityArgs {
 
 fn reference_quality(args: ReferenceQualityArgs) -> Result<()> {
     use strata::study::quality;
+    check_spp_flag(args.spp)?;
     let mut paths = args.scenes.clone();
     if paths.is_empty() {
         paths = std::fs::read_dir("scenes")
@@ -301,10 +302,10 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// Samples per pixel as the library accepts them (`strata::sampling::MAX_SPP`), checked
-/// where the flag is parsed so that its error names the flag.
-pub fn spp_range() -> clap::builder::RangedI64ValueParser<u32> {
-    clap::value_parser!(u32).range(1..=i64::from(strata::sampling::MAX_SPP))
+/// `--spp` checked as the library checks it, before any work, so that its error names the
+/// flag.
+pub fn check_spp_flag(spp: u32) -> Result<()> {
+    strata::sampling::check_spp(spp).context("--spp")
 }
 
 /// Forces a GPU renderer's per-sample bounds on or off (`None`: the device's default).
@@ -399,6 +400,7 @@ fn render(
     }: RenderArgs,
 ) -> Result<()> {
     let sampler: SamplerKind = sampler.parse()?;
+    check_spp_flag(spp)?;
     // Parsed first, so a bad --backend is named before anything else is checked.
     let backend = args.device.backend()?;
     if args.stop_after_chunks.is_some() && backend == Backend::Cpu {

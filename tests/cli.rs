@@ -157,13 +157,13 @@ fn bad_flags_fail_with_a_clear_message_and_no_output() {
         d,
         Some(&good),
         &["--spp", "0"],
-        &["'--spp <SPP>'", "0 is not in 1..="],
+        &["--spp: 0 samples per pixel"],
     );
     expect_render_error(
         d,
         Some(&good),
         &["--spp", "70000"],
-        &["'--spp <SPP>'", "70000 is not in 1..=65536"],
+        &["--spp: too many samples per pixel (70000): at most 65536"],
     );
     expect_render_error(
         d,

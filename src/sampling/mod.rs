@@ -206,16 +206,7 @@ impl SampleSource {
         progress: &dyn Progress,
         use_cache: bool,
     ) -> Result<Self> {
-        if spp == 0 {
-            return Err(Error::bad_input(
-                "0 samples per pixel: a render needs at least 1",
-            ));
-        }
-        if spp > MAX_SPP {
-            return Err(Error::Limits(format!(
-                "{spp} samples per pixel: at most {MAX_SPP} (a table of one pixel's samples stays ≤ 2 MiB; render more chunks of fewer samples and average for more)"
-            )));
-        }
+        check_spp(spp)?;
         let tile = kind.tile_size(spp);
         // The raster wraps pixels into a table's tile by a mask (raster.wgsl `pixel_slot`).
         assert!(tile.is_power_of_two(), "{kind} tiles of {tile} pixels");
@@ -275,6 +266,21 @@ impl SampleSource {
             SampleSource::Table(table) => table.get(px, py, index),
         }
     }
+}
+
+/// Refuses sample counts a sampler cannot take: none, or more than [`MAX_SPP`].
+pub fn check_spp(spp: u32) -> Result<()> {
+    if spp == 0 {
+        return Err(Error::bad_input(
+            "0 samples per pixel: a render needs at least 1",
+        ));
+    }
+    if spp > MAX_SPP {
+        return Err(Error::Limits(format!(
+            "too many samples per pixel ({spp}): at most {MAX_SPP} samples per pixel (a table of one pixel's samples stays ≤ 2 MiB; render more chunks of fewer samples and average for more)"
+        )));
+    }
+    Ok(())
 }
 
 /// The `random` sampler: every dimension an independent hash value (study §3.9).
