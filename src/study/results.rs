@@ -15,8 +15,10 @@ use crate::metrics::bpmse::BANDS;
 pub const JSONL: &str = "results.jsonl";
 pub const CSV: &str = "results.csv";
 
-/// The measurements of one run. Everything but the `*_ms` timings is determined by the
-/// run's key (same scene, sampler, spp, seed and backend → the same values).
+/// The measurements of one run. Everything but the `*_ms` timings and `sample_tests` is
+/// determined by the run's key (same scene, sampler, spp, seed and backend → the same
+/// values); the exact tests, like the time, depend on the device and its per-sample bounds
+/// (on by default on GPUs, off on CPU Vulkan, `--sample-bounds`), never the image.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Row {
     pub key: String,
@@ -50,9 +52,10 @@ pub struct Row {
 }
 
 impl Row {
-    /// Whether two rows agree on every result, timings aside.
+    /// Whether two rows agree on every result, timings and exact-test counts aside.
     pub fn same_results(&self, other: &Row) -> bool {
         let strip = |r: &Row| Row {
+            sample_tests: 0,
             sample_ms: 0.0,
             render_ms: 0.0,
             compile_ms: 0.0,
@@ -268,10 +271,15 @@ mod tests {
     }
 
     #[test]
-    fn timings_do_not_count_as_results() {
+    fn timings_and_test_counts_do_not_count_as_results() {
         let mut other = row("1");
         other.render_ms = 99.0;
+        // A GPU with per-sample bounds makes fewer exact tests for the same image.
+        other.sample_tests = 3;
         assert!(row("1").same_results(&other));
+        other.hits = 6;
+        assert!(!row("1").same_results(&other));
+        other.hits = 5;
         other.bpmse = 0.2;
         assert!(!row("1").same_results(&other));
     }
