@@ -83,6 +83,13 @@ fn ci_study_reports_resumes_shards_and_merges_to_the_same_results() {
         assert!(report.contains(section), "report lacks {section:?}");
     }
     assert!(report.matches("<svg").count() >= 8, "figures inline");
+    // Every row says where it rendered, and the report names it.
+    let adapter = &reference[0].adapter;
+    assert!(!adapter.is_empty() && reference.iter().all(|r| &r.adapter == adapter));
+    assert!(
+        report.contains(&format!("Rendered on {adapter}")),
+        "report lacks the adapter {adapter:?}"
+    );
     assert!(report.contains("data:image/png;base64,"), "crops inline");
     assert!(
         straight.join("report.md").exists()

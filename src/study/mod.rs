@@ -409,6 +409,8 @@ fn measure(
         render_ms: (stats.timings.total_ms - sample_ms - stats.timings.compile_ms).max(0.0),
         compile_ms: stats.timings.compile_ms,
         metrics_ms,
+        adapter: stats.adapter.clone(),
+        sample_bounds: stats.sample_bounds,
     })
 }
 

@@ -306,6 +306,40 @@ fn summary(r: &mut Report) {
         total(|x| x.metrics_ms),
     );
     r.para(&text);
+    let devices = devices(r.rows);
+    r.para(&devices);
+}
+
+/// Where the runs rendered: timings (and exact-test counts) compare only within one.
+fn devices(rows: &[Row]) -> String {
+    let mut counts: BTreeMap<(String, Option<bool>), usize> = BTreeMap::new();
+    for row in rows {
+        *counts
+            .entry((row.adapter.clone(), row.sample_bounds))
+            .or_default() += 1;
+    }
+    let parts: Vec<String> = counts
+        .iter()
+        .map(|((adapter, bounds), n)| {
+            let adapter = if adapter.is_empty() {
+                "an unrecorded device"
+            } else {
+                adapter
+            };
+            let bounds = match bounds {
+                Some(true) => ", per-sample bounds on",
+                Some(false) => ", per-sample bounds off",
+                None => "",
+            };
+            format!("{adapter}{bounds} ({n} runs)")
+        })
+        .collect();
+    let mixed = if parts.len() > 1 {
+        " — timings compare only between runs of one of these"
+    } else {
+        ""
+    };
+    format!("Rendered on {}{mixed}.", parts.join("; "))
 }
 
 fn error_curves(r: &mut Report) {

@@ -49,13 +49,23 @@ pub struct Row {
     pub render_ms: f64,
     pub compile_ms: f64,
     pub metrics_ms: f64,
+    /// Where the run rendered, which its timings and test counts depend on: the adapter
+    /// (the CPU oracle's description on the CPU backend) and whether the GPU raster used
+    /// per-sample bounds. Empty and `None` in rows written before they were recorded.
+    #[serde(default)]
+    pub adapter: String,
+    #[serde(default)]
+    pub sample_bounds: Option<bool>,
 }
 
 impl Row {
-    /// Whether two rows agree on every result, timings and exact-test counts aside.
+    /// Whether two rows agree on every result, timings, exact-test counts and where they
+    /// rendered aside.
     pub fn same_results(&self, other: &Row) -> bool {
         let strip = |r: &Row| Row {
             sample_tests: 0,
+            adapter: String::new(),
+            sample_bounds: None,
             sample_ms: 0.0,
             render_ms: 0.0,
             compile_ms: 0.0,
@@ -151,7 +161,8 @@ impl ResultsLog {
     }
 }
 
-/// `rows` as CSV: identity, BPMSE, bands, the other metrics, counts, then timings last.
+/// `rows` as CSV: identity, BPMSE, bands, the other metrics, counts, where it rendered, then
+/// timings last.
 pub fn write_csv(path: &Path, metrics: &[String], rows: &[Row]) -> Result<()> {
     let mut text = String::from(
         "key,scene,sampler,spp,seed,width,height,backend,bpmse,mono_bpmse,bpmse_evolved,mono_bpmse_evolved",
@@ -162,7 +173,7 @@ pub fn write_csv(path: &Path, metrics: &[String], rows: &[Row]) -> Result<()> {
     for m in metrics {
         text += &format!(",{m}");
     }
-    text += ",sample_tests,hits,sample_ms,render_ms,compile_ms,metrics_ms\n";
+    text += ",sample_tests,hits,adapter,sample_bounds,sample_ms,render_ms,compile_ms,metrics_ms\n";
     for r in rows {
         text += &format!(
             "{},{},{},{},{},{},{},{},{},{},{},{}",
@@ -186,8 +197,16 @@ pub fn write_csv(path: &Path, metrics: &[String], rows: &[Row]) -> Result<()> {
             text += &r.metrics.get(m).map_or(",".into(), |v| format!(",{v}"));
         }
         text += &format!(
-            ",{},{},{:.3},{:.3},{:.3},{:.3}\n",
-            r.sample_tests, r.hits, r.sample_ms, r.render_ms, r.compile_ms, r.metrics_ms
+            ",{},{},{},{},{:.3},{:.3},{:.3},{:.3}\n",
+            r.sample_tests,
+            r.hits,
+            csv_field(&r.adapter),
+            r.sample_bounds
+                .map_or("", |on| if on { "on" } else { "off" }),
+            r.sample_ms,
+            r.render_ms,
+            r.compile_ms,
+            r.metrics_ms
         );
     }
     write_atomically(path, |tmp| {
@@ -230,6 +249,8 @@ mod tests {
             render_ms: 2.0,
             compile_ms: 0.5,
             metrics_ms: 3.0,
+            adapter: "llvmpipe (LLVM 15.0.6, 256 bits)".into(),
+            sample_bounds: Some(false),
         }
     }
 
@@ -263,6 +284,13 @@ mod tests {
                 .expect("row")
                 .contains(",\"a,b\",random,4,")
         );
+        assert!(
+            csv.lines()
+                .nth(1)
+                .expect("row")
+                .contains(",10,5,\"llvmpipe (LLVM 15.0.6, 256 bits)\",off,1.000,"),
+            "{csv}"
+        );
         std::fs::write(&path, "{}\n").expect("write");
         let error = read_rows(dir.path(), false)
             .expect_err("damaged")
@@ -271,11 +299,24 @@ mod tests {
     }
 
     #[test]
+    fn rows_written_before_the_adapter_was_recorded_still_read() {
+        let mut old = serde_json::to_value(row("1")).expect("json");
+        let fields = old.as_object_mut().expect("object");
+        fields.remove("adapter");
+        fields.remove("sample_bounds");
+        let back: Row = serde_json::from_value(old).expect("an old row parses");
+        assert_eq!((back.adapter.as_str(), back.sample_bounds), ("", None));
+        assert!(back.same_results(&row("1")));
+    }
+
+    #[test]
     fn timings_and_test_counts_do_not_count_as_results() {
         let mut other = row("1");
         other.render_ms = 99.0;
         // A GPU with per-sample bounds makes fewer exact tests for the same image.
         other.sample_tests = 3;
+        other.adapter = "NVIDIA H100".into();
+        other.sample_bounds = Some(true);
         assert!(row("1").same_results(&other));
         other.hits = 6;
         assert!(!row("1").same_results(&other));
