@@ -38,7 +38,7 @@ pub struct BenchArgs {
     pub adapter: Option<String>,
     /// GPU backends: per-sample bounds on or off (default: on GPUs, off on CPU Vulkan; also
     /// $STRATA_SAMPLE_BOUNDS=1/0).
-    #[arg(long, value_name = "on|off", value_parser = clap::builder::BoolishValueParser::new())]
+    #[arg(long, value_name = "on|off", value_parser = crate::on_off())]
     pub sample_bounds: Option<bool>,
     /// Time the image metrics on a 1024×768 RGB pair instead of the renderer.
     #[arg(long)]
@@ -365,7 +365,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         ));
     }
     for &spp in &args.spp {
-        strata::sampling::check_spp(spp).map_err(|e| Error::bad_input(format!("--spp: {e}")))?;
+        strata::sampling::check_spp(spp).map_err(|e| e.prefixed("--spp"))?;
     }
     if [
         args.metrics,

@@ -41,10 +41,38 @@ impl Error {
         Self::BadInput(msg.into())
     }
 
+    /// The same error, of the same kind, with `what: ` before its message: where a caller
+    /// took the value from (a binary's flag, a file).
+    pub fn prefixed(self, what: &str) -> Self {
+        match self {
+            Self::BadInput(msg) => Self::BadInput(format!("{what}: {msg}")),
+            Self::Limits(msg) => Self::Limits(format!("{what}: {msg}")),
+            Self::Device(msg) => Self::Device(format!("{what}: {msg}")),
+            e => e,
+        }
+    }
+
     pub fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
         Self::Io {
             path: path.into(),
             cause,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_prefix_names_where_and_keeps_the_kind() {
+        let limits = Error::Limits("too many samples per pixel (70000)".into()).prefixed("--spp");
+        assert!(
+            matches!(&limits, Error::Limits(m) if m == "--spp: too many samples per pixel (70000)")
+        );
+        let bad = Error::bad_input("0 samples per pixel").prefixed("--spp");
+        assert!(matches!(&bad, Error::BadInput(m) if m == "--spp: 0 samples per pixel"));
+        let io = Error::io("a.exr", std::io::Error::other("gone")).prefixed("--spp");
+        assert_eq!(io.to_string(), "a.exr: gone");
     }
 }

@@ -76,7 +76,7 @@ pub struct DeviceArgs {
     /// test, on or off; default on GPUs, off on CPU Vulkan, which runs rejected tests
     /// masked (also $STRATA_SAMPLE_BOUNDS=1/0). The image is the same; the exact tests
     /// (STE) and the time differ.
-    #[arg(long, value_name = "on|off", value_parser = clap::builder::BoolishValueParser::new())]
+    #[arg(long, value_name = "on|off", value_parser = on_off())]
     sample_bounds: Option<bool>,
 }
 
@@ -306,6 +306,12 @@ fn run(cli: Cli) -> Result<()> {
 /// flag.
 pub fn check_spp_flag(spp: u32) -> Result<()> {
     strata::sampling::check_spp(spp).context("--spp")
+}
+
+/// A switch spelled `on` or `off`, so that `--help` lists exactly those.
+pub fn on_off() -> impl clap::builder::TypedValueParser<Value = bool> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(["on", "off"]).map(|value| value == "on")
 }
 
 /// Forces a GPU renderer's per-sample bounds on or off (`None`: the device's default).

@@ -286,6 +286,20 @@ fn the_sample_bounds_flag_changes_the_tests_and_not_the_image() {
         tests(&on_stats),
         tests(&off_stats)
     );
+    // Spelled on or off only, as `--help` lists them.
+    let bad = dir.path().join("bounds-yes.exr");
+    run_fails(
+        &[
+            "render".as_ref(),
+            scene.as_ref(),
+            "--sample-bounds".as_ref(),
+            "yes".as_ref(),
+            "-o".as_ref(),
+            bad.as_os_str(),
+        ],
+        &["'yes'", "--sample-bounds", "on, off"],
+    );
+    assert!(!bad.exists());
 }
 
 fn write_exr(path: &Path, w: u32, h: u32, f: impl Fn(u32, u32) -> [f32; 3]) {

@@ -250,6 +250,11 @@ fn hostile_numbers_and_inputs_fail_clearly_with_nothing_written() {
         ),
         case(&["bench", "--repeat", "0"], "--repeat 0", &[]),
         case(
+            &["bench", "--spp", "16", "70000"],
+            "--spp: too many samples per pixel (70000)",
+            &[],
+        ),
+        case(
             &["bench", "--metrics", "--samplers"],
             "separate benchmarks",
             &[],
