@@ -180,6 +180,16 @@ fn image_texel(i: u32) -> vec2<u32> {
     return row_texel(i, IMAGE_TEXTURE_WIDTH);
 }
 
+// A table sampler's samples (`Sample`, eight words) live in a 2-D texture too, two texels a
+// sample, for the same reason: word k of sample i is in texel 2i + k / 4 of a table
+// SAMPLE_TEXTURE_WIDTH texels a row. From a storage buffer, whose loads llvmpipe runs lane
+// by lane, they cost a table sampler's frame ≈ 16 ns a sample more than a hashed one's.
+const SAMPLE_TEXTURE_WIDTH: u32 = 4096u;
+
+fn sample_texel(i: u32, k: u32) -> vec2<u32> {
+    return row_texel(i * 2u + k, SAMPLE_TEXTURE_WIDTH);
+}
+
 // A tile-list entry (bin.wgsl): the triangle's id within its batch in the low 24 bits (a
 // frame holds at most 2^24 triangles, src/gpu/plan.rs), and above them the tile's culling
 // cells its whole-shutter bounds reach, bit c for cell c (`Frame.cull_blocks`: pixel row c,

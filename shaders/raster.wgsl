@@ -88,7 +88,8 @@ const BATCH: u32 = 16u;
 // The batch's triangles (common.wgsl `triangle_texel`).
 @group(0) @binding(21) var triangle_texels: texture_2d<u32>;
 @group(0) @binding(5) var<storage, read> materials: array<Material>;
-@group(0) @binding(6) var<storage, read> samples: array<Sample>;
+// A table sampler's samples (common.wgsl `sample_texel`; one placeholder texel otherwise).
+@group(0) @binding(6) var sample_texels: texture_2d<u32>;
 // Nearest hit per chunk sample, pixel-major, in two buffers so that each binding holds
 // twice the samples: (depth bits, global triangle id) and (barycentrics 1 and 2 bits).
 @group(0) @binding(7) var<storage, read_write> hit_depth_ids: array<vec2<u32>>;
@@ -132,7 +133,10 @@ fn sample_at(px: u32, py: u32, table_base: u32, index: u32) -> Sample {
     if HASH_SAMPLER == 2u {
         return sobol_owen_sample(px, py, index, frame.seed);
     }
-    return samples[table_base + index];
+    let i = table_base + index;
+    let head = bitcast<vec4<f32>>(textureLoad(sample_texels, sample_texel(i, 0u), 0));
+    let tail = bitcast<vec4<f32>>(textureLoad(sample_texels, sample_texel(i, 1u), 0));
+    return Sample(head.x, head.y, head.z, head.w, tail.xy, tail.zw);
 }
 
 fn sample_ray(px: u32, py: u32, s: Sample) -> SampleRay {

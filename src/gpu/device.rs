@@ -6,11 +6,13 @@ use std::sync::Mutex;
 use wgpu::util::DeviceExt;
 
 use crate::error::{Error, Result};
+use crate::sampling::Sample;
 use crate::scene::Triangle;
 
 use super::context::GpuContext;
 use super::layout::{
-    Bindings, IMAGE_TEXTURE_WIDTH, LIST_TEXTURE_WIDTH, PassParams, TRIANGLE_TEXTURE_WIDTH,
+    Bindings, IMAGE_TEXTURE_WIDTH, LIST_TEXTURE_WIDTH, PassParams, SAMPLE_TEXTURE_WIDTH,
+    TRIANGLE_TEXTURE_WIDTH,
 };
 use super::plan::DeviceLimits;
 
@@ -153,6 +155,19 @@ impl Device {
             bytemuck::cast_slice(texels),
             IMAGE_TEXTURE_WIDTH as u64,
             wgpu::TextureFormat::Rgba32Float,
+        )
+    }
+
+    /// A table sampler's samples (common.wgsl `sample_texel`) in a texture, two texels a
+    /// sample, checked against the device's texture size; one placeholder texel for a hashed
+    /// sampler, which has no table.
+    pub fn sample_texture(&self, samples: &[Sample]) -> Result<wgpu::TextureView> {
+        let what = format!("the texture of a table of {} samples", samples.len());
+        self.texel_texture(
+            &what,
+            bytemuck::cast_slice(samples),
+            SAMPLE_TEXTURE_WIDTH as u64,
+            wgpu::TextureFormat::Rgba32Uint,
         )
     }
 

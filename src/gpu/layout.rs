@@ -24,6 +24,9 @@ pub const LIST_TEXTURE_WIDTH: u32 = 4096;
 /// Material texels per texel row of the frame's image texture; `IMAGE_TEXTURE_WIDTH` in
 /// `shaders/common.wgsl` (`image_texel`).
 pub const IMAGE_TEXTURE_WIDTH: u32 = 4096;
+/// Texels per texel row of a table sampler's sample texture (two a sample);
+/// `SAMPLE_TEXTURE_WIDTH` in `shaders/common.wgsl`.
+pub const SAMPLE_TEXTURE_WIDTH: u32 = 4096;
 
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
@@ -148,7 +151,7 @@ pub mod bindings {
             (4, "list_texels"),
             (21, "triangle_texels"),
             (5, "materials"),
-            (6, "samples"),
+            (6, "sample_texels"),
             (7, "hit_depth_ids"),
             (8, "pixel_sums"),
             (9, "tile_tests"),
@@ -182,7 +185,7 @@ pub mod bindings {
         entry: "order_samples",
         slots: &[
             (0, "frame"),
-            (6, "samples"),
+            (6, "sample_texels"),
             (15, "sample_order"),
             (16, "sample_keys"),
             (17, "raster_groups"),
@@ -198,7 +201,7 @@ pub mod bindings {
             (4, "list_texels"),
             (21, "triangle_texels"),
             (5, "materials"),
-            (6, "samples"),
+            (6, "sample_texels"),
             (7, "hit_depth_ids"),
             (9, "tile_tests"),
             (12, "hit_barycentrics"),
@@ -213,7 +216,7 @@ pub mod bindings {
             (0, "frame"),
             (21, "triangle_texels"),
             (5, "materials"),
-            (6, "samples"),
+            (6, "sample_texels"),
             (7, "hit_depth_ids"),
             (8, "pixel_sums"),
             (10, "sample_ids"),
@@ -224,7 +227,7 @@ pub mod bindings {
     };
     pub const DUMP_SAMPLES: Bindings = Bindings {
         entry: "dump_samples",
-        slots: &[(0, "frame"), (6, "samples"), (11, "dumped")],
+        slots: &[(0, "frame"), (6, "sample_texels"), (11, "dumped")],
     };
     pub const RESOLVE: Bindings = Bindings {
         entry: "resolve",
@@ -483,6 +486,14 @@ mod tests {
         assert!(shaders::COMMON.contains(&width));
         let width = format!("const IMAGE_TEXTURE_WIDTH: u32 = {IMAGE_TEXTURE_WIDTH}u;");
         assert!(shaders::COMMON.contains(&width));
+        let width = format!("const SAMPLE_TEXTURE_WIDTH: u32 = {SAMPLE_TEXTURE_WIDTH}u;");
+        assert!(shaders::COMMON.contains(&width));
+        // Two texels a sample, in the field order `sample_at` reads them.
+        use crate::sampling::Sample;
+        assert_eq!(size_of::<Sample>(), 32);
+        assert_eq!(offset_of!(Sample, alpha), 12);
+        assert_eq!(offset_of!(Sample, lens), 16);
+        assert_eq!(offset_of!(Sample, square), 24);
         for stage in [shaders::RASTER, shaders::RESOLVE] {
             assert!(stage.contains(&format!("@workgroup_size({TILE_SIZE}, {TILE_SIZE})")));
         }

@@ -218,12 +218,7 @@ impl GpuRenderer {
             contents: bytemuck::bytes_of(&uniform),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let samples = self.device.storage(
-            "sample table",
-            "samples",
-            source.table_samples(),
-            Zeroable::zeroed(),
-        )?;
+        let samples = self.device.sample_texture(source.table_samples())?;
         let out_count = pixels * count as u64;
         let out = self.device.zeroed(
             "dumped samples",
@@ -236,10 +231,14 @@ impl GpuRenderer {
         let pipeline = self
             .device
             .validated(|| self.raster.dump(&self.device, kind))?;
-        let bg = self.device.bind_group(
+        let bg = self.device.bind_resources(
             &layout::bindings::DUMP_SAMPLES,
             &pipeline,
-            &[&frame_buffer, &samples, &out],
+            vec![
+                frame_buffer.as_entire_binding(),
+                wgpu::BindingResource::TextureView(&samples),
+                out.as_entire_binding(),
+            ],
         );
         self.device.run(
             "strata.dump_samples",

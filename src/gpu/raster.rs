@@ -20,7 +20,8 @@ pub struct SharedBuffers {
     /// The frame's textures: mip levels and texels (material.wgsl).
     pub texture_levels: wgpu::Buffer,
     pub texels: wgpu::TextureView,
-    pub samples: wgpu::Buffer,
+    /// A table sampler's samples (`Device::sample_texture`).
+    pub samples: wgpu::TextureView,
     /// Nearest hit per chunk sample: (depth, id), and barycentrics. One placeholder sample
     /// until `allocate_hit_state`: a raster that shades itself never touches them.
     pub hit_depth_ids: wgpu::Buffer,
@@ -74,12 +75,7 @@ impl SharedBuffers {
                 Zeroable::zeroed(),
             )?,
             texels: device.image_texture(&frame.textures.texels)?,
-            samples: device.storage(
-                "sample table",
-                "samples",
-                source.table_samples(),
-                Zeroable::zeroed(),
-            )?,
+            samples: device.sample_texture(source.table_samples())?,
             hit_depth_ids,
             hit_barycentrics,
             pixel_sums: device.zeroed("pixel sums", 1, "pixels", 16, read)?,
@@ -245,17 +241,12 @@ impl ChunkWork {
                                 | wgpu::BufferUsages::COPY_DST,
                         }),
                 ];
-                let group = device.bind_group(
-                    &bindings::ORDER_SAMPLES,
-                    pipeline,
-                    &[
-                        &shared.frame,
-                        &shared.samples,
-                        &buffers[0],
-                        &buffers[1],
-                        &buffers[2],
-                    ],
-                );
+                let mut resources = vec![
+                    shared.frame.as_entire_binding(),
+                    wgpu::BindingResource::TextureView(&shared.samples),
+                ];
+                resources.extend(buffers.iter().map(|b| b.as_entire_binding()));
+                let group = device.bind_resources(&bindings::ORDER_SAMPLES, pipeline, resources);
                 Some((group, buffers))
             }
             None => None,
@@ -331,9 +322,8 @@ impl ChunkWork {
             shade_resources: batches
                 .iter()
                 .map(|batch| {
+                    let materials = s.materials.as_entire_binding();
                     let buffers = [
-                        &s.materials,
-                        &s.samples,
                         &s.hit_depth_ids,
                         &s.pixel_sums,
                         &s.sample_ids,
@@ -343,6 +333,8 @@ impl ChunkWork {
                     let mut resources = vec![
                         s.frame.as_entire_binding(),
                         wgpu::BindingResource::TextureView(&batch.triangle_texels),
+                        materials,
+                        wgpu::BindingResource::TextureView(&s.samples),
                     ];
                     resources.extend(buffers.iter().map(|b| b.as_entire_binding()));
                     resources.push(wgpu::BindingResource::TextureView(&s.texels));
@@ -378,7 +370,6 @@ impl ChunkWork {
                     "sample_slabs" => &batch.sample_slabs,
                     "tile_offsets" => &batch.tile_offsets,
                     "materials" => &s.materials,
-                    "samples" => &s.samples,
                     "hit_depth_ids" => &s.hit_depth_ids,
                     "hit_barycentrics" => &s.hit_barycentrics,
                     "pixel_sums" => &s.pixel_sums,
@@ -399,6 +390,7 @@ impl ChunkWork {
                         }
                         "list_texels" => wgpu::BindingResource::TextureView(&batch.list_texels),
                         "texels" => wgpu::BindingResource::TextureView(&s.texels),
+                        "sample_texels" => wgpu::BindingResource::TextureView(&s.samples),
                         name => buffer(name).as_entire_binding(),
                     })
                     .collect();
