@@ -190,6 +190,17 @@ fn sample_texel(i: u32, k: u32) -> vec2<u32> {
     return row_texel(i * 2u + k, SAMPLE_TEXTURE_WIDTH);
 }
 
+// So do the frame's materials (`Material`, six texels each: texel k of material i is texel
+// 6i + k) and its textures' mip levels (`TextureLevel`, one texel each), each table
+// TABLE_TEXTURE_WIDTH texels a row: shading loads a material per sample of a frame of
+// several, and a texture lookup up to four levels.
+const MATERIAL_TEXELS: u32 = 6u;
+const TABLE_TEXTURE_WIDTH: u32 = 4096u;
+
+fn table_texel(i: u32) -> vec2<u32> {
+    return row_texel(i, TABLE_TEXTURE_WIDTH);
+}
+
 // A tile-list entry (bin.wgsl): the triangle's id within its batch in the low 24 bits (a
 // frame holds at most 2^24 triangles, src/gpu/plan.rs), and above them the tile's culling
 // cells its whole-shutter bounds reach, bit c for cell c (`Frame.cull_blocks`: pixel row c,

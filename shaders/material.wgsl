@@ -28,7 +28,7 @@ var<private> material0: Material;
 
 fn load_materials() {
     if ONE_MATERIAL {
-        material0 = materials[0];
+        material0 = material_load(0u);
     }
 }
 
@@ -37,14 +37,43 @@ fn material_at(local: u32) -> Material {
     if ONE_MATERIAL {
         return material0;
     }
-    return materials[triangle_load(local, 7u).z];
+    return material_load(triangle_load(local, 7u).z);
 }
 
-// Mip levels of every texture, and their linear RGBA texels row by row (common.wgsl
-// `image_texel`): fetched from a texture, as a coverage lookup makes 32 and llvmpipe's
-// texel fetches cost about a twelfth of its storage loads.
-@group(0) @binding(13) var<storage, read> texture_levels: array<TextureLevel>;
+// Material i from its six texels, field by field as `Material` lays them out.
+fn material_load(i: u32) -> Material {
+    let at = i * MATERIAL_TEXELS;
+    let head = textureLoad(material_texels, table_texel(at), 0);
+    let tex = textureLoad(material_texels, table_texel(at + 3u), 0);
+    let scale = textureLoad(material_texels, table_texel(at + 4u), 0);
+    var m: Material;
+    m.kind = head.x;
+    m.cells = head.y;
+    m.axis = head.z;
+    m.alpha_mode = head.w;
+    m.a = bitcast<vec4<f32>>(textureLoad(material_texels, table_texel(at + 1u), 0));
+    m.b = bitcast<vec4<f32>>(textureLoad(material_texels, table_texel(at + 2u), 0));
+    m.texture.first_level = tex.x;
+    m.texture.levels = tex.y;
+    m.texture.filter_mode = tex.z;
+    m.texture.wrap = tex.w;
+    m.texture.scale = bitcast<vec2<f32>>(scale.xy);
+    m.cutoff = bitcast<f32>(textureLoad(material_texels, table_texel(at + 5u), 0).x);
+    return m;
+}
+
+// Mip levels of every texture (common.wgsl `table_texel`), and their linear RGBA texels row
+// by row (`image_texel`): both fetched from textures, as a coverage lookup makes 32 fetches
+// and up to four level loads, and llvmpipe's texel fetches cost about a twelfth of its
+// storage loads.
+@group(0) @binding(13) var level_texels: texture_2d<u32>;
 @group(0) @binding(14) var texels: texture_2d<f32>;
+
+// Mip level i (common.wgsl `table_texel`).
+fn texture_level(i: u32) -> TextureLevel {
+    let t = textureLoad(level_texels, table_texel(i), 0);
+    return TextureLevel(t.x, t.y, t.z, t.w);
+}
 
 fn image_fetch(i: u32) -> vec4<f32> {
     return textureLoad(texels, image_texel(i), 0);
@@ -92,7 +121,7 @@ fn bilinear(level: TextureLevel, st: vec2<f32>, wrap: u32) -> vec4<f32> {
 
 // The texture at st with level of detail `lod` (log2 of the footprint in level-0 texels).
 fn sample_texture(tex: TextureRef, st: vec2<f32>, lod: f32) -> vec4<f32> {
-    let level0 = texture_levels[tex.first_level];
+    let level0 = texture_level(tex.first_level);
     if HAS_NEAREST && tex.filter_mode == FILTER_NEAREST {
         let p = floor(st * vec2<f32>(f32(level0.width), f32(level0.height)));
         return texel_at(level0, i32(p.x), i32(p.y), tex.wrap);
@@ -106,8 +135,8 @@ fn sample_texture(tex: TextureRef, st: vec2<f32>, lod: f32) -> vec4<f32> {
     let l = clamp(lod, 0.0, f32(tex.levels - 1u));
     let l0 = u32(floor(l));
     let l1 = min(l0 + 1u, tex.levels - 1u);
-    let a = bilinear(texture_levels[tex.first_level + l0], st, tex.wrap);
-    let b = bilinear(texture_levels[tex.first_level + l1], st, tex.wrap);
+    let a = bilinear(texture_level(tex.first_level + l0), st, tex.wrap);
+    let b = bilinear(texture_level(tex.first_level + l1), st, tex.wrap);
     return mix(a, b, l - f32(l0));
 }
 
@@ -165,8 +194,8 @@ fn texture_lod(local: u32, tex: TextureRef, bary: vec3<f32>, ray: LensRay) -> f3
     let uv0 = uvs.uv0;
     let uv1 = uvs.uv1;
     let uv2 = uvs.uv2;
-    let size = vec2<f32>(f32(texture_levels[tex.first_level].width),
-                         f32(texture_levels[tex.first_level].height)) * tex.scale;
+    let level0 = texture_level(tex.first_level);
+    let size = vec2<f32>(f32(level0.width), f32(level0.height)) * tex.scale;
     let dx = (dbx.x * uv0 + dbx.y * uv1 + dbx.z * uv2) * size;
     let dy = (dby.x * uv0 + dby.y * uv1 + dby.z * uv2) * size;
     return log2(max(max(length(dx), length(dy)), 1e-30));
@@ -285,18 +314,18 @@ fn texel_alpha4(offset: vec4<u32>, size: vec4<i32>, height: vec4<i32>, x: vec4<i
 fn bilinear_alpha4(level: vec4<u32>, s: vec4<f32>, t: vec4<f32>, wrap: u32) -> vec4<f32> {
     // The four samples of a group mostly share a level: the others load theirs only where
     // it differs (llvmpipe's loads run lane by lane and skip the lanes a branch leaves out).
-    let l0 = texture_levels[level.x];
+    let l0 = texture_level(level.x);
     var l1 = l0;
     var l2 = l0;
     var l3 = l0;
     if level.y != level.x {
-        l1 = texture_levels[level.y];
+        l1 = texture_level(level.y);
     }
     if level.z != level.x {
-        l2 = texture_levels[level.z];
+        l2 = texture_level(level.z);
     }
     if level.w != level.x {
-        l3 = texture_levels[level.w];
+        l3 = texture_level(level.w);
     }
     let offset = vec4<u32>(l0.offset, l1.offset, l2.offset, l3.offset);
     let w = vec4<u32>(l0.width, l1.width, l2.width, l3.width);
@@ -344,7 +373,7 @@ fn load_cover(local: u32) -> Cover {
         c.uv0 = uvs.uv0;
         c.uv1 = uvs.uv1;
         c.uv2 = uvs.uv2;
-        c.level0 = texture_levels[c.tex.first_level];
+        c.level0 = texture_level(c.tex.first_level);
     }
     return c;
 }

@@ -87,7 +87,8 @@ const BATCH: u32 = 16u;
 @group(0) @binding(4) var list_texels: texture_2d<u32>;
 // The batch's triangles (common.wgsl `triangle_texel`).
 @group(0) @binding(21) var triangle_texels: texture_2d<u32>;
-@group(0) @binding(5) var<storage, read> materials: array<Material>;
+// The frame's materials (common.wgsl `table_texel`, material.wgsl `material_load`).
+@group(0) @binding(5) var material_texels: texture_2d<u32>;
 // A table sampler's samples (common.wgsl `sample_texel`; one placeholder texel otherwise).
 @group(0) @binding(6) var sample_texels: texture_2d<u32>;
 // Nearest hit per chunk sample, pixel-major, in two buffers so that each binding holds

@@ -7,12 +7,12 @@ use wgpu::util::DeviceExt;
 
 use crate::error::{Error, Result};
 use crate::sampling::Sample;
-use crate::scene::Triangle;
+use crate::scene::{Material, TextureLevel, Triangle};
 
 use super::context::GpuContext;
 use super::layout::{
     Bindings, IMAGE_TEXTURE_WIDTH, LIST_TEXTURE_WIDTH, PassParams, SAMPLE_TEXTURE_WIDTH,
-    TRIANGLE_TEXTURE_WIDTH,
+    TABLE_TEXTURE_WIDTH, TRIANGLE_TEXTURE_WIDTH,
 };
 use super::plan::DeviceLimits;
 
@@ -163,12 +163,33 @@ impl Device {
     /// sampler, which has no table.
     pub fn sample_texture(&self, samples: &[Sample]) -> Result<wgpu::TextureView> {
         let what = format!("the texture of a table of {} samples", samples.len());
-        self.texel_texture(
-            &what,
-            bytemuck::cast_slice(samples),
-            SAMPLE_TEXTURE_WIDTH as u64,
-            wgpu::TextureFormat::Rgba32Uint,
-        )
+        self.table_texture(&what, samples, SAMPLE_TEXTURE_WIDTH)
+    }
+
+    /// The frame's materials (common.wgsl `table_texel`, material.wgsl `material_load`) in a
+    /// texture, [`MATERIAL_TEXELS`](super::layout::MATERIAL_TEXELS) texels each, checked likewise.
+    pub fn material_texture(&self, materials: &[Material]) -> Result<wgpu::TextureView> {
+        let what = format!("the texture of {} materials", materials.len());
+        self.table_texture(&what, materials, TABLE_TEXTURE_WIDTH)
+    }
+
+    /// The frame's texture mip levels (material.wgsl `texture_level`) in a texture, one texel
+    /// each, checked likewise; one placeholder texel when the frame has none.
+    pub fn level_texture(&self, levels: &[TextureLevel]) -> Result<wgpu::TextureView> {
+        let what = format!("the texture of {} texture levels", levels.len());
+        self.table_texture(&what, levels, TABLE_TEXTURE_WIDTH)
+    }
+
+    /// A texture of `items`, whole texels each, `width` texels a row, fetched as rgba32uint.
+    fn table_texture<T: bytemuck::Pod>(
+        &self,
+        what: &str,
+        items: &[T],
+        width: u32,
+    ) -> Result<wgpu::TextureView> {
+        assert_eq!(size_of::<T>() % 16, 0, "{what}: whole texels");
+        let texels = bytemuck::cast_slice(items);
+        self.texel_texture(what, texels, width as u64, wgpu::TextureFormat::Rgba32Uint)
     }
 
     /// A texture holding `texels` (their 16 bytes each, as the texture's format reads them),

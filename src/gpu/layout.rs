@@ -27,6 +27,10 @@ pub const IMAGE_TEXTURE_WIDTH: u32 = 4096;
 /// Texels per texel row of a table sampler's sample texture (two a sample);
 /// `SAMPLE_TEXTURE_WIDTH` in `shaders/common.wgsl`.
 pub const SAMPLE_TEXTURE_WIDTH: u32 = 4096;
+/// Texels per material (`MATERIAL_TEXELS`), and per texel row of the frame's material and
+/// mip-level textures (`TABLE_TEXTURE_WIDTH`), in `shaders/common.wgsl` (`table_texel`).
+pub const MATERIAL_TEXELS: u32 = 6;
+pub const TABLE_TEXTURE_WIDTH: u32 = 4096;
 
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
@@ -150,14 +154,14 @@ pub mod bindings {
             (3, "tile_offsets"),
             (4, "list_texels"),
             (21, "triangle_texels"),
-            (5, "materials"),
+            (5, "material_texels"),
             (6, "sample_texels"),
             (7, "hit_depth_ids"),
             (8, "pixel_sums"),
             (9, "tile_tests"),
             (10, "sample_ids"),
             (12, "hit_barycentrics"),
-            (13, "texture_levels"),
+            (13, "level_texels"),
             (14, "texels"),
             (18, "tile_order"),
             (20, "image"),
@@ -200,12 +204,12 @@ pub mod bindings {
             (3, "tile_offsets"),
             (4, "list_texels"),
             (21, "triangle_texels"),
-            (5, "materials"),
+            (5, "material_texels"),
             (6, "sample_texels"),
             (7, "hit_depth_ids"),
             (9, "tile_tests"),
             (12, "hit_barycentrics"),
-            (13, "texture_levels"),
+            (13, "level_texels"),
             (14, "texels"),
             (15, "sample_order"),
         ],
@@ -215,13 +219,13 @@ pub mod bindings {
         slots: &[
             (0, "frame"),
             (21, "triangle_texels"),
-            (5, "materials"),
+            (5, "material_texels"),
             (6, "sample_texels"),
             (7, "hit_depth_ids"),
             (8, "pixel_sums"),
             (10, "sample_ids"),
             (12, "hit_barycentrics"),
-            (13, "texture_levels"),
+            (13, "level_texels"),
             (14, "texels"),
         ],
     };
@@ -488,6 +492,16 @@ mod tests {
         assert!(shaders::COMMON.contains(&width));
         let width = format!("const SAMPLE_TEXTURE_WIDTH: u32 = {SAMPLE_TEXTURE_WIDTH}u;");
         assert!(shaders::COMMON.contains(&width));
+        let width = format!("const TABLE_TEXTURE_WIDTH: u32 = {TABLE_TEXTURE_WIDTH}u;");
+        assert!(shaders::COMMON.contains(&width));
+        let texels = format!("const MATERIAL_TEXELS: u32 = {MATERIAL_TEXELS}u;");
+        assert!(shaders::COMMON.contains(&texels));
+        // Whole texels per material and level, read field by field (`material_load`).
+        assert_eq!(size_of::<Material>(), MATERIAL_TEXELS as usize * 16);
+        assert_eq!(offset_of!(Material, texture), 3 * 16);
+        assert_eq!(offset_of!(Material, cutoff), 5 * 16);
+        assert_eq!(offset_of!(TextureRef, scale), 16);
+        assert_eq!(size_of::<TextureLevel>(), 16);
         // Two texels a sample, in the field order `sample_at` reads them.
         use crate::sampling::Sample;
         assert_eq!(size_of::<Sample>(), 32);

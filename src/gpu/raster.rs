@@ -1,8 +1,6 @@
 //! The raster and shade dispatches of a chunk (raster.wgsl): list slices of every triangle
 //! batch into the per-sample hit state, then shading per batch and sample range.
 
-use bytemuck::Zeroable;
-
 use crate::error::Result;
 use crate::sampling::SampleSource;
 use crate::scene::FrameGeometry;
@@ -16,9 +14,9 @@ use super::plan::{FramePlan, HIT_STATE_BYTES, SampleCells};
 /// The buffers every triangle batch and chunk of a render shares.
 pub struct SharedBuffers {
     pub frame: wgpu::Buffer,
-    pub materials: wgpu::Buffer,
-    /// The frame's textures: mip levels and texels (material.wgsl).
-    pub texture_levels: wgpu::Buffer,
+    /// The frame's materials, and its textures: mip levels and texels (material.wgsl).
+    pub materials: wgpu::TextureView,
+    pub texture_levels: wgpu::TextureView,
     pub texels: wgpu::TextureView,
     /// A table sampler's samples (`Device::sample_texture`).
     pub samples: wgpu::TextureView,
@@ -62,18 +60,8 @@ impl SharedBuffers {
                     contents: bytemuck::bytes_of(uniform),
                     usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                 }),
-            materials: device.storage(
-                "materials",
-                "materials",
-                &frame.materials,
-                Zeroable::zeroed(),
-            )?,
-            texture_levels: device.storage(
-                "texture levels",
-                "levels",
-                &frame.textures.levels,
-                Zeroable::zeroed(),
-            )?,
+            materials: device.material_texture(&frame.materials)?,
+            texture_levels: device.level_texture(&frame.textures.levels)?,
             texels: device.image_texture(&frame.textures.texels)?,
             samples: device.sample_texture(source.table_samples())?,
             hit_depth_ids,
@@ -322,22 +310,22 @@ impl ChunkWork {
             shade_resources: batches
                 .iter()
                 .map(|batch| {
-                    let materials = s.materials.as_entire_binding();
+                    let view = wgpu::BindingResource::TextureView;
                     let buffers = [
                         &s.hit_depth_ids,
                         &s.pixel_sums,
                         &s.sample_ids,
                         &s.hit_barycentrics,
-                        &s.texture_levels,
                     ];
                     let mut resources = vec![
                         s.frame.as_entire_binding(),
-                        wgpu::BindingResource::TextureView(&batch.triangle_texels),
-                        materials,
-                        wgpu::BindingResource::TextureView(&s.samples),
+                        view(&batch.triangle_texels),
+                        view(&s.materials),
+                        view(&s.samples),
                     ];
                     resources.extend(buffers.iter().map(|b| b.as_entire_binding()));
-                    resources.push(wgpu::BindingResource::TextureView(&s.texels));
+                    resources.push(view(&s.texture_levels));
+                    resources.push(view(&s.texels));
                     device.bind_resources(&bindings::SHADE, shade_pipeline, resources)
                 })
                 .collect(),
@@ -369,13 +357,11 @@ impl ChunkWork {
                     "setups" => &batch.setups,
                     "sample_slabs" => &batch.sample_slabs,
                     "tile_offsets" => &batch.tile_offsets,
-                    "materials" => &s.materials,
                     "hit_depth_ids" => &s.hit_depth_ids,
                     "hit_barycentrics" => &s.hit_barycentrics,
                     "pixel_sums" => &s.pixel_sums,
                     "tile_tests" => &s.tile_tests,
                     "sample_ids" => &s.sample_ids,
-                    "texture_levels" => &s.texture_levels,
                     "sample_order" => sorted.expect("a cells table has the sample order"),
                     "tile_order" => tile_order,
                     "image" => image,
@@ -391,6 +377,8 @@ impl ChunkWork {
                         "list_texels" => wgpu::BindingResource::TextureView(&batch.list_texels),
                         "texels" => wgpu::BindingResource::TextureView(&s.texels),
                         "sample_texels" => wgpu::BindingResource::TextureView(&s.samples),
+                        "material_texels" => wgpu::BindingResource::TextureView(&s.materials),
+                        "level_texels" => wgpu::BindingResource::TextureView(&s.texture_levels),
                         name => buffer(name).as_entire_binding(),
                     })
                     .collect();
