@@ -478,24 +478,22 @@ mod tests {
     #[test]
     fn tile_size_matches_wgsl() {
         assert!(shaders::COMMON.contains(&format!("const TILE_SIZE: u32 = {TILE_SIZE}u;")));
-        let width = format!("const TRIANGLE_TEXTURE_WIDTH: u32 = {TRIANGLE_TEXTURE_WIDTH}u;");
-        assert!(shaders::COMMON.contains(&width));
-        let texels = format!("const TRIANGLE_TEXELS: u32 = {TRIANGLE_TEXELS}u;");
-        assert!(shaders::COMMON.contains(&texels));
+        for (name, value) in [
+            ("TRIANGLE_TEXTURE_WIDTH", TRIANGLE_TEXTURE_WIDTH),
+            ("TRIANGLE_TEXELS", TRIANGLE_TEXELS),
+            ("LIST_TEXTURE_WIDTH", LIST_TEXTURE_WIDTH),
+            ("IMAGE_TEXTURE_WIDTH", IMAGE_TEXTURE_WIDTH),
+            ("SAMPLE_TEXTURE_WIDTH", SAMPLE_TEXTURE_WIDTH),
+            ("TABLE_TEXTURE_WIDTH", TABLE_TEXTURE_WIDTH),
+            ("MATERIAL_TEXELS", MATERIAL_TEXELS),
+        ] {
+            let line = format!("const {name}: u32 = {value}u;");
+            assert!(shaders::COMMON.contains(&line), "common.wgsl lacks {line}");
+        }
         // The raster reads texture coordinates from texels 6 and 7 and the flags from 7's w.
         assert_eq!(size_of::<Triangle>(), TRIANGLE_TEXELS as usize * 16);
         assert_eq!(offset_of!(Triangle, uv), 6 * 16);
         assert_eq!(offset_of!(Triangle, flags), 7 * 16 + 12);
-        let width = format!("const LIST_TEXTURE_WIDTH: u32 = {LIST_TEXTURE_WIDTH}u;");
-        assert!(shaders::COMMON.contains(&width));
-        let width = format!("const IMAGE_TEXTURE_WIDTH: u32 = {IMAGE_TEXTURE_WIDTH}u;");
-        assert!(shaders::COMMON.contains(&width));
-        let width = format!("const SAMPLE_TEXTURE_WIDTH: u32 = {SAMPLE_TEXTURE_WIDTH}u;");
-        assert!(shaders::COMMON.contains(&width));
-        let width = format!("const TABLE_TEXTURE_WIDTH: u32 = {TABLE_TEXTURE_WIDTH}u;");
-        assert!(shaders::COMMON.contains(&width));
-        let texels = format!("const MATERIAL_TEXELS: u32 = {MATERIAL_TEXELS}u;");
-        assert!(shaders::COMMON.contains(&texels));
         // Whole texels per material and level, read field by field (`material_load`).
         assert_eq!(size_of::<Material>(), MATERIAL_TEXELS as usize * 16);
         assert_eq!(offset_of!(Material, texture), 3 * 16);
