@@ -180,8 +180,8 @@ fn image_texel(i: u32) -> vec2<u32> {
     return row_texel(i, IMAGE_TEXTURE_WIDTH);
 }
 
-// A table sampler's samples (`Sample`, eight words) live in a 2-D texture too, two texels a
-// sample, for the same reason: word k of sample i is in texel 2i + k / 4 of a table
+// A table sampler's samples (`Sample`, eight words) live in a 2-D texture too, for the same
+// reason: sample i is texels 2i and 2i + 1 (`sample_texel(i, 0 or 1)`) of a table
 // SAMPLE_TEXTURE_WIDTH texels a row. From a storage buffer, whose loads llvmpipe runs lane
 // by lane, they cost a table sampler's frame ≈ 16 ns a sample more than a hashed one's.
 const SAMPLE_TEXTURE_WIDTH: u32 = 4096u;
