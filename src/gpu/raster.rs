@@ -7,7 +7,7 @@ use crate::scene::FrameGeometry;
 
 use super::binning::Batch;
 use super::device::{Device, Dispatch};
-use super::layout::{FrameUniform, PassParams, bindings};
+use super::layout::{Bindings, FrameUniform, PassParams, bindings};
 use super::pipelines::RasterPipelines;
 use super::plan::{FramePlan, HIT_STATE_BYTES, SampleCells};
 
@@ -117,6 +117,59 @@ impl SharedBuffers {
             &self.hit_barycentrics,
         ]
         .map(Clone::clone)
+    }
+}
+
+/// The buffers of a chunk's passes that are neither a batch's nor shared by every pass.
+#[derive(Default)]
+struct FrameResources<'a> {
+    /// The sample order of a cells variant.
+    sorted: Option<&'a wgpu::Buffer>,
+    tile_order: Option<&'a wgpu::Buffer>,
+    image: Option<&'a wgpu::Buffer>,
+}
+
+impl<'a> FrameResources<'a> {
+    /// The resources of `table`'s slots for `batch`, looked up by the slots' binding names,
+    /// in the table's order.
+    fn named(
+        &self,
+        table: &Bindings,
+        batch: &'a Batch,
+        s: &'a SharedBuffers,
+    ) -> Vec<wgpu::BindingResource<'a>> {
+        let buffer = |name: &str| -> &'a wgpu::Buffer {
+            let missing = || panic!("{}: no buffer for binding {name}", table.entry);
+            match name {
+                "frame" => &s.frame,
+                "setups" => &batch.setups,
+                "sample_slabs" => &batch.sample_slabs,
+                "tile_offsets" => &batch.tile_offsets,
+                "hit_depth_ids" => &s.hit_depth_ids,
+                "hit_barycentrics" => &s.hit_barycentrics,
+                "pixel_sums" => &s.pixel_sums,
+                "tile_tests" => &s.tile_tests,
+                "sample_ids" => &s.sample_ids,
+                "sample_order" => self.sorted.unwrap_or_else(missing),
+                "tile_order" => self.tile_order.unwrap_or_else(missing),
+                "image" => self.image.unwrap_or_else(missing),
+                _ => missing(),
+            }
+        };
+        let view = wgpu::BindingResource::TextureView;
+        table
+            .slots
+            .iter()
+            .map(|&(_, name)| match name {
+                "triangle_texels" => view(&batch.triangle_texels),
+                "list_texels" => view(&batch.list_texels),
+                "texels" => view(&s.texels),
+                "sample_texels" => view(&s.samples),
+                "material_texels" => view(&s.materials),
+                "level_texels" => view(&s.texture_levels),
+                name => buffer(name).as_entire_binding(),
+            })
+            .collect()
     }
 }
 
@@ -310,23 +363,9 @@ impl ChunkWork {
             shade_resources: batches
                 .iter()
                 .map(|batch| {
-                    let view = wgpu::BindingResource::TextureView;
-                    let buffers = [
-                        &s.hit_depth_ids,
-                        &s.pixel_sums,
-                        &s.sample_ids,
-                        &s.hit_barycentrics,
-                    ];
-                    let mut resources = vec![
-                        s.frame.as_entire_binding(),
-                        view(&batch.triangle_texels),
-                        view(&s.materials),
-                        view(&s.samples),
-                    ];
-                    resources.extend(buffers.iter().map(|b| b.as_entire_binding()));
-                    resources.push(view(&s.texture_levels));
-                    resources.push(view(&s.texels));
-                    device.bind_resources(&bindings::SHADE, shade_pipeline, resources)
+                    let table = &bindings::SHADE;
+                    let resources = FrameResources::default().named(table, batch, s);
+                    device.bind_resources(table, shade_pipeline, resources)
                 })
                 .collect(),
             order,
@@ -334,8 +373,7 @@ impl ChunkWork {
         })
     }
 
-    /// Each batch's raster bind group (`sorted`: the sample order of a cells variant), its
-    /// buffers looked up by the binding table's names.
+    /// Each batch's raster bind group (`sorted`: the sample order of a cells variant).
     fn raster_resources(
         device: &Device,
         batches: &[Batch],
@@ -349,39 +387,15 @@ impl ChunkWork {
             Some(_) => &bindings::RASTER_CELLS,
             None => &bindings::RASTER,
         };
+        let others = FrameResources {
+            sorted,
+            tile_order: Some(tile_order),
+            image: Some(image),
+        };
         batches
             .iter()
             .map(|batch| {
-                let buffer = |name: &str| match name {
-                    "frame" => &s.frame,
-                    "setups" => &batch.setups,
-                    "sample_slabs" => &batch.sample_slabs,
-                    "tile_offsets" => &batch.tile_offsets,
-                    "hit_depth_ids" => &s.hit_depth_ids,
-                    "hit_barycentrics" => &s.hit_barycentrics,
-                    "pixel_sums" => &s.pixel_sums,
-                    "tile_tests" => &s.tile_tests,
-                    "sample_ids" => &s.sample_ids,
-                    "sample_order" => sorted.expect("a cells table has the sample order"),
-                    "tile_order" => tile_order,
-                    "image" => image,
-                    other => panic!("no raster buffer for binding {other}"),
-                };
-                let resources = table
-                    .slots
-                    .iter()
-                    .map(|&(_, name)| match name {
-                        "triangle_texels" => {
-                            wgpu::BindingResource::TextureView(&batch.triangle_texels)
-                        }
-                        "list_texels" => wgpu::BindingResource::TextureView(&batch.list_texels),
-                        "texels" => wgpu::BindingResource::TextureView(&s.texels),
-                        "sample_texels" => wgpu::BindingResource::TextureView(&s.samples),
-                        "material_texels" => wgpu::BindingResource::TextureView(&s.materials),
-                        "level_texels" => wgpu::BindingResource::TextureView(&s.texture_levels),
-                        name => buffer(name).as_entire_binding(),
-                    })
-                    .collect();
+                let resources = others.named(table, batch, s);
                 device.bind_resources(table, &pipelines.raster, resources)
             })
             .collect()
