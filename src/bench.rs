@@ -365,7 +365,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         ));
     }
     for &spp in &args.spp {
-        strata::sampling::check_spp(spp).map_err(|e| e.prefixed("--spp"))?;
+        crate::check_spp_flag(spp)?;
     }
     if [
         args.metrics,

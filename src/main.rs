@@ -303,9 +303,9 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 /// `--spp` checked as the library checks it, before any work, so that its error names the
-/// flag.
-pub fn check_spp_flag(spp: u32) -> Result<()> {
-    strata::sampling::check_spp(spp).context("--spp")
+/// flag (and keeps the library's kind: `bench` returns it as it is).
+pub fn check_spp_flag(spp: u32) -> strata::Result<()> {
+    strata::sampling::check_spp(spp).map_err(|e| e.prefixed("--spp"))
 }
 
 /// A switch spelled `on` or `off`, so that `--help` lists exactly those.

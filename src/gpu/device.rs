@@ -138,12 +138,7 @@ impl Device {
             "a triangle texture for a batch of {} triangles",
             triangles.len()
         );
-        self.texel_texture(
-            &what,
-            bytemuck::cast_slice(triangles),
-            TRIANGLE_TEXTURE_WIDTH as u64,
-            wgpu::TextureFormat::Rgba32Uint,
-        )
+        self.table_texture(&what, triangles, TRIANGLE_TEXTURE_WIDTH)
     }
 
     /// The frame's material texels (common.wgsl `image_texel`) in a texture, checked against
