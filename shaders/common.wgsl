@@ -253,6 +253,22 @@ struct Pass {
     fresh: u32,
 }
 
+// A pixel's running colour total as a compensated f32 pair: Neumaier's variant of Kahan
+// summation, whose sum + compensation carries about twice f32's precision, so 16384 spp in
+// many chunks keep ~1e-7 relative accuracy (resolve.wgsl, raster.wgsl `store_pixel`).
+struct Compensated {
+    sum: vec4<f32>,
+    compensation: vec4<f32>,
+}
+
+fn add_compensated(total: Compensated, x: vec4<f32>) -> Compensated {
+    let sum = total.sum + x;
+    // Whichever addend is larger lost no bits; the rounding error of the other is exact.
+    let big = abs(total.sum) >= abs(x);
+    let error = select((x - sum) + total.sum, (total.sum - sum) + x, big);
+    return Compensated(sum, total.compensation + error);
+}
+
 // pcg4d (Jarzynski & Olano 2020); mirrored in src/sampling/hash.rs.
 fn pcg4d(input: vec4<u32>) -> vec4<u32> {
     var v = input * 1664525u + 1013904223u;

@@ -1,10 +1,10 @@
 // raster: stochastic visibility in bounded dispatches. One workgroup per 8×8-pixel tile, one
-// invocation per pixel and batch of BATCH samples (workgroup z; at 1–2 spp per chunk, per
+// invocation per pixel and batch of BATCH samples (workgroup z; at 1–8 spp per chunk, per
 // PACK pixels): test the samples against one slice of the tile's triangle list
 // (`work.list_begin`, `work.list_count`) and keep the nearest hit per sample in the hit
 // state, which persists across slices and batches. Then `shade_samples` (or, for a frame one
-// dispatch settles, the raster itself, on busy tiles only) turns each sample's winner into a
-// colour and sums the chunk per pixel.
+// dispatch settles, the raster itself, on busy tiles only, taking its chunk's batches in
+// turn) turns each sample's winner into a colour and sums the chunk per pixel.
 // The CPU oracle (src/cpu/raster.rs) decides visibility its own way, in f64.
 //
 // llvmpipe (lavapipe) silently ends every loop of an invocation after 65 535 iterations in
@@ -57,17 +57,23 @@ override TEXTURES: bool = true;
 // (the one list slice and sample batch of every pixel make the sums final) without recorded
 // ids.
 override COMPACT_TILES: bool = false;
-// A fused raster of a frame's only chunk writes each pixel's mean, the frame's image, itself
-// (`store_pixel`), and the resolve only adds the counts: the pass that read the sums back
-// and wrote the image was a third of a 1-spp billboard frame on llvmpipe, whose loads and
-// stores at per-lane addresses are scalar loops.
-override WRITE_IMAGE: bool = false;
+// A fused raster resolves its chunk itself (`store_pixel`): adds each pixel's sum into the
+// frame's compensated totals and, on the frame's last chunk, writes the mean image; the
+// resolve pass then only adds the counts. Writing pixel sums for the resolve to read back
+// cost a 16-spp chunk at 1024×768 a quarter of its raster time on llvmpipe, whose loads and
+// stores at per-lane addresses are scalar loops (and a frame's only chunk keeps no totals:
+// it writes just the image).
+override RESOLVE_CHUNK: bool = false;
 // Groups of four samples a batch holds, 1 … 4 (from the chunk's samples per pixel): the
-// groups a chunk cannot fill are compiled out, so 4 spp costs a quarter of 16.
+// groups a chunk cannot fill are compiled out.
 override GROUPS: u32 = 4u;
-// Pixels per group of four samples: 4 at one sample per pixel in a chunk, 2 at two, else 1.
-// Such chunks would leave three or two of a group's lanes idle, so the raster's workgroup
-// covers its tile with 64 / PACK invocations of PACK pixel rows each (`packed_rays4`).
+// Pixels per invocation, 1, 2, 4 or 8: chunks of at most 8 samples per pixel fill an
+// invocation's batch from PACK pixel rows of its column (`packed_rays4`), so that every
+// invocation carries 16 samples (8 at 1 spp, where a tile's 8 invocations are one SIMD row)
+// and the per-invocation work — the list walk, the entries' loads, the counts — is shared
+// by as many samples at 1 spp as at 16. Unpacked, that work made a 1-spp frame cost a
+// quarter of a 16-spp one on llvmpipe. The raster's workgroup covers its tile with 64 /
+// PACK invocations.
 override PACK: u32 = 1u;
 // Invocations of a `raster_cells` workgroup: one tile's cell holds about this many batches
 // (plan.rs), so few lanes idle.
@@ -97,10 +103,13 @@ const BATCH: u32 = 16u;
 @group(0) @binding(12) var<storage, read_write> hit_barycentrics: array<vec2<u32>>;
 // Per pixel: the chunk's colour sum.
 @group(0) @binding(8) var<storage, read_write> pixel_sums: array<vec4<f32>>;
+// `RESOLVE_CHUNK`: the frame's totals (resolve.wgsl `total_sums`, `total_compensations`).
+@group(0) @binding(23) var<storage, read_write> total_sums: array<vec4<f32>>;
+@group(0) @binding(24) var<storage, read_write> total_compensations: array<vec4<f32>>;
 // Per tile: exact tests and hits of the chunk (only frame totals are reported).
 @group(0) @binding(9) var<storage, read_write> tile_tests: array<atomic<u32>>;
 @group(0) @binding(10) var<storage, read_write> sample_ids: array<u32>;
-// `WRITE_IMAGE`: the frame's mean image, RGB (resolve.wgsl `image`).
+// `RESOLVE_CHUNK`: the frame's mean image, RGB (resolve.wgsl `image`).
 @group(0) @binding(20) var<storage, read_write> image: array<f32>;
 // Compact rasters: the busy tile count, then the busy tiles and the empty ones, each in tile
 // order (`order_tiles`), and the indirect workgroup counts of the raster and of
@@ -863,7 +872,7 @@ fn cell_pixel(lid: vec3<u32>) -> vec3<u32> {
 }
 
 // The culling cells of invocation `lid`: its pixel's block (`cell_pixel`), or its PACK pixel
-// rows. (The host takes blocks only for chunks of three samples or more, where PACK is 1;
+// rows. (The host takes blocks only for chunks of more than 8 samples, where PACK is 1;
 // should a packed raster meet them, it culls nothing, which is merely slower.)
 fn invocation_cells(lid: vec3<u32>) -> u32 {
     if frame.cull_blocks != 0u {
@@ -949,23 +958,26 @@ fn count_tests(tile: u32, counts: vec2<u32>) {
     }
 }
 
-// Packed groups (PACK > 1): lane `lane` takes sample lane % (4 / PACK) of the pixel in row
-// lane / (4 / PACK) of the invocation's PACK rows.
-fn packed_slot(tile: vec2<u32>, lid: vec3<u32>, lane: u32) -> PixelSlot {
-    return pixel_slot(tile, vec3<u32>(lid.x, lid.y * PACK + lane / (4u / PACK), 0u));
+// Packed invocations (PACK > 1) hold 4 · GROUPS sample slots, PACKED_STRIDE per pixel: slot
+// q is chunk sample q % PACKED_STRIDE of the pixel in row q / PACKED_STRIDE of the
+// invocation's PACK rows. The stride is the chunk's samples per pixel rounded up to a power
+// of two (the host picks GROUPS so), and slots past the chunk's samples are not live.
+override PACKED_STRIDE: u32 = GROUPS * 4u / PACK;
+
+fn packed_slot(tile: vec2<u32>, lid: vec3<u32>, q: u32) -> PixelSlot {
+    return pixel_slot(tile, vec3<u32>(lid.x, lid.y * PACK + q / PACKED_STRIDE, 0u));
 }
 
-fn packed_samples() -> vec4<u32> {
-    return vec4<u32>(0u, 1u, 2u, 3u) % (4u / PACK);
-}
-
-// The group of a packed invocation; lanes of pixels past the image are not live.
-fn packed_rays4(tile: vec2<u32>, lid: vec3<u32>) -> Rays4 {
-    let s0 = packed_slot(tile, lid, 0u);
-    let s1 = packed_slot(tile, lid, 1u);
-    let s2 = packed_slot(tile, lid, 2u);
-    let s3 = packed_slot(tile, lid, 3u);
-    let k = packed_samples();
+// Group `g` of a packed invocation; lanes of pixels past the image are not live.
+fn packed_rays4(tile: vec2<u32>, lid: vec3<u32>, g: u32) -> Rays4 {
+    let q = 4u * g + vec4<u32>(0u, 1u, 2u, 3u);
+    let s0 = packed_slot(tile, lid, q.x);
+    let s1 = packed_slot(tile, lid, q.y);
+    let s2 = packed_slot(tile, lid, q.z);
+    let s3 = packed_slot(tile, lid, q.w);
+    let samples = q % PACKED_STRIDE;
+    let live = samples < vec4<u32>(frame.chunk_spp);
+    let k = min(samples, vec4<u32>(max(frame.chunk_spp, 1u) - 1u));
     let index = frame.sample_offset + k;
     var r = pack4(sample_ray(s0.px, s0.py, sample_at(s0.px, s0.py, s0.table_base, index.x)),
                   sample_ray(s1.px, s1.py, sample_at(s1.px, s1.py, s1.table_base, index.y)),
@@ -978,7 +990,7 @@ fn packed_rays4(tile: vec2<u32>, lid: vec3<u32>) -> Rays4 {
         r.seed = vec4<u32>(transparency_seed(s0.px, s0.py), transparency_seed(s1.px, s1.py),
                            transparency_seed(s2.px, s2.py), transparency_seed(s3.px, s3.py));
     }
-    r.live = vec4<bool>(s0.valid, s1.valid, s2.valid, s3.valid);
+    r.live = vec4<bool>(s0.valid, s1.valid, s2.valid, s3.valid) & live;
     return r;
 }
 
@@ -988,52 +1000,61 @@ fn write_pixel_sum(slot: PixelSlot, sum: vec3<f32>) {
     }
 }
 
-// A pixel's chunk sum, or with `WRITE_IMAGE` its mean: the bits of resolve.wgsl's mean of a
-// frame's only chunk, whose totals are the sum plus a compensation of zero.
+// A pixel's chunk sum, or with `RESOLVE_CHUNK` what resolve.wgsl's `resolve` makes of it, bit
+// for bit: the totals after the chunk, or on the last chunk the mean image. The frame's
+// first chunk (sample offset 0; a resumed frame has chunks done) starts from zero totals.
 fn store_pixel(pixel: u32, sum: vec3<f32>) {
-    if WRITE_IMAGE {
-        let mean = sum / f32(frame.spp);
+    if !RESOLVE_CHUNK {
+        pixel_sums[pixel] = vec4<f32>(sum, 0.0);
+        return;
+    }
+    var total = Compensated(vec4<f32>(0.0), vec4<f32>(0.0));
+    if frame.sample_offset > 0u {
+        total = Compensated(total_sums[pixel], total_compensations[pixel]);
+    }
+    total = add_compensated(total, vec4<f32>(sum, 0.0));
+    if frame.sample_offset + frame.chunk_spp < frame.spp {
+        total_sums[pixel] = total.sum;
+        total_compensations[pixel] = total.compensation;
+    } else {
+        let mean = (total.sum + total.compensation) / f32(frame.spp);
         image[pixel * 3u] = mean.x;
         image[pixel * 3u + 1u] = mean.y;
         image[pixel * 3u + 2u] = mean.z;
-    } else {
-        pixel_sums[pixel] = vec4<f32>(sum, 0.0);
     }
 }
 
 // A fused packed raster's pixel sums: each pixel's samples added in sample order from zero,
-// as `shade_best` adds them (0 + x is x), so packing changes no bit.
-fn shade_packed(tile: vec2<u32>, lid: vec3<u32>, r: Rays4, best: Best4) {
-    let s0 = packed_slot(tile, lid, 0u);
-    let s1 = packed_slot(tile, lid, 1u);
-    let s2 = packed_slot(tile, lid, 2u);
-    let s3 = packed_slot(tile, lid, 3u);
-    let k = packed_samples();
-    var c0 = vec3<f32>(0.0);
-    var c1 = vec3<f32>(0.0);
-    var c2 = vec3<f32>(0.0);
-    var c3 = vec3<f32>(0.0);
-    if r.live.x {
-        c0 += shade_one(s0, k.x, best, 0u, lens_ray4(r, 0u));
+// as `shade_best` adds them, so packing changes no bit. `sum` carries a pixel's running sum
+// from group to group (pixels of more than four slots span groups); a pixel's sum is written
+// at its last slot: within the loop where a group holds several pixels (a stride under 4),
+// else after the group that ends one, a condition known when compiling — a store in the loop
+// costs llvmpipe its per-lane loop on every pass, masked or not. A loop, as in
+// `shade_best`, for the compile time of the materials.
+fn shade_packed(sum: vec3<f32>, tile: vec2<u32>, lid: vec3<u32>, g: u32, r: Rays4,
+                best: Best4) -> vec3<f32> {
+    var total = sum;
+    var k = 0u;
+    loop {
+        let q = 4u * g + k;
+        let slot = packed_slot(tile, lid, q);
+        if r.live[k] {
+            total += shade_one(slot, q % PACKED_STRIDE, best, k, lens_ray4(r, k));
+        }
+        if PACKED_STRIDE < 4u && q % PACKED_STRIDE == PACKED_STRIDE - 1u {
+            write_pixel_sum(slot, total);
+            total = vec3<f32>(0.0);
+        }
+        k += 1u;
+        if k == 4u {
+            break;
+        }
     }
-    if r.live.y {
-        c1 += shade_one(s1, k.y, best, 1u, lens_ray4(r, 1u));
+    if PACKED_STRIDE >= 4u && (4u * g + 4u) % PACKED_STRIDE == 0u {
+        write_pixel_sum(packed_slot(tile, lid, 4u * g + 3u), total);
+        total = vec3<f32>(0.0);
     }
-    if r.live.z {
-        c2 += shade_one(s2, k.z, best, 2u, lens_ray4(r, 2u));
-    }
-    if r.live.w {
-        c3 += shade_one(s3, k.w, best, 3u, lens_ray4(r, 3u));
-    }
-    if PACK == 4u {
-        write_pixel_sum(s0, c0);
-        write_pixel_sum(s1, c1);
-        write_pixel_sum(s2, c2);
-        write_pixel_sum(s3, c3);
-    } else {
-        write_pixel_sum(s0, c0 + c1);
-        write_pixel_sum(s2, c2 + c3);
-    }
+    return total;
 }
 
 @compute @workgroup_size(8u, 8u / PACK)
@@ -1044,14 +1065,13 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     if COMPACT_TILES {
         tile = tile_xy(tile_order[1u + wg.x]);
     }
-    // Packed (PACK > 1): one group of four samples from PACK pixel rows; `slot` is the first
-    // (with PACK = 1, the invocation's pixel).
+    // Packed (PACK > 1): the groups take their samples from PACK pixel rows; `slot` is the
+    // first (with PACK = 1, the invocation's pixel).
     let at = cell_pixel(lid);
     let slot = packed_slot(tile, at, 0u);
-    let first = wg.z * BATCH;
     // The whole workgroup returns or none of it: every lane shares the list's entries
     // (`test_list`), so pixels past the image stay, with nothing live.
-    if first >= frame.chunk_spp {
+    if wg.z * BATCH >= frame.chunk_spp {
         return;
     }
     // Packed groups take a seed per lane (`packed_rays4`).
@@ -1065,49 +1085,82 @@ fn raster(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) li
     let list_len = tile_offsets[slot.tile + 1u] - list_begin;
     let begin = list_begin + min(work.list_begin, list_len);
     let end = list_begin + min(work.list_begin + work.list_count, list_len);
-    var r0: Rays4;
-    if PACK > 1u {
-        r0 = packed_rays4(tile, lid);
-    } else {
-        r0 = rays4(slot, first, count);
-    }
-    // Groups past GROUPS stay empty (nothing live) and their code is compiled out.
-    var r1: Rays4;
-    var r2: Rays4;
-    var r3: Rays4;
-    if GROUPS > 1u {
-        r1 = rays4(slot, first + 4u, count);
-    }
-    if GROUPS > 2u {
-        r2 = rays4(slot, first + 8u, count);
-    }
-    if GROUPS > 3u {
-        r3 = rays4(slot, first + 12u, count);
-    }
-    var b0 = load_best(r0);
-    var b1 = load_best(r1);
-    var b2 = load_best(r2);
-    var b3 = load_best(r3);
     // The subgroup's pixels (PACK rows per invocation; a packed group's pixels past the
     // image keep nothing live, so counting them in is merely conservative).
     let cells = subgroup_cells(slot.valid || PACK > 1u, invocation_cells(lid));
-    let counts = test_list(begin, end, cells, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
-    if FUSED_SHADE && PACK > 1u {
-        shade_packed(tile, lid, r0, b0);
-    } else if FUSED_SHADE {
-        var sum = shade_best(vec3<f32>(0.0), slot, first, r0, b0);
-        if GROUPS > 1u {
-            sum = shade_best(sum, slot, first + 4u, r1, b1);
+    var counts = vec2<u32>(0u);
+    var sum = vec3<f32>(0.0);
+    // A fused raster takes the chunk's batches in turn (plan.rs `fuse`: the host sizes the
+    // chunk to the loop budget), so each pixel's sum is written once a chunk; otherwise each
+    // batch is a workgroup of its own (z) and this loop runs once.
+    var first = wg.z * BATCH;
+    loop {
+        // Groups past GROUPS stay empty (nothing live) and their code is compiled out.
+        var r0: Rays4;
+        var r1: Rays4;
+        var r2: Rays4;
+        var r3: Rays4;
+        if PACK > 1u {
+            r0 = packed_rays4(tile, lid, 0u);
+            if GROUPS > 1u {
+                r1 = packed_rays4(tile, lid, 1u);
+            }
+            if GROUPS > 2u {
+                r2 = packed_rays4(tile, lid, 2u);
+            }
+            if GROUPS > 3u {
+                r3 = packed_rays4(tile, lid, 3u);
+            }
+        } else {
+            r0 = rays4(slot, first, count);
+            if GROUPS > 1u {
+                r1 = rays4(slot, first + 4u, count);
+            }
+            if GROUPS > 2u {
+                r2 = rays4(slot, first + 8u, count);
+            }
+            if GROUPS > 3u {
+                r3 = rays4(slot, first + 12u, count);
+            }
         }
-        if GROUPS > 2u {
-            sum = shade_best(sum, slot, first + 8u, r2, b2);
+        var b0 = load_best(r0);
+        var b1 = load_best(r1);
+        var b2 = load_best(r2);
+        var b3 = load_best(r3);
+        counts += test_list(begin, end, cells, r0, r1, r2, r3, &b0, &b1, &b2, &b3);
+        if FUSED_SHADE && PACK > 1u {
+            // Packed chunks are one batch; their pixels' sums are written as they finish.
+            var packed = shade_packed(vec3<f32>(0.0), tile, lid, 0u, r0, b0);
+            if GROUPS > 1u {
+                packed = shade_packed(packed, tile, lid, 1u, r1, b1);
+            }
+            if GROUPS > 2u {
+                packed = shade_packed(packed, tile, lid, 2u, r2, b2);
+            }
+            if GROUPS > 3u {
+                packed = shade_packed(packed, tile, lid, 3u, r3, b3);
+            }
+        } else if FUSED_SHADE {
+            sum = shade_best(sum, slot, first, r0, b0);
+            if GROUPS > 1u {
+                sum = shade_best(sum, slot, first + 4u, r1, b1);
+            }
+            if GROUPS > 2u {
+                sum = shade_best(sum, slot, first + 8u, r2, b2);
+            }
+            if GROUPS > 3u {
+                sum = shade_best(sum, slot, first + 12u, r3, b3);
+            }
+        } else {
+            store_batch(r0, r1, r2, r3, b0, b1, b2, b3);
         }
-        if GROUPS > 3u {
-            sum = shade_best(sum, slot, first + 12u, r3, b3);
+        first += BATCH;
+        if !FUSED_SHADE || PACK > 1u || first >= frame.chunk_spp {
+            break;
         }
+    }
+    if FUSED_SHADE && PACK == 1u {
         write_pixel_sum(slot, sum);
-    } else {
-        store_batch(r0, r1, r2, r3, b0, b1, b2, b3);
     }
     count_tests(slot.tile, counts);
 }

@@ -1,9 +1,9 @@
 // resolve: adds one chunk's per-pixel colour sums into the frame's running totals, which
 // stay on the device across chunks; the host reads them only for checkpoints, and reads the
 // image for snapshots (`finish_image`) and at the end (written by the last chunk's resolve).
-// Colours accumulate as compensated f32 pairs (Neumaier's variant of Kahan summation: sum + compensation carries
-// about twice f32's precision, so 16384 spp in many chunks keep ~1e-7 relative accuracy);
-// exact tests and hits accumulate into frame-wide 64-bit counters.
+// Colours accumulate as compensated f32 pairs (common.wgsl `add_compensated`); exact tests
+// and hits accumulate into frame-wide 64-bit counters. A fused raster resolves its chunk
+// itself (raster.wgsl `RESOLVE_CHUNK`, the same arithmetic), and only `add_counts` runs here.
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(1) @binding(0) var<uniform> work: Pass;
@@ -63,23 +63,17 @@ fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
                 break;
             }
             let pixel = y * frame.width + gid.x;
-            var old = vec4<f32>(0.0);
-            var compensation = vec4<f32>(0.0);
+            var total = Compensated(vec4<f32>(0.0), vec4<f32>(0.0));
             if work.fresh == 0u {
-                old = total_sums[pixel];
-                compensation = total_compensations[pixel];
+                total = Compensated(total_sums[pixel], total_compensations[pixel]);
             }
-            let x = pixel_sums[pixel];
-            let sum = old + x;
-            // Whichever addend is larger lost no bits; the rounding error of the other is exact.
-            let big = abs(old) >= abs(x);
-            compensation += select((x - sum) + old, (old - sum) + x, big);
+            total = add_compensated(total, pixel_sums[pixel]);
             if keep_totals {
-                total_compensations[pixel] = compensation;
-                total_sums[pixel] = sum;
+                total_compensations[pixel] = total.compensation;
+                total_sums[pixel] = total.sum;
             }
             if work.sample_count > 0u {
-                write_mean(pixel, (sum + compensation) / n);
+                write_mean(pixel, (total.sum + total.compensation) / n);
             }
         }
     }
@@ -104,8 +98,8 @@ fn finish_image(@builtin(global_invocation_id) gid: vec3<u32>) {
     write_mean(pixel, (total_sums[pixel] + total_compensations[pixel]) / n);
 }
 
-// The frame's only chunk, whose raster wrote the image itself (raster.wgsl `WRITE_IMAGE`):
-// only its counts are added, a column of tiles per invocation, summed in 64 bits (tiles'
+// A chunk its raster resolved itself (raster.wgsl `RESOLVE_CHUNK`): only its counts are
+// added, a column of tiles per invocation, summed in 64 bits (tiles'
 // counts together may pass u32) so that the frame's counters take few atomics.
 @compute @workgroup_size(64)
 fn add_counts(@builtin(global_invocation_id) gid: vec3<u32>) {

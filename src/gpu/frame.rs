@@ -116,8 +116,10 @@ impl GpuRenderer {
                 plan.chunk_spp
             )));
         }
-        let fused_shade = plan.fused_shade(longest as u32, cells);
+        // The unspecialised variant keeps a shade pass, and chunks the hit state holds.
+        let fused_shade = !settings.force_effects && plan.fuse(longest as u32, cells);
         let (material_kinds, texture_filters) = material_bits(&frame.materials);
+        let packing = plan::packing(plan.chunk_spp);
         let mut variant = RasterVariant {
             effects: frame.effects,
             hash_sampler,
@@ -127,7 +129,7 @@ impl GpuRenderer {
             fused_shade,
             defer_barycentrics: plan.batches.len() > 1,
             compact_tiles: plan.compact_tiles(fused_shade, settings.record_ids),
-            write_image: fused_shade && plan.chunks == 1,
+            resolve_chunk: fused_shade,
             cell_lanes: if cells != SampleCells::ONE {
                 cells.lanes(plan.chunk_spp)
             } else {
@@ -137,11 +139,12 @@ impl GpuRenderer {
             groups: if cells != SampleCells::ONE {
                 4
             } else {
-                plan.chunk_spp.min(plan::RASTER_BATCH).div_ceil(4)
+                packing.1
             },
-            pack: match plan.chunk_spp {
-                spp if spp <= plan::MAX_PACKED_SPP && cells == SampleCells::ONE => 4 / spp,
-                _ => 1,
+            pack: if cells != SampleCells::ONE {
+                1
+            } else {
+                packing.0
             },
             material_kinds,
             texture_filters,
@@ -153,7 +156,7 @@ impl GpuRenderer {
         if !variant.fused_shade {
             device.validated(|| shared.allocate_hit_state(device, &plan))?;
         }
-        if !variant.write_image {
+        if !variant.resolve_chunk {
             device.validated(|| shared.allocate_pixel_sums(device, &plan))?;
         }
         let start = Instant::now();
@@ -187,7 +190,7 @@ impl GpuRenderer {
                 size,
                 plan.chunks,
                 resumed.as_ref(),
-                variant.write_image,
+                variant.resolve_chunk,
             )
         })?;
         let work = device.validated(|| {
@@ -197,7 +200,7 @@ impl GpuRenderer {
                 &batches,
                 &pipelines,
                 &shared,
-                totals.image_buffer(),
+                totals.raster_buffers(),
                 cells,
             )
         })?;
@@ -367,7 +370,9 @@ impl GpuFrame<'_> {
             let mut encoder = device.encoder("strata.resolve");
             let last = chunk + 1 == self.plan.chunks;
             let finish_spp = last.then_some(self.uniform.spp);
-            let resolve_work = self.totals.next_chunk(device, &gpu.pipelines, finish_spp);
+            let resolve_work = self
+                .totals
+                .next_chunk(device, &gpu.pipelines, chunk, finish_spp);
             let resolve = [self.totals.add_chunk(&gpu.pipelines, resolve_work.as_ref())];
             Device::record(&mut encoder, "strata.resolve", &resolve);
             let resolved = device.submit(encoder);

@@ -165,6 +165,8 @@ pub mod bindings {
             (14, "texels"),
             (18, "tile_order"),
             (20, "image"),
+            (23, "total_sums"),
+            (24, "total_compensations"),
         ],
     };
     pub const ORDER_TILES: Bindings = Bindings {
@@ -183,6 +185,8 @@ pub mod bindings {
             (8, "pixel_sums"),
             (18, "tile_order"),
             (20, "image"),
+            (23, "total_sums"),
+            (24, "total_compensations"),
         ],
     };
     pub const ORDER_SAMPLES: Bindings = Bindings {

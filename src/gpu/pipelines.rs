@@ -73,15 +73,16 @@ pub struct RasterVariant {
     pub defer_barycentrics: bool,
     /// The raster runs only on busy tiles (raster.wgsl `COMPACT_TILES`; needs `fused_shade`).
     pub compact_tiles: bool,
-    /// The raster writes the frame's image (raster.wgsl `WRITE_IMAGE`: a fused raster of a
-    /// frame's only chunk).
-    pub write_image: bool,
+    /// The raster adds its chunk to the frame's totals and writes the image on the last
+    /// (raster.wgsl `RESOLVE_CHUNK`; needs `fused_shade`).
+    pub resolve_chunk: bool,
     /// Invocations per workgroup of batches of sorted samples through per-cell lists
     /// (raster.wgsl `raster_cells`, `CELL_LANES`); 0: pixel batches.
     pub cell_lanes: u32,
     /// Groups of four samples per raster batch (raster.wgsl `GROUPS`).
     pub groups: u32,
-    /// Pixels per group at one or two samples per pixel in a chunk (raster.wgsl `PACK`).
+    /// Pixels per invocation at up to 8 samples per pixel in a chunk (raster.wgsl `PACK`,
+    /// `plan::packing`).
     pub pack: u32,
     /// Bit k: the frame has a material of kind k / a texture filtered by mode k
     /// (material.wgsl `MATERIAL_KINDS`, `TEXTURE_FILTERS`).
@@ -113,8 +114,10 @@ impl RasterVariant {
             permute_axes: true,
             fused_shade: false,
             compact_tiles: false,
-            write_image: false,
+            resolve_chunk: false,
             pack: 1,
+            // Unpacked, a pixel's groups hold its slots (the packed stride).
+            groups: (self.groups * 4 / self.pack).div_ceil(4),
             material_kinds: ALL_MATERIAL_KINDS,
             texture_filters: ALL_TEXTURE_FILTERS,
             one_material: false,
@@ -136,7 +139,7 @@ impl RasterVariant {
             ("FUSED_SHADE", flag(self.fused_shade)),
             ("DEFER_BARYCENTRICS", flag(self.defer_barycentrics)),
             ("COMPACT_TILES", flag(self.compact_tiles)),
-            ("WRITE_IMAGE", flag(self.write_image)),
+            ("RESOLVE_CHUNK", flag(self.resolve_chunk)),
             ("GROUPS", self.groups as f64),
             ("PACK", self.pack as f64),
             ("CELL_LANES", self.cell_lanes.max(1) as f64),

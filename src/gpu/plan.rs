@@ -33,12 +33,30 @@ use super::layout::{
 pub const LLVMPIPE_LOOP_LIMIT: u64 = 65_535;
 /// Samples per raster invocation (`BATCH` in raster.wgsl).
 pub const RASTER_BATCH: u32 = 16;
-/// Pixel batches of chunks with at most this many samples per pixel pack 4 / spp pixels
-/// into a group of four samples (raster.wgsl `PACK`).
-pub const MAX_PACKED_SPP: u32 = 2;
+/// Pixel batches of chunks with at most this many samples per pixel pack several pixels
+/// into one invocation's batch ([`packing`], raster.wgsl `PACK`).
+pub const MAX_PACKED_SPP: u32 = 8;
+
+/// Pixels per raster invocation (raster.wgsl `PACK`) and groups of four samples per batch
+/// (`GROUPS`) for pixel batches of `chunk_spp` samples per pixel. A packed invocation gives
+/// each of its pixels the chunk's samples rounded up to a power of two as slots (the
+/// shader's `PACKED_STRIDE`, which is 4 · groups / pack), for as many pixels as fill its
+/// batch, at most a tile column's 8.
+pub fn packing(chunk_spp: u32) -> (u32, u32) {
+    if chunk_spp > MAX_PACKED_SPP {
+        return (1, chunk_spp.min(RASTER_BATCH).div_ceil(4));
+    }
+    let stride = chunk_spp.max(1).next_power_of_two();
+    let pack = (RASTER_BATCH / stride).min(TILE_SIZE);
+    (pack, (pack * stride).div_ceil(4))
+}
 /// Samples one chunk may hold (pixels × chunk spp): bounds a chunk's time and the progress
 /// granularity; the per-sample state may lower it further.
 pub const SAMPLES_PER_CHUNK: u64 = 1 << 24;
+/// At most this many samples in a chunk whose raster loops over its sample batches itself
+/// ([`FramePlan::fuse`]): ≈ 1 s on lavapipe, so that progress, checkpoints and a streaming
+/// caller's budget still come in steps of that size.
+pub const FUSED_SAMPLES_PER_CHUNK: u64 = 1 << 26;
 /// At most this many samples per pixel per chunk, so each f32 chunk sum stays exact to
 /// ~1e-5 before the resolve adds it to the compensated totals.
 pub const MAX_CHUNK_SPP: u32 = 256;
@@ -194,8 +212,12 @@ pub struct FramePlan {
     pub tiles_x: u32,
     pub tiles_y: u32,
     pub pixels: u64,
+    pub spp: u32,
     pub chunk_spp: u32,
     pub chunks: u32,
+    /// The raster shades its samples itself and loops over a chunk's sample batches
+    /// (`fuse`); otherwise each batch is a workgroup of its own (dispatch z).
+    pub fused: bool,
     /// Global triangle id ranges, each small enough for one storage binding.
     pub batches: Vec<Range<u32>>,
     /// The time cells binning would use (`SampleCells::ONE` without motion); whether it
@@ -214,6 +236,8 @@ pub struct FramePlan {
     pub loop_budget: u64,
     /// Workgroups one dispatch dimension may have.
     pub max_workgroups: u32,
+    /// `DeviceLimits::chunk_spp_cap`.
+    chunk_spp_cap: u32,
 }
 
 /// Most tiles `order_tiles` (raster.wgsl) orders: `SCAN_THREADS` invocations of at most 256
@@ -323,8 +347,10 @@ impl FramePlan {
             tiles_x,
             tiles_y,
             pixels,
+            spp,
             chunk_spp,
             chunks: spp.div_ceil(chunk_spp),
+            fused: false,
             batches,
             cells,
             cull_blocks: !motion && chunk_spp > MAX_PACKED_SPP,
@@ -332,6 +358,7 @@ impl FramePlan {
             shade_samples: shade_samples.min(MAX_CHUNK_SPP as u64) as u32,
             loop_budget: budget,
             max_workgroups: device.max_workgroups,
+            chunk_spp_cap: device.chunk_spp_cap.max(1),
         })
     }
 
@@ -383,7 +410,10 @@ impl FramePlan {
     /// Workgroups along z of a pixel-batch raster dispatch (sample batches of a chunk);
     /// with sample cells the sort sets them (an indirect dispatch).
     pub fn raster_sample_groups(&self) -> u32 {
-        self.chunk_spp.div_ceil(RASTER_BATCH)
+        match self.fused {
+            true => 1,
+            false => self.chunk_spp.div_ceil(RASTER_BATCH),
+        }
     }
 
     /// Raster slices a batch needs so that its longest tile list is covered.
@@ -391,14 +421,55 @@ impl FramePlan {
         longest_list.div_ceil(self.raster_slice)
     }
 
-    /// Whether the raster can shade its samples itself (raster.wgsl `FUSED_SHADE`): pixel
-    /// batches, one triangle batch whose longest list fits one slice, and one sample batch
-    /// per chunk.
-    pub fn fused_shade(&self, longest_list: u32, cells: SampleCells) -> bool {
-        cells == SampleCells::ONE
-            && self.batches.len() <= 1
-            && self.raster_slices(longest_list) <= 1
-            && self.raster_sample_groups() == 1
+    /// Makes the raster shade its samples itself (raster.wgsl `FUSED_SHADE`) where it can:
+    /// pixel batches and one triangle batch whose longest list fits one slice. Such a
+    /// raster loops over its chunk's sample batches, so the chunk grows to as many batches
+    /// as one invocation's loop budget, the per-tile test counters, [`MAX_CHUNK_SPP`] and
+    /// [`FUSED_SAMPLES_PER_CHUNK`] allow: each chunk costs every pixel a round trip of its
+    /// totals (16 words at per-lane addresses on llvmpipe, an eighth of a 16-spp chunk at
+    /// 1024×768), which then comes once per up to 80 samples rather than per 16. Whether
+    /// it did.
+    pub fn fuse(&mut self, longest_list: u32, cells: SampleCells) -> bool {
+        if cells != SampleCells::ONE
+            || self.batches.len() > 1
+            || self.raster_slices(longest_list) > 1
+        {
+            return false;
+        }
+        // The batch loop's own iteration too.
+        let per_batch = RASTER_BATCH_ITERATIONS + longest_list as u64 * RASTER_ENTRY_ITERATIONS + 1;
+        let by_budget = self.loop_budget / per_batch;
+        if by_budget == 0 {
+            return false;
+        }
+        let tile_pixels = (TILE_SIZE * TILE_SIZE) as u64;
+        let by_counters = (u32::MAX as u64 - 1) / (longest_list.max(1) as u64 * tile_pixels);
+        let most = (by_budget * RASTER_BATCH as u64)
+            .min(by_counters)
+            .min(FUSED_SAMPLES_PER_CHUNK / self.pixels)
+            .min(MAX_CHUNK_SPP as u64)
+            .min(self.chunk_spp_cap as u64) as u32;
+        // Whole batches unless the chunk is the whole frame or one batch at most; a chunk of
+        // one batch (or less) always fuses, as it needs no batch loop.
+        let whole = match most >= RASTER_BATCH {
+            true => most - most % RASTER_BATCH,
+            false => most,
+        };
+        let chunk_spp = whole.max(self.chunk_spp.min(RASTER_BATCH)).min(self.spp);
+        // Larger chunks than one invocation can loop over keep a workgroup per batch.
+        if chunk_spp < self.chunk_spp {
+            return false;
+        }
+        self.chunk_spp = chunk_spp;
+        self.chunks = self.spp.div_ceil(chunk_spp);
+        self.fused = true;
+        true
+    }
+
+    /// Loop iterations of a fused raster invocation (`fuse`) with `longest_list` entries.
+    pub fn fused_iterations(&self, longest_list: u32) -> u64 {
+        let per_batch = RASTER_BATCH_ITERATIONS + longest_list as u64 * RASTER_ENTRY_ITERATIONS;
+        self.chunk_spp.div_ceil(RASTER_BATCH) as u64 * (per_batch + 1)
     }
 
     /// Whether the raster runs only on the tiles some triangle reaches (raster.wgsl
@@ -512,22 +583,129 @@ mod tests {
     }
 
     #[test]
+    fn fused_chunks_grow_within_the_loop_budget_the_counters_and_their_size() {
+        let device = lavapipe();
+        for ([w, h], spp, longest) in [
+            ([1024, 768], 256, 2),
+            ([1024, 768], 16, 2),
+            ([1024, 768], 40, 2),
+            ([1024, 768], 256, 2000),
+            ([1024, 768], 256, 10_000),
+            ([128, 96], 16384, 2),
+            ([64, 48], 16384, 10_000),
+            ([2048, 2048], 64, 2),
+        ] {
+            let mut plan =
+                FramePlan::new([w, h], 100_000, spp, false, false, &device).expect("plan");
+            let before = plan.chunk_spp;
+            let at = format!("{w}×{h}, {spp} spp, {longest} entries");
+            let fused = plan.fuse(longest, SampleCells::ONE);
+            assert_eq!(fused, plan.fused, "{at}");
+            if !fused {
+                // Only chunks of several batches that one invocation cannot loop over.
+                assert!(before > RASTER_BATCH, "{at}");
+                assert_eq!(
+                    (plan.chunk_spp, plan.raster_sample_groups()),
+                    (before, before / 16)
+                );
+                continue;
+            }
+            assert!(
+                plan.chunk_spp >= before,
+                "{at}: {} < {before}",
+                plan.chunk_spp
+            );
+            assert!(
+                plan.chunk_spp == spp || plan.chunk_spp.is_multiple_of(RASTER_BATCH),
+                "{at}"
+            );
+            assert_eq!(plan.chunks, spp.div_ceil(plan.chunk_spp), "{at}");
+            assert_eq!(plan.raster_sample_groups(), 1, "{at}");
+            assert!(plan.fused_iterations(longest) <= device.loop_budget, "{at}");
+            let tile_pixels = (TILE_SIZE * TILE_SIZE) as u64;
+            assert!(longest as u64 * plan.chunk_spp as u64 * tile_pixels < u32::MAX as u64);
+            assert!(plan.chunk_spp <= MAX_CHUNK_SPP, "{at}");
+            if plan.chunk_spp > before {
+                assert!(
+                    plan.pixels * plan.chunk_spp as u64 <= FUSED_SAMPLES_PER_CHUNK,
+                    "{at}"
+                );
+            }
+        }
+        // A billboard frame at 1024×768: chunks of 80 samples per pixel instead of 16.
+        let mut plan = FramePlan::new([1024, 768], 2, 256, true, false, &device).expect("plan");
+        assert_eq!(plan.chunk_spp, 16);
+        assert!(plan.fuse(2, SampleCells::ONE));
+        assert_eq!((plan.chunk_spp, plan.chunks), (80, 4));
+        // Sample cells, several slices or several triangle batches keep their chunks.
+        for (triangles, longest, cells) in [
+            (2, 2, SampleCells::for_frame(true, 16)),
+            (2, plan.raster_slice + 1, SampleCells::ONE),
+            (9 << 20, 2, SampleCells::ONE),
+        ] {
+            let mut plan =
+                FramePlan::new([1024, 768], triangles, 256, true, false, &device).expect("plan");
+            assert!(
+                !plan.fuse(longest, cells),
+                "{triangles} triangles, {longest} entries"
+            );
+            assert_eq!((plan.chunk_spp, plan.fused), (16, false));
+        }
+    }
+
+    #[test]
     fn blocks_cull_frames_without_motion_whose_raster_packs_no_pixels() {
         let device = lavapipe();
         let plan = |spp, motion| FramePlan::new([64, 48], 10, spp, motion, false, &device);
         for (spp, motion, blocks) in [
             (16, false, true),
-            (3, false, true),
+            (9, false, true),
             (16, true, false),
-            (2, false, false),
+            (8, false, false),
+            (3, false, false),
             (1, false, false),
         ] {
             let mut plan = plan(spp, motion).expect("plan");
             assert_eq!(plan.cull_blocks, blocks, "{spp} spp, motion {motion}");
             plan.force_cull_blocks(true);
-            assert_eq!(plan.cull_blocks, spp >= 3, "forced, {spp} spp");
+            assert_eq!(plan.cull_blocks, packing(spp).0 == 1, "forced, {spp} spp");
             plan.force_cull_blocks(false);
             assert!(!plan.cull_blocks);
+        }
+    }
+
+    #[test]
+    fn packed_invocations_fill_their_batch_from_a_tile_column() {
+        for spp in 1..=2 * RASTER_BATCH {
+            let (pack, groups) = packing(spp);
+            let slots = groups * 4;
+            assert!((1..=4).contains(&groups), "{spp} spp: {groups} groups");
+            assert!(
+                pack.is_power_of_two() && TILE_SIZE.is_multiple_of(pack),
+                "{spp} spp: pack {pack}"
+            );
+            if pack == 1 {
+                assert!(spp > MAX_PACKED_SPP);
+                assert_eq!(
+                    slots,
+                    spp.min(RASTER_BATCH).next_multiple_of(4),
+                    "{spp} spp"
+                );
+                continue;
+            }
+            // raster.wgsl `PACKED_STRIDE`: each pixel's slots hold all its samples, with
+            // fewer than half of them idle, and the pixels fill the batch (a tile column's
+            // eight at 1 spp).
+            let stride = slots / pack;
+            assert_eq!(stride * pack, slots, "{spp} spp");
+            assert!(
+                spp <= stride && stride < 2 * spp,
+                "{spp} spp: stride {stride}"
+            );
+            assert!(
+                slots == RASTER_BATCH || pack == TILE_SIZE,
+                "{spp} spp: {slots} slots"
+            );
         }
     }
 

@@ -25,7 +25,7 @@ pub struct SharedBuffers {
     pub hit_depth_ids: wgpu::Buffer,
     pub hit_barycentrics: wgpu::Buffer,
     /// Per pixel: the chunk's colour sum (one placeholder pixel until `allocate_pixel_sums`:
-    /// a raster that writes the image never touches them).
+    /// a raster that resolves its chunk never touches them).
     pub pixel_sums: wgpu::Buffer,
     /// Per tile: the chunk's exact tests and hits.
     pub tile_tests: wgpu::Buffer,
@@ -85,7 +85,7 @@ impl SharedBuffers {
         })
     }
 
-    /// The per-pixel sums of a chunk, for rasters that do not write the image themselves
+    /// The per-pixel sums of a chunk, for rasters that do not resolve their chunk themselves
     /// (wgpu zero-fills a buffer before its first use: 12.6 MB at 1024×768).
     pub fn allocate_pixel_sums(&mut self, device: &Device, plan: &FramePlan) -> Result<()> {
         let read = wgpu::BufferUsages::COPY_SRC;
@@ -126,7 +126,8 @@ struct FrameResources<'a> {
     /// The sample order of a cells variant.
     sorted: Option<&'a wgpu::Buffer>,
     tile_order: Option<&'a wgpu::Buffer>,
-    image: Option<&'a wgpu::Buffer>,
+    /// The frame's colour sums, compensations and image (`Totals::raster_buffers`).
+    totals: Option<[&'a wgpu::Buffer; 3]>,
 }
 
 impl<'a> FrameResources<'a> {
@@ -139,7 +140,8 @@ impl<'a> FrameResources<'a> {
         s: &'a SharedBuffers,
     ) -> Vec<wgpu::BindingResource<'a>> {
         let buffer = |name: &str| -> &'a wgpu::Buffer {
-            let missing = || panic!("{}: no buffer for binding {name}", table.entry);
+            let missing = || -> ! { panic!("{}: no buffer for binding {name}", table.entry) };
+            let total = |i: usize| self.totals.unwrap_or_else(|| missing())[i];
             match name {
                 "frame" => &s.frame,
                 "setups" => &batch.setups,
@@ -150,9 +152,11 @@ impl<'a> FrameResources<'a> {
                 "pixel_sums" => &s.pixel_sums,
                 "tile_tests" => &s.tile_tests,
                 "sample_ids" => &s.sample_ids,
-                "sample_order" => self.sorted.unwrap_or_else(missing),
-                "tile_order" => self.tile_order.unwrap_or_else(missing),
-                "image" => self.image.unwrap_or_else(missing),
+                "sample_order" => self.sorted.unwrap_or_else(|| missing()),
+                "tile_order" => self.tile_order.unwrap_or_else(|| missing()),
+                "total_sums" => total(0),
+                "total_compensations" => total(1),
+                "image" => total(2),
                 _ => missing(),
             }
         };
@@ -210,7 +214,7 @@ fn order_tiles(
     batches: &[Batch],
     pipelines: &RasterPipelines,
     shared: &SharedBuffers,
-    image: &wgpu::Buffer,
+    totals: [&wgpu::Buffer; 3],
 ) -> Result<(wgpu::Buffer, Option<(wgpu::Buffer, wgpu::BindGroup)>)> {
     let none = wgpu::BufferUsages::empty();
     let Some((order_pipeline, fill_pipeline)) = &pipelines.tiles else {
@@ -242,10 +246,16 @@ fn order_tiles(
         Device::record(&mut encoder, "strata.order_tiles", &[dispatch]);
         encoder
     });
-    let fill = device.bind_group(
-        &bindings::FILL_EMPTY_TILES,
+    let others = FrameResources {
+        tile_order: Some(&order),
+        totals: Some(totals),
+        ..FrameResources::default()
+    };
+    let table = &bindings::FILL_EMPTY_TILES;
+    let fill = device.bind_resources(
+        table,
         fill_pipeline,
-        &[&shared.frame, &shared.pixel_sums, &order, image],
+        others.named(table, &batches[0], shared),
     );
     Ok((order, Some((groups, fill))))
 }
@@ -260,7 +270,7 @@ impl ChunkWork {
         batches: &[Batch],
         pipelines: &RasterPipelines,
         shared: &SharedBuffers,
-        image: &wgpu::Buffer,
+        totals: [&wgpu::Buffer; 3],
         cells: SampleCells,
     ) -> Result<Self> {
         let order = match &pipelines.order {
@@ -342,9 +352,9 @@ impl ChunkWork {
         };
         let s = shared;
         let sorted = order.as_ref().map(|o| &o.1[0]);
-        let (tile_order, compact) = order_tiles(device, plan, batches, pipelines, s, image)?;
+        let (tile_order, compact) = order_tiles(device, plan, batches, pipelines, s, totals)?;
         let raster_resources =
-            Self::raster_resources(device, batches, pipelines, s, sorted, &tile_order, image);
+            Self::raster_resources(device, batches, pipelines, s, sorted, &tile_order, totals);
         let Some(shade_pipeline) = &pipelines.shade else {
             assert!(shade.is_empty(), "a fused variant has no shade pass");
             return Ok(Self {
@@ -381,7 +391,7 @@ impl ChunkWork {
         s: &SharedBuffers,
         sorted: Option<&wgpu::Buffer>,
         tile_order: &wgpu::Buffer,
-        image: &wgpu::Buffer,
+        totals: [&wgpu::Buffer; 3],
     ) -> Vec<wgpu::BindGroup> {
         let table = match sorted {
             Some(_) => &bindings::RASTER_CELLS,
@@ -390,7 +400,7 @@ impl ChunkWork {
         let others = FrameResources {
             sorted,
             tile_order: Some(tile_order),
-            image: Some(image),
+            totals: Some(totals),
         };
         batches
             .iter()

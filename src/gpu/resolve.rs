@@ -30,8 +30,8 @@ pub struct Totals {
     resources: wgpu::BindGroup,
     count_resources: wgpu::BindGroup,
     finish_resources: wgpu::BindGroup,
-    /// The raster writes the image (a fused frame of one chunk): the resolve adds counts.
-    raster_writes_image: bool,
+    /// The raster resolves its chunk (a fused raster): the resolve adds only the counts.
+    raster_resolves: bool,
     pixels: u64,
     /// Whether the totals are still zero (no chunk added, nothing resumed).
     zero: bool,
@@ -62,8 +62,8 @@ fn count_words(tests: u64, hits: u64) -> [u32; 4] {
 impl Totals {
     /// Totals for `size` pixels over `chunks` chunks, starting from `resumed` (a checkpoint)
     /// or zero. A fresh frame of one chunk keeps no totals: its resolve writes the image
-    /// straight from the chunk's sums (resolve.wgsl), or with `raster_writes_image` its
-    /// raster did, and placeholders stand in for them.
+    /// straight from the chunk's sums (resolve.wgsl), or with `raster_resolves` its raster
+    /// does (raster.wgsl `RESOLVE_CHUNK`), and placeholders stand in for them.
     pub fn new(
         device: &Device,
         pipelines: &Pipelines,
@@ -71,12 +71,8 @@ impl Totals {
         size: [u32; 2],
         chunks: u32,
         resumed: Option<&Accumulation>,
-        raster_writes_image: bool,
+        raster_resolves: bool,
     ) -> Result<Self> {
-        assert!(
-            !raster_writes_image || (chunks == 1 && resumed.is_none()),
-            "only a fresh frame's only chunk writes the image in its raster"
-        );
         let pixels = size[0] as u64 * size[1] as u64;
         let kept = if chunks > 1 { pixels } else { 1 };
         let read = wgpu::BufferUsages::COPY_SRC | device.readable();
@@ -130,7 +126,7 @@ impl Totals {
             resources,
             count_resources,
             finish_resources,
-            raster_writes_image,
+            raster_resolves,
             pixels,
             zero: resumed.is_none(),
             image_spp: None,
@@ -148,24 +144,32 @@ impl Totals {
         [&self.sums, &self.compensations, &self.image].map(Clone::clone)
     }
 
-    /// The image buffer, which a raster that writes the image binds.
-    pub fn image_buffer(&self) -> &wgpu::Buffer {
-        &self.image
+    /// The colour sums, compensations and image, which a raster that resolves its chunk
+    /// binds (raster.wgsl `total_sums`, `total_compensations`, `image`).
+    pub fn raster_buffers(&self) -> [&wgpu::Buffer; 3] {
+        [&self.sums, &self.compensations, &self.image]
     }
 
-    /// The pass parameters of the next chunk's resolve: whether the totals are still zero,
+    /// The pass parameters of chunk `chunk`'s resolve: whether the totals are still zero,
     /// and on the last chunk (`finish_spp`, the frame's samples per pixel) that it also
-    /// writes the image; none when the raster wrote it. Call once per chunk, then record
-    /// `add_chunk` with its group.
+    /// writes the image; none when the raster resolves its chunk. Call once per chunk, then
+    /// record `add_chunk` with its group. A raster that resolves its chunk takes the totals
+    /// as zero on the frame's first chunk (sample offset 0), which is when they are here.
     pub fn next_chunk(
         &mut self,
         device: &Device,
         pipelines: &Pipelines,
+        chunk: u32,
         finish_spp: Option<u32>,
     ) -> Option<wgpu::BindGroup> {
         let fresh = std::mem::replace(&mut self.zero, false);
+        assert_eq!(
+            fresh,
+            chunk == 0,
+            "totals are zero just before the first chunk"
+        );
         self.image_spp = finish_spp;
-        if self.raster_writes_image {
+        if self.raster_resolves {
             return None;
         }
         let table = device.pass_table(&[PassParams {
@@ -177,7 +181,7 @@ impl Totals {
     }
 
     /// The dispatch adding the chunk in `pixel_sums` and `tile_tests` to the totals (or,
-    /// when the raster wrote the image, just the counts), with the parameters `next_chunk`
+    /// when the raster resolved it, just the counts), with the parameters `next_chunk`
     /// made.
     pub fn add_chunk<'a>(
         &'a self,
