@@ -62,8 +62,11 @@ override COMPACT_TILES: bool = false;
 // resolve pass then only adds the counts. Writing pixel sums for the resolve to read back
 // cost a 16-spp chunk at 1024×768 a quarter of its raster time on llvmpipe, whose loads and
 // stores at per-lane addresses are scalar loops (and a frame's only chunk keeps no totals:
-// it writes just the image).
+// it writes just the image, `ONE_CHUNK`: compiled apart, as the totals' loads and stores would
+// cost llvmpipe their per-lane loops, masked or not, in every packed pass that writes a
+// pixel).
 override RESOLVE_CHUNK: bool = false;
+override ONE_CHUNK: bool = false;
 // Groups of four samples a batch holds, 1 … 4 (from the chunk's samples per pixel): the
 // groups a chunk cannot fill are compiled out.
 override GROUPS: u32 = 4u;
@@ -1008,6 +1011,11 @@ fn store_pixel(pixel: u32, sum: vec3<f32>) {
         pixel_sums[pixel] = vec4<f32>(sum, 0.0);
         return;
     }
+    if ONE_CHUNK {
+        // The totals of zero plus `sum`: the sum, with a compensation of zero.
+        write_mean(pixel, sum / f32(frame.spp));
+        return;
+    }
     var total = Compensated(vec4<f32>(0.0), vec4<f32>(0.0));
     if frame.sample_offset > 0u {
         total = Compensated(total_sums[pixel], total_compensations[pixel]);
@@ -1017,11 +1025,14 @@ fn store_pixel(pixel: u32, sum: vec3<f32>) {
         total_sums[pixel] = total.sum;
         total_compensations[pixel] = total.compensation;
     } else {
-        let mean = (total.sum + total.compensation) / f32(frame.spp);
-        image[pixel * 3u] = mean.x;
-        image[pixel * 3u + 1u] = mean.y;
-        image[pixel * 3u + 2u] = mean.z;
+        write_mean(pixel, (total.sum + total.compensation).xyz / f32(frame.spp));
     }
+}
+
+fn write_mean(pixel: u32, mean: vec3<f32>) {
+    image[pixel * 3u] = mean.x;
+    image[pixel * 3u + 1u] = mean.y;
+    image[pixel * 3u + 2u] = mean.z;
 }
 
 // A fused packed raster's pixel sums: each pixel's samples added in sample order from zero,

@@ -74,8 +74,10 @@ pub struct RasterVariant {
     /// The raster runs only on busy tiles (raster.wgsl `COMPACT_TILES`; needs `fused_shade`).
     pub compact_tiles: bool,
     /// The raster adds its chunk to the frame's totals and writes the image on the last
-    /// (raster.wgsl `RESOLVE_CHUNK`; needs `fused_shade`).
+    /// (raster.wgsl `RESOLVE_CHUNK`; needs `fused_shade`), and whether that chunk is the
+    /// frame's only one, which keeps no totals (`ONE_CHUNK`).
     pub resolve_chunk: bool,
+    pub one_chunk: bool,
     /// Invocations per workgroup of batches of sorted samples through per-cell lists
     /// (raster.wgsl `raster_cells`, `CELL_LANES`); 0: pixel batches.
     pub cell_lanes: u32,
@@ -115,6 +117,7 @@ impl RasterVariant {
             fused_shade: false,
             compact_tiles: false,
             resolve_chunk: false,
+            one_chunk: false,
             pack: 1,
             // Unpacked, a pixel's groups hold its slots (the packed stride).
             groups: (self.groups * 4 / self.pack).div_ceil(4),
@@ -125,7 +128,7 @@ impl RasterVariant {
         }
     }
 
-    fn constants(&self) -> [(&'static str, f64); 18] {
+    fn constants(&self) -> [(&'static str, f64); 19] {
         let flag = |b: bool| b as u32 as f64;
         [
             ("MOTION", flag(self.effects.motion)),
@@ -140,6 +143,7 @@ impl RasterVariant {
             ("DEFER_BARYCENTRICS", flag(self.defer_barycentrics)),
             ("COMPACT_TILES", flag(self.compact_tiles)),
             ("RESOLVE_CHUNK", flag(self.resolve_chunk)),
+            ("ONE_CHUNK", flag(self.one_chunk)),
             ("GROUPS", self.groups as f64),
             ("PACK", self.pack as f64),
             ("CELL_LANES", self.cell_lanes.max(1) as f64),
