@@ -221,9 +221,12 @@ fn readback_is_independent_of_the_chunk_count() {
 }
 
 /// `force_effects` compiles motion, defocus, transparency, textures, every material kind and
-/// filter and the axis permutation in, and the raster's own shading, the skipping of empty
-/// tiles and the packing of pixels at 1–2 spp out: the same image from the general pipeline,
-/// on scenes that use none or some.
+/// filter and the axis permutation in, and the raster's own shading and resolve, the
+/// skipping of empty tiles and the packing of pixels at 1–8 spp out: the same image from the
+/// general pipeline, on scenes that use none or some. At 3 spp a packed pixel leaves a slot
+/// of its four idle; at 40 spp in chunks of 16 the specialised raster adds each chunk into
+/// the compensated totals itself (the last one partial), the forced one through the resolve
+/// pass.
 #[test]
 fn forcing_every_effect_gives_the_same_image() {
     for name in [
@@ -235,17 +238,28 @@ fn forcing_every_effect_gives_the_same_image() {
         "20-car-defocus",
     ] {
         let scene = scene(name);
-        // 1 and 2 spp: the specialised raster packs pixels into its sample groups.
-        for spp in [1, 2, 16] {
+        for (spp, chunk_cap) in [
+            (1, None),
+            (2, None),
+            (3, None),
+            (8, None),
+            (16, None),
+            (40, Some(16)),
+        ] {
             let s = settings(SamplerKind::Stratified, spp, [32, 24]);
-            let specialised = render_gpu_with_bounds(&scene, &s, false);
-            let forced = render_gpu_with_bounds(
-                &scene,
-                &RenderSettings {
-                    force_effects: true,
-                    ..s.clone()
-                },
-                false,
+            let knobs = Knobs {
+                chunk_cap,
+                ..Knobs::default()
+            };
+            let specialised = render_gpu_knobs(&scene, &s, knobs);
+            let forced = RenderSettings {
+                force_effects: true,
+                ..s.clone()
+            };
+            let forced = render_gpu_knobs(&scene, &forced, knobs);
+            assert_eq!(
+                specialised.stats.chunks, forced.stats.chunks,
+                "{name} {spp} spp"
             );
             let (a, b) = (bits(&specialised), bits(&forced));
             let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
