@@ -70,13 +70,13 @@ override ONE_CHUNK: bool = false;
 // Groups of four samples a batch holds, 1 … 4 (from the chunk's samples per pixel): the
 // groups a chunk cannot fill are compiled out.
 override GROUPS: u32 = 4u;
-// Pixels per invocation, 1, 2, 4 or 8: chunks of at most 8 samples per pixel fill an
-// invocation's batch from PACK pixel rows of its column (`packed_rays4`), so that every
-// invocation carries 16 samples (8 at 1 spp, where a tile's 8 invocations are one SIMD row)
-// and the per-invocation work — the list walk, the entries' loads, the counts — is shared
-// by as many samples at 1 spp as at 16. Unpacked, that work made a 1-spp frame cost a
-// quarter of a 16-spp one on llvmpipe. The raster's workgroup covers its tile with 64 /
-// PACK invocations.
+// Pixels per invocation, 1, 2, 4 or 8: chunks of 1–2 samples per pixel fill a group of four
+// from PACK pixel rows of the invocation's column (`packed_rays4`), and in frames of short
+// tile lists chunks of up to 8 fill the whole batch (8 samples at 1 spp, where a tile's 8
+// invocations are one SIMD row), so that the per-invocation work — the list walk, the
+// entries' loads, the counts — is shared by as many samples at low spp as at 16. Unpacked,
+// that work made a 1-spp billboard frame cost a quarter of a 16-spp one on llvmpipe. The
+// raster's workgroup covers its tile with 64 / PACK invocations (plan.rs `packing`).
 override PACK: u32 = 1u;
 // Invocations of a `raster_cells` workgroup: one tile's cell holds about this many batches
 // (plan.rs), so few lanes idle.
@@ -875,8 +875,9 @@ fn cell_pixel(lid: vec3<u32>) -> vec3<u32> {
 }
 
 // The culling cells of invocation `lid`: its pixel's block (`cell_pixel`), or its PACK pixel
-// rows. (The host takes blocks only for chunks of more than 8 samples, where PACK is 1;
-// should a packed raster meet them, it culls nothing, which is merely slower.)
+// rows. (The host takes blocks only for chunks of three samples or more, where PACK is 1
+// unless the frame's lists are short; a packed raster meeting them culls nothing, which is
+// merely slower.)
 fn invocation_cells(lid: vec3<u32>) -> u32 {
     if frame.cull_blocks != 0u {
         return select(0xffu, 1u << lid.y, PACK == 1u);

@@ -119,7 +119,8 @@ impl GpuRenderer {
         // The unspecialised variant keeps a shade pass, and chunks the hit state holds.
         let fused_shade = !settings.force_effects && plan.fuse(longest as u32, cells);
         let (material_kinds, texture_filters) = material_bits(&frame.materials);
-        let packing = plan::packing(plan.chunk_spp);
+        let wide = entries <= plan::WIDE_PACKING_ENTRIES * plan.tiles() as u64;
+        let packing = plan::packing(plan.chunk_spp, wide);
         let mut variant = RasterVariant {
             effects: frame.effects,
             hash_sampler,

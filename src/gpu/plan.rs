@@ -33,23 +33,38 @@ use super::layout::{
 pub const LLVMPIPE_LOOP_LIMIT: u64 = 65_535;
 /// Samples per raster invocation (`BATCH` in raster.wgsl).
 pub const RASTER_BATCH: u32 = 16;
-/// Pixel batches of chunks with at most this many samples per pixel pack several pixels
-/// into one invocation's batch ([`packing`], raster.wgsl `PACK`).
-pub const MAX_PACKED_SPP: u32 = 8;
+/// Pixel batches of chunks with at most this many samples per pixel pack 4 / spp pixels
+/// into a group of four samples (raster.wgsl `PACK`, [`packing`]).
+pub const MAX_PACKED_SPP: u32 = 2;
+/// Frames whose tile lists are short pack up to this many samples per pixel into a whole
+/// batch ([`packing`]).
+pub const MAX_WIDE_PACKED_SPP: u32 = 8;
+/// Tile lists hold at most this many entries per tile on average in a frame whose raster
+/// packs wide: there the work per invocation (the list walk, the entries' loads, the
+/// counts) outweighs the tests, and an invocation's batch is shared by up to 8 pixels. With
+/// longer lists a subgroup covering more pixels culls less (131 k-triangle grid at 1024×768,
+/// 1–8 spp: 18–20 % slower packed wide), so those pack only a group of four.
+pub const WIDE_PACKING_ENTRIES: u64 = 4;
 
 /// Pixels per raster invocation (raster.wgsl `PACK`) and groups of four samples per batch
 /// (`GROUPS`) for pixel batches of `chunk_spp` samples per pixel. A packed invocation gives
 /// each of its pixels the chunk's samples rounded up to a power of two as slots (the
-/// shader's `PACKED_STRIDE`, which is 4 · groups / pack), for as many pixels as fill its
-/// batch, at most a tile column's 8.
-pub fn packing(chunk_spp: u32) -> (u32, u32) {
-    if chunk_spp > MAX_PACKED_SPP {
+/// shader's `PACKED_STRIDE`, which is 4 · groups / pack), for as many pixels as fill one
+/// group of four or, packing `wide` (short tile lists), its whole batch, at most a tile
+/// column's 8.
+pub fn packing(chunk_spp: u32, wide: bool) -> (u32, u32) {
+    let (most, slots) = match wide {
+        true => (MAX_WIDE_PACKED_SPP, RASTER_BATCH),
+        false => (MAX_PACKED_SPP, 4),
+    };
+    if chunk_spp > most {
         return (1, chunk_spp.min(RASTER_BATCH).div_ceil(4));
     }
     let stride = chunk_spp.max(1).next_power_of_two();
-    let pack = (RASTER_BATCH / stride).min(TILE_SIZE);
+    let pack = (slots / stride).min(TILE_SIZE);
     (pack, (pack * stride).div_ceil(4))
 }
+
 /// Samples one chunk may hold (pixels × chunk spp): bounds a chunk's time and the progress
 /// granularity; the per-sample state may lower it further.
 pub const SAMPLES_PER_CHUNK: u64 = 1 << 24;
@@ -659,53 +674,48 @@ mod tests {
         let plan = |spp, motion| FramePlan::new([64, 48], 10, spp, motion, false, &device);
         for (spp, motion, blocks) in [
             (16, false, true),
-            (9, false, true),
+            (3, false, true),
             (16, true, false),
-            (8, false, false),
-            (3, false, false),
+            (2, false, false),
             (1, false, false),
         ] {
             let mut plan = plan(spp, motion).expect("plan");
             assert_eq!(plan.cull_blocks, blocks, "{spp} spp, motion {motion}");
             plan.force_cull_blocks(true);
-            assert_eq!(plan.cull_blocks, packing(spp).0 == 1, "forced, {spp} spp");
+            assert_eq!(plan.cull_blocks, spp >= 3, "forced, {spp} spp");
             plan.force_cull_blocks(false);
             assert!(!plan.cull_blocks);
         }
     }
 
     #[test]
-    fn packed_invocations_fill_their_batch_from_a_tile_column() {
-        for spp in 1..=2 * RASTER_BATCH {
-            let (pack, groups) = packing(spp);
-            let slots = groups * 4;
-            assert!((1..=4).contains(&groups), "{spp} spp: {groups} groups");
-            assert!(
-                pack.is_power_of_two() && TILE_SIZE.is_multiple_of(pack),
-                "{spp} spp: pack {pack}"
-            );
-            if pack == 1 {
-                assert!(spp > MAX_PACKED_SPP);
-                assert_eq!(
-                    slots,
-                    spp.min(RASTER_BATCH).next_multiple_of(4),
-                    "{spp} spp"
+    fn packed_invocations_fill_a_group_or_their_batch_from_a_tile_column() {
+        for (wide, most, slots) in [(false, MAX_PACKED_SPP, 4), (true, MAX_WIDE_PACKED_SPP, 16)] {
+            for spp in 1..=2 * RASTER_BATCH {
+                let (pack, groups) = packing(spp, wide);
+                let at = format!("{spp} spp, wide {wide}");
+                assert!((1..=4).contains(&groups), "{at}: {groups} groups");
+                assert!(
+                    pack.is_power_of_two() && TILE_SIZE.is_multiple_of(pack),
+                    "{at}"
                 );
-                continue;
+                if spp > most {
+                    assert_eq!(pack, 1, "{at}");
+                    let unpacked = spp.min(RASTER_BATCH).next_multiple_of(4);
+                    assert_eq!(groups * 4, unpacked, "{at}");
+                    continue;
+                }
+                // raster.wgsl `PACKED_STRIDE`: each pixel's slots hold all its samples, with
+                // fewer than half of them idle, and the pixels fill the group or the batch (a
+                // tile column's eight at 1 spp).
+                let stride = groups * 4 / pack;
+                assert_eq!(stride * pack, groups * 4, "{at}");
+                assert!(spp <= stride && stride < 2 * spp, "{at}: stride {stride}");
+                assert!(
+                    groups * 4 == slots || pack == TILE_SIZE,
+                    "{at}: {groups} groups"
+                );
             }
-            // raster.wgsl `PACKED_STRIDE`: each pixel's slots hold all its samples, with
-            // fewer than half of them idle, and the pixels fill the batch (a tile column's
-            // eight at 1 spp).
-            let stride = slots / pack;
-            assert_eq!(stride * pack, slots, "{spp} spp");
-            assert!(
-                spp <= stride && stride < 2 * spp,
-                "{spp} spp: stride {stride}"
-            );
-            assert!(
-                slots == RASTER_BATCH || pack == TILE_SIZE,
-                "{spp} spp: {slots} slots"
-            );
         }
     }
 
