@@ -131,7 +131,7 @@ impl GpuRenderer {
             defer_barycentrics: plan.batches.len() > 1,
             compact_tiles: plan.compact_tiles(fused_shade, settings.record_ids),
             resolve_chunk: fused_shade,
-            one_chunk: plan.chunks == 1,
+            one_chunk: fused_shade && plan.chunks == 1,
             cell_lanes: if cells != SampleCells::ONE {
                 cells.lanes(plan.chunk_spp)
             } else {
