@@ -295,6 +295,39 @@ open = { rotate = [0.0, 0.0, 10.0] }
     }
 }
 
+/// Hundreds of triangles per tile at 64 spp in one chunk: the raster that shades itself loops
+/// over the chunk's four batches, each walking the whole list (≈ 1 600 loop iterations a
+/// batch, under llvmpipe's 65 535 per invocation only because the host sizes the chunk to the
+/// loop budget, plan.rs `fuse`), and agrees with the oracle.
+#[test]
+fn gpu_matches_cpu_oracle_with_hundreds_of_triangles_per_tile_at_high_spp() {
+    let text = r#"
+[camera]
+position = [0.0, 0.0, 5.0]
+look_at = [0.0, 0.0, 0.0]
+fov_y = 40.0
+resolution = [16, 16]
+focal_distance = 4.0
+aperture = 0.05
+
+[[object]]
+shape = { type = "grid", size = [3.0, 3.0], divisions = [24, 24] }
+material = { type = "gradient", from = [1.0, 0.0, 0.0], to = [0.0, 0.0, 1.0], axis = "v" }
+open = { translate = [0.0, 0.0, 0.0], rotate = [10.0, 20.0, 5.0] }
+close = { translate = [0.1, -0.05, 0.2], rotate = [12.0, 24.0, 6.0] }
+"#;
+    let scene = strata::Scene::from_toml("dense-tiles", text).expect("valid scene");
+    let mut s = settings(SamplerKind::Stratified, 64, [16, 16]);
+    s.record_ids = true;
+    let gpu = render_gpu(&scene, &s);
+    let cpu = render_cpu(&scene, &s);
+    let per_tile = gpu.stats.tile_list_entries / 4;
+    assert!(per_tile >= 300, "{per_tile} triangles a tile");
+    assert_eq!(gpu.stats.chunks, 1, "one chunk of four batches");
+    assert_eq!(gpu.stats.raster_dispatches_per_chunk, 1, "one list slice");
+    assert_agrees_with_oracle("dense tiles", &gpu, &cpu, 1e-3);
+}
+
 /// Time-cell lists hold, for each interval of the shutter, every tile that a triangle's
 /// bounds over that interval reach — counted here in f64 from the definition (the box of its
 /// vertices' pinhole images at the interval's ends, grown by half a pixel and the circle of
