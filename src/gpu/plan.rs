@@ -65,6 +65,12 @@ pub fn packing(chunk_spp: u32, wide: bool) -> (u32, u32) {
     (pack, (pack * stride).div_ceil(4))
 }
 
+/// Loop iterations of one batch of a fused raster invocation (`FramePlan::fuse`): the
+/// batch's own, its walk of a list of `longest_list` entries and the batch loop's trip.
+fn fused_batch_iterations(longest_list: u32) -> u64 {
+    RASTER_BATCH_ITERATIONS + longest_list as u64 * RASTER_ENTRY_ITERATIONS + 1
+}
+
 /// Samples one chunk may hold (pixels × chunk spp): bounds a chunk's time and the progress
 /// granularity; the per-sample state may lower it further.
 pub const SAMPLES_PER_CHUNK: u64 = 1 << 24;
@@ -451,9 +457,7 @@ impl FramePlan {
         {
             return false;
         }
-        // The batch loop's own iteration too.
-        let per_batch = RASTER_BATCH_ITERATIONS + longest_list as u64 * RASTER_ENTRY_ITERATIONS + 1;
-        let by_budget = self.loop_budget / per_batch;
+        let by_budget = self.loop_budget / fused_batch_iterations(longest_list);
         if by_budget == 0 {
             return false;
         }
@@ -483,8 +487,7 @@ impl FramePlan {
 
     /// Loop iterations of a fused raster invocation (`fuse`) with `longest_list` entries.
     pub fn fused_iterations(&self, longest_list: u32) -> u64 {
-        let per_batch = RASTER_BATCH_ITERATIONS + longest_list as u64 * RASTER_ENTRY_ITERATIONS;
-        self.chunk_spp.div_ceil(RASTER_BATCH) as u64 * (per_batch + 1)
+        self.chunk_spp.div_ceil(RASTER_BATCH) as u64 * fused_batch_iterations(longest_list)
     }
 
     /// Whether the raster runs only on the tiles some triangle reaches (raster.wgsl
