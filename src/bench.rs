@@ -30,7 +30,9 @@ pub struct BenchArgs {
     pub backends: Vec<String>,
     #[arg(long, default_value = "stratified")]
     pub sampler: String,
-    /// Runs per configuration; the fastest is reported (the first also warms pipelines).
+    /// Rounds: every configuration renders once a round, interleaved with the others so
+    /// that a host's slow minutes touch them all alike; each one's fastest is reported (the
+    /// first round also creates the pipelines). --metrics and --device-costs: runs each.
     #[arg(long, default_value_t = 2)]
     pub repeat: u32,
     /// Vulkan adapter name (substring); also $STRATA_ADAPTER.
@@ -275,30 +277,82 @@ fn device_description(renderer: &Renderer) -> String {
     }
 }
 
-/// Renders `repeat` times (at least once): the fastest run's stats and the largest peak
+/// What one configuration's rounds kept: its fastest run's stats and the largest peak
 /// memory seen, where the system reports it.
-fn fastest_run(
-    renderer: &mut Renderer,
-    scene: &Scene,
-    settings: &RenderSettings,
+struct Fastest {
+    stats: strata::RenderStats,
+    peak_mib: Option<f64>,
+}
+
+/// Renders every configuration once a round for `repeat` rounds (at least one), the
+/// configurations interleaved so that a host's slow minutes touch them all alike rather than
+/// one configuration's runs, and keeps each one's fastest run. The first round also creates
+/// the pipelines each configuration needs.
+fn fastest_of_rounds<C>(
+    configs: &[C],
     repeat: u32,
-) -> Result<(strata::RenderStats, Option<f64>)> {
-    let mut best: Option<strata::RenderStats> = None;
-    let mut peak: Option<f64> = None;
-    for _ in 0..repeat.max(1) {
-        let tracked = reset_peak_memory();
-        let image = renderer.render(scene, settings, &TerminalProgress::new())?;
-        if let Some(m) = peak_memory_mib().filter(|_| tracked) {
-            peak = Some(peak.map_or(m, |p| p.max(m)));
+    mut render: impl FnMut(&C) -> Result<strata::RenderStats>,
+) -> Result<Vec<Fastest>> {
+    let mut kept: Vec<Option<Fastest>> = configs.iter().map(|_| None).collect();
+    let rounds = repeat.max(1);
+    for round in 1..=rounds {
+        if rounds > 1 {
+            eprintln!(
+                "bench: round {round} of {rounds}, {} renders",
+                configs.len()
+            );
         }
-        if best
-            .as_ref()
-            .is_none_or(|b| image.stats.timings.total_ms < b.timings.total_ms)
-        {
-            best = Some(image.stats);
+        for (config, kept) in configs.iter().zip(&mut kept) {
+            let tracked = reset_peak_memory();
+            let stats = render(config)?;
+            let peak = peak_memory_mib().filter(|_| tracked);
+            match kept {
+                Some(k) => {
+                    k.peak_mib = match (k.peak_mib, peak) {
+                        (Some(a), Some(b)) => Some(a.max(b)),
+                        (a, b) => a.or(b),
+                    };
+                    if stats.timings.total_ms < k.stats.timings.total_ms {
+                        k.stats = stats;
+                    }
+                }
+                None => {
+                    *kept = Some(Fastest {
+                        stats,
+                        peak_mib: peak,
+                    })
+                }
+            }
         }
     }
-    Ok((best.expect("at least one run"), peak))
+    Ok(kept
+        .into_iter()
+        .map(|k| k.expect("one round at least"))
+        .collect())
+}
+
+/// Prints the cost line fitted to one scene and size's times against spp (three sample
+/// counts or more): what linear growth and the fixed part of a frame look like here.
+fn print_cost_line(points: &[(f64, f64)]) {
+    let distinct = {
+        let mut spp: Vec<u64> = points.iter().map(|p| p.0 as u64).collect();
+        spp.sort_unstable();
+        spp.dedup();
+        spp.len()
+    };
+    if distinct < 3 {
+        return;
+    }
+    if let Some(line) = strata::analysis::cost_line::fit_cost_line(points) {
+        println!(
+            "{:<28} time ≈ {:.1} ms + {:.2} ms per spp, every point within {:.1} %; fixed part {:.1} % of a 16-spp frame",
+            "",
+            line.fixed_ms,
+            line.per_spp_ms,
+            100.0 * line.max_relative_error,
+            100.0 * line.fixed_fraction(16.0)
+        );
+    }
 }
 
 /// Time, tests/s, STE and peak memory against triangle count.
@@ -306,15 +360,32 @@ fn bench_triangles(args: &BenchArgs, sampler: SamplerKind, sizes: &[[u32; 2]]) -
     println!("machine: {}", machine_description());
     println!(
         "scene: 4x3 grid of N triangles at depth 5, motion 0.25, lens r 0.05 focus 4; sampler \
-         {sampler}, best of {} runs",
-        args.repeat.max(1)
+         {sampler}, {}",
+        rounds_description(args.repeat)
     );
-    for backend in &args.backends {
-        let backend: Backend = backend.parse()?;
-        let mut renderer = Renderer::new(backend, args.adapter.as_deref())
-            .map_err(|e| crate::with_cpu_hint(e, "--backends cpu"))?;
-        crate::set_sample_bounds(&mut renderer, args.sample_bounds);
-        println!("\n{}", device_description(&renderer));
+    let mut renderers = renderers(args)?;
+    let mut configs = Vec::new();
+    for backend in 0..renderers.len() {
+        for &n in &args.triangles {
+            for &size in sizes {
+                for &spp in &args.spp {
+                    configs.push((backend, n, size, spp));
+                }
+            }
+        }
+    }
+    // Scenes are built for each render (outside its timing): a few 2 M-triangle grids held
+    // at once would take gigabytes.
+    let fastest = fastest_of_rounds(&configs, args.repeat, |&(backend, n, size, spp)| {
+        let divisions = ((n as f64 / 2.0).sqrt().round() as u32).max(1);
+        let scene = grid_scene(divisions)?;
+        let mut settings = RenderSettings::new(sampler, spp);
+        settings.size = Some(size);
+        let image = renderers[backend].render(&scene, &settings, &TerminalProgress::new())?;
+        Ok(image.stats)
+    })?;
+    for (backend, renderer) in renderers.iter().enumerate() {
+        println!("\n{}", device_description(renderer));
         println!(
             "{:>10} {:>10} {:>5} {:>10} {:>10} {:>9} {:>7} {:>8} {:>11} {:>9}",
             "triangles",
@@ -328,33 +399,48 @@ fn bench_triangles(args: &BenchArgs, sampler: SamplerKind, sizes: &[[u32; 2]]) -
             "dispatches",
             "peak MiB"
         );
-        for &n in &args.triangles {
-            let divisions = ((n as f64 / 2.0).sqrt().round() as u32).max(1);
-            let scene = grid_scene(divisions)?;
-            for &size in sizes {
-                for &spp in &args.spp {
-                    let mut settings = RenderSettings::new(sampler, spp);
-                    settings.size = Some(size);
-                    let (s, peak) = fastest_run(&mut renderer, &scene, &settings, args.repeat)?;
-                    let secs = s.timings.total_ms * 1e-3;
-                    println!(
-                        "{:>10} {:>10} {:>5} {:>10.1} {:>10.1} {:>9.1} {:>7.3} {:>8} {:>11} {:>9}",
-                        s.triangles,
-                        format!("{}x{}", size[0], size[1]),
-                        spp,
-                        s.timings.total_ms,
-                        s.sample_tests as f64 / secs * 1e-6,
-                        s.sample_tests as f64 / s.samples as f64,
-                        s.ste,
-                        s.triangle_batches,
-                        s.raster_dispatches_per_chunk as u64 * s.chunks as u64,
-                        peak.map_or("-".to_string(), |m| format!("{m:.0}"))
-                    );
-                }
-            }
+        for (&(_, _, size, spp), f) in configs.iter().zip(&fastest).filter(|(c, _)| c.0 == backend)
+        {
+            let s = &f.stats;
+            let secs = s.timings.total_ms * 1e-3;
+            println!(
+                "{:>10} {:>10} {:>5} {:>10.1} {:>10.1} {:>9.1} {:>7.3} {:>8} {:>11} {:>9}",
+                s.triangles,
+                format!("{}x{}", size[0], size[1]),
+                spp,
+                s.timings.total_ms,
+                s.sample_tests as f64 / secs * 1e-6,
+                s.sample_tests as f64 / s.samples as f64,
+                s.ste,
+                s.triangle_batches,
+                s.raster_dispatches_per_chunk as u64 * s.chunks as u64,
+                f.peak_mib.map_or("-".to_string(), |m| format!("{m:.0}"))
+            );
         }
     }
     Ok(())
+}
+
+/// A renderer per `--backends` entry, with `--sample-bounds` applied.
+fn renderers(args: &BenchArgs) -> Result<Vec<Renderer>> {
+    args.backends
+        .iter()
+        .map(|backend| {
+            let backend: Backend = backend.parse()?;
+            let mut renderer = Renderer::new(backend, args.adapter.as_deref())
+                .map_err(|e| crate::with_cpu_hint(e, "--backends cpu"))?;
+            crate::set_sample_bounds(&mut renderer, args.sample_bounds);
+            Ok(renderer)
+        })
+        .collect()
+}
+
+/// How a table's times were taken, for its header.
+fn rounds_description(repeat: u32) -> String {
+    match repeat.max(1) {
+        1 => "one run per configuration".to_string(),
+        n => format!("fastest of {n} rounds (every configuration once a round, interleaved)"),
+    }
 }
 
 pub fn run(args: &BenchArgs) -> Result<()> {
@@ -410,11 +496,6 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if !args.triangles.is_empty() {
         return bench_triangles(args, sampler, &sizes);
     }
-    let backends: Vec<Backend> = args
-        .backends
-        .iter()
-        .map(|b| b.parse())
-        .collect::<Result<_>>()?;
     let scene_paths = if args.scenes.is_empty() {
         [
             "01-billboard-motion",
@@ -428,19 +509,51 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         args.scenes.clone()
     };
     let scenes: Vec<Scene> = scene_paths.iter().map(Scene::load).collect::<Result<_>>()?;
+    let mut renderers = renderers(args)?;
 
     println!("machine: {}", machine_description());
     println!(
-        "sampler: {sampler}, best of {} runs, times are wall clock per frame (setup+bin+raster+readback+resolve)",
-        args.repeat.max(1)
+        "sampler: {sampler}, {}, times are wall clock per frame (setup+bin+raster+readback+resolve)",
+        rounds_description(args.repeat)
     );
+    // Every configuration, and with --force-effects its unspecialised twin right after it.
+    let mut configs = Vec::new();
+    for (backend, renderer) in renderers.iter().enumerate() {
+        let forced = args.force_effects && matches!(renderer, Renderer::Gpu(_));
+        for scene in 0..scenes.len() {
+            for &size in &sizes {
+                for &spp in &args.spp {
+                    configs.push((backend, scene, size, spp, false));
+                    if forced {
+                        configs.push((backend, scene, size, spp, true));
+                    }
+                }
+            }
+        }
+    }
+    let fastest = fastest_of_rounds(
+        &configs,
+        args.repeat,
+        |&(backend, scene, size, spp, forced)| {
+            let mut settings = RenderSettings::new(sampler, spp);
+            settings.size = Some(size);
+            settings.force_effects = forced;
+            let image =
+                renderers[backend].render(&scenes[scene], &settings, &TerminalProgress::new())?;
+            Ok(image.stats)
+        },
+    )?;
+    let forced_ms = |at: usize| {
+        configs
+            .get(at + 1)
+            .filter(|c| c.4)
+            .map(|_| fastest[at + 1].stats.timings.total_ms)
+    };
+
     // The reference case per backend: 1024×768, motion + defocus, 16 spp.
     let mut reference_rates: Vec<(String, f64)> = Vec::new();
-    for backend in backends {
-        let mut renderer = Renderer::new(backend, args.adapter.as_deref())
-            .map_err(|e| crate::with_cpu_hint(e, "--backends cpu"))?;
-        crate::set_sample_bounds(&mut renderer, args.sample_bounds);
-        let device = device_description(&renderer);
+    for (backend, renderer) in renderers.iter().enumerate() {
+        let device = device_description(renderer);
         println!("\n{device}");
         print!(
             "{:<28} {:>10} {:>5} {:>10} {:>12} {:>12} {:>7} {:>8} {:>9} {:>6}",
@@ -455,18 +568,21 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "chunks",
             "cells"
         );
-        let forced_column = args.force_effects && matches!(renderer, Renderer::Gpu(_));
-        if forced_column {
+        if configs.iter().any(|c| c.0 == backend && c.4) {
             print!(" {:>10} {:>8}", "forced ms", "saving");
         }
         println!();
-        for scene in &scenes {
+        for scene in 0..scenes.len() {
             for &size in &sizes {
-                for &spp in &args.spp {
-                    let mut settings = RenderSettings::new(sampler, spp);
-                    settings.size = Some(size);
-                    let (s, _) = fastest_run(&mut renderer, scene, &settings, args.repeat)?;
+                let mut points = Vec::new();
+                for (at, _) in configs
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| c.0 == backend && c.1 == scene && c.2 == size && !c.4)
+                {
+                    let s = &fastest[at].stats;
                     let secs = s.timings.total_ms * 1e-3;
+                    let spp = configs[at].3;
                     print!(
                         "{:<28} {:>10} {:>5} {:>10.1} {:>12.2} {:>12.2} {:>7.3} {:>7.0}% {:>9} {:>6}",
                         s.scene,
@@ -480,19 +596,18 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                         s.chunks,
                         s.time_cells
                     );
-                    if forced_column {
-                        settings.force_effects = true;
-                        let (f, _) = fastest_run(&mut renderer, scene, &settings, args.repeat)?;
-                        let forced = f.timings.total_ms;
+                    if let Some(forced) = forced_ms(at) {
                         print!(" {forced:>10.1} {:>7.2}×", forced / s.timings.total_ms);
                     }
                     println!();
+                    points.push((spp as f64, s.timings.total_ms));
                     let is_reference_case =
                         s.effects.motion && s.effects.defocus && size == [1024, 768] && spp == 16;
                     if is_reference_case {
                         reference_rates.push((device.clone(), s.samples as f64 / secs));
                     }
                 }
+                print_cost_line(&points);
             }
         }
     }

@@ -882,3 +882,49 @@ fn bench_device_costs_checks_every_kernel_and_prints_its_row() {
         assert!(ms.is_finite() && ms > 0.0, "{row}");
     }
 }
+
+#[test]
+fn bench_interleaves_its_rounds_and_fits_time_against_spp() {
+    // The CPU oracle on a tiny image: every configuration renders once a round, each row is
+    // its fastest, and three sample counts or more get a fitted line whose numbers parse.
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/03-billboard-defocus.toml");
+    let out = run_ok(
+        strata()
+            .args(["bench", "--scenes"])
+            .arg(&scene)
+            .args([
+                "--sizes",
+                "16x12",
+                "--spp",
+                "1",
+                "2",
+                "4",
+                "--backends",
+                "cpu",
+            ])
+            .args(["--repeat", "2"]),
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stdout.contains("fastest of 2 rounds"), "{stdout}");
+    for round in ["round 1 of 2, 3 renders", "round 2 of 2, 3 renders"] {
+        assert!(stderr.contains(round), "{stderr}");
+    }
+    for spp in ["1", "2", "4"] {
+        assert!(
+            stdout.lines().any(|l| l.starts_with("03-billboard-defocus")
+                && l.split_whitespace().nth(2) == Some(spp)),
+            "no row at {spp} spp: {stdout}"
+        );
+    }
+    let line = stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with("time ≈"))
+        .unwrap_or_else(|| panic!("no fitted line: {stdout}"));
+    let numbers: Vec<f64> = line
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    assert_eq!(numbers.len(), 4, "fixed, per spp, error, fixed part: {line}");
+    assert!(numbers.iter().all(|v| v.is_finite() && *v >= 0.0), "{line}");
+}
