@@ -925,6 +925,10 @@ fn bench_interleaves_its_rounds_and_fits_time_against_spp() {
         .split_whitespace()
         .filter_map(|w| w.parse().ok())
         .collect();
-    assert_eq!(numbers.len(), 4, "fixed, per spp, error, fixed part: {line}");
+    assert_eq!(
+        numbers.len(),
+        4,
+        "fixed, per spp, error, fixed part: {line}"
+    );
     assert!(numbers.iter().all(|v| v.is_finite() && *v >= 0.0), "{line}");
 }
