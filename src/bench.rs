@@ -277,6 +277,17 @@ fn device_description(renderer: &Renderer) -> String {
     }
 }
 
+/// One row of the scene benchmark: indices into its renderers and scenes, and the settings.
+#[derive(Clone, Copy)]
+struct SceneConfig {
+    backend: usize,
+    scene: usize,
+    size: [u32; 2],
+    spp: u32,
+    /// The unspecialised pipeline (`--force-effects`), timed beside its specialised twin.
+    forced: bool,
+}
+
 /// What one configuration's rounds kept: its fastest run's stats and the largest peak
 /// memory seen, where the system reports it.
 struct Fastest {
@@ -519,34 +530,40 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     // Every configuration, and with --force-effects its unspecialised twin right after it.
     let mut configs = Vec::new();
     for (backend, renderer) in renderers.iter().enumerate() {
-        let forced = args.force_effects && matches!(renderer, Renderer::Gpu(_));
+        let twins = args.force_effects && matches!(renderer, Renderer::Gpu(_));
         for scene in 0..scenes.len() {
             for &size in &sizes {
                 for &spp in &args.spp {
-                    configs.push((backend, scene, size, spp, false));
-                    if forced {
-                        configs.push((backend, scene, size, spp, true));
+                    let config = SceneConfig {
+                        backend,
+                        scene,
+                        size,
+                        spp,
+                        forced: false,
+                    };
+                    configs.push(config);
+                    if twins {
+                        configs.push(SceneConfig {
+                            forced: true,
+                            ..config
+                        });
                     }
                 }
             }
         }
     }
-    let fastest = fastest_of_rounds(
-        &configs,
-        args.repeat,
-        |&(backend, scene, size, spp, forced)| {
-            let mut settings = RenderSettings::new(sampler, spp);
-            settings.size = Some(size);
-            settings.force_effects = forced;
-            let image =
-                renderers[backend].render(&scenes[scene], &settings, &TerminalProgress::new())?;
-            Ok(image.stats)
-        },
-    )?;
+    let fastest = fastest_of_rounds(&configs, args.repeat, |c| {
+        let mut settings = RenderSettings::new(sampler, c.spp);
+        settings.size = Some(c.size);
+        settings.force_effects = c.forced;
+        let image =
+            renderers[c.backend].render(&scenes[c.scene], &settings, &TerminalProgress::new())?;
+        Ok(image.stats)
+    })?;
     let forced_ms = |at: usize| {
         configs
             .get(at + 1)
-            .filter(|c| c.4)
+            .filter(|c| c.forced)
             .map(|_| fastest[at + 1].stats.timings.total_ms)
     };
 
@@ -568,21 +585,20 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "chunks",
             "cells"
         );
-        if configs.iter().any(|c| c.0 == backend && c.4) {
+        if configs.iter().any(|c| c.backend == backend && c.forced) {
             print!(" {:>10} {:>8}", "forced ms", "saving");
         }
         println!();
         for scene in 0..scenes.len() {
             for &size in &sizes {
                 let mut points = Vec::new();
-                for (at, _) in configs
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, c)| c.0 == backend && c.1 == scene && c.2 == size && !c.4)
-                {
+                let rows = configs.iter().enumerate().filter(|(_, c)| {
+                    c.backend == backend && c.scene == scene && c.size == size && !c.forced
+                });
+                for (at, config) in rows {
                     let s = &fastest[at].stats;
                     let secs = s.timings.total_ms * 1e-3;
-                    let spp = configs[at].3;
+                    let spp = config.spp;
                     print!(
                         "{:<28} {:>10} {:>5} {:>10.1} {:>12.2} {:>12.2} {:>7.3} {:>7.0}% {:>9} {:>6}",
                         s.scene,
