@@ -139,7 +139,7 @@ struct Sample {
     square: vec2<f32>,
 }
 
-// Time slabs of the shutter with their own pinhole bounds (SlabBounds).
+// Time slabs of the shutter with their own pinhole bounds (`slab_texel`).
 const TIME_SLABS: u32 = 4u;
 
 // A batch's triangles live in a 2-D texture (the host's bytes, written to it directly):
@@ -216,10 +216,13 @@ fn entry_cells(entry: u32) -> u32 {
 
 // Written by setup only for frames whose raster rejects samples by them (raster.wgsl
 // `SAMPLE_BOUNDS`; setup.wgsl `SLABS`): per time slab k, the pinhole-projection bounds for t
-// in [k/4, (k+1)/4], with slack. Kept apart from TriSetup so that other frames neither
-// compute nor store them (a 2 M-triangle batch's setups shrink from 224 to 96 MB).
-struct SlabBounds {
-    slabs: array<vec4<f32>, TIME_SLABS>,
+// in [k/4, (k+1)/4], with slack (min x, min y, max x, max y), texel k of triangle i's
+// TIME_SLABS in an rgba32float table TABLE_TEXTURE_WIDTH texels a row. A texture, as the
+// corners are: from a storage buffer, whose loads llvmpipe runs lane by lane, their sixteen
+// words an entry cost the 131 k-triangle grid in motion and defocus ≈ 2.6 s of its raster.
+// Kept apart from TriSetup so that other frames neither compute nor store them.
+fn slab_texel(i: u32, k: u32) -> vec2<u32> {
+    return table_texel(i * TIME_SLABS + k);
 }
 
 // Written by setup: conservative raster-space bounds over the shutter and lens.

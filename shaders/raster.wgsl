@@ -90,7 +90,7 @@ const BATCH: u32 = 16u;
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(0) @binding(2) var<storage, read> setups: array<TriSetup>;
 // Per-sample time-slab bounds (read only with SAMPLE_BOUNDS; a placeholder otherwise).
-@group(0) @binding(22) var<storage, read> sample_slabs: array<SlabBounds>;
+@group(0) @binding(22) var sample_slabs: texture_2d<f32>;
 @group(0) @binding(3) var<storage, read> tile_offsets: array<u32>;
 // The batch's tile lists as binning wrote them (common.wgsl `list_texel`).
 @group(0) @binding(4) var list_texels: texture_2d<u32>;
@@ -713,10 +713,10 @@ fn load_entry(word: u32) -> ListEntry {
     }
     e.corners = load_corners(e.local);
     if SAMPLE_BOUNDS {
-        e.slab0 = sample_slabs[e.local].slabs[0];
-        e.slab1 = sample_slabs[e.local].slabs[1];
-        e.slab2 = sample_slabs[e.local].slabs[2];
-        e.slab3 = sample_slabs[e.local].slabs[3];
+        e.slab0 = textureLoad(sample_slabs, slab_texel(e.local, 0u), 0);
+        e.slab1 = textureLoad(sample_slabs, slab_texel(e.local, 1u), 0);
+        e.slab2 = textureLoad(sample_slabs, slab_texel(e.local, 2u), 0);
+        e.slab3 = textureLoad(sample_slabs, slab_texel(e.local, 3u), 0);
         e.coc = setups[e.local].coc;
     }
     return e;

@@ -7,9 +7,9 @@
 @group(0) @binding(1) var triangle_texels: texture_2d<u32>;
 @group(0) @binding(2) var<storage, read_write> setups: array<TriSetup>;
 // Written only with SLABS (the frame's raster reads them: raster.wgsl `SAMPLE_BOUNDS`).
-@group(0) @binding(3) var<storage, read_write> sample_slabs: array<SlabBounds>;
+@group(0) @binding(3) var sample_slabs: texture_storage_2d<rgba32float, write>;
 
-// Whether setup writes the per-sample time-slab bounds (common.wgsl `SlabBounds`).
+// Whether setup writes the per-sample time-slab bounds (common.wgsl `slab_texel`).
 override SLABS: bool = true;
 
 @compute @workgroup_size(64)
@@ -65,13 +65,11 @@ fn setup(@builtin(global_invocation_id) gid: vec3<u32>) {
         bounds = vec4<f32>(lo - grow, hi + grow);
         // Tighter per-sample bounds: by time slab, shifted by the sample's lens offset.
         if SLABS {
-            var slabs: SlabBounds;
             for (var k = 0u; k < TIME_SLABS; k++) {
                 let t0 = f32(k) / f32(TIME_SLABS);
                 let t1 = f32(k + 1u) / f32(TIME_SLABS);
-                slabs.slabs[k] = slab_bounds(vertices, t0, t1);
+                textureStore(sample_slabs, slab_texel(i, k), slab_bounds(vertices, t0, t1));
             }
-            sample_slabs[i] = slabs;
         }
         out.coc = coc;
     } else if !behind {
@@ -79,8 +77,9 @@ fn setup(@builtin(global_invocation_id) gid: vec3<u32>) {
         // screen and the raster's exact depth test decides.
         flags |= FLAG_CROSSES_NEAR | FLAG_DEFOCUSED;
         if SLABS {
-            sample_slabs[i] = SlabBounds(array<vec4<f32>, TIME_SLABS>(screen, screen, screen,
-                                                                      screen));
+            for (var k = 0u; k < TIME_SLABS; k++) {
+                textureStore(sample_slabs, slab_texel(i, k), screen);
+            }
         }
         out.coc = vec2<f32>(0.0);
     }

@@ -107,11 +107,11 @@ close = { translate = [0.3, 0.1, 0.0], rotate = [0.0, 0.0, 8.0] }
     assert_agrees_with_oracle(&scene.name, &gpu, &cpu, 1e-2);
 }
 
-/// More than two million triangles: two triangle batches (lavapipe's 128 MiB binding holds
-/// the per-sample slab bounds of 2 097 152, 64 bytes each), and a tile list of every
-/// triangle, tested in dozens of bounded slices.
+/// Three million triangles: two triangle batches (lavapipe's 128 MiB binding holds the
+/// setups of 2 796 202, 48 bytes each), and a tile list of every triangle, tested in dozens
+/// of bounded slices.
 #[test]
-fn a_two_million_triangle_grid_renders_and_equals_the_oracle() {
+fn a_three_million_triangle_grid_renders_in_two_batches_and_equals_the_oracle() {
     let text = r#"
 background = [0.1, 0.2, 0.3]
 
@@ -124,18 +124,18 @@ focal_distance = 5.0
 aperture = 0.02
 
 [[object]]
-shape = { type = "grid", size = [2.4, 3.6], divisions = [1100, 1000] }
+shape = { type = "grid", size = [2.4, 3.6], divisions = [1500, 1000] }
 material = { type = "checker", a = [0.9, 0.8, 0.1], b = [0.1, 0.3, 0.8], cells = 7 }
 open = { rotate = [0.0, 0.0, 10.0] }
 close = { translate = [0.3, 0.0, 0.0], rotate = [0.0, 0.0, 12.0] }
 "#;
-    let scene = Scene::from_toml("two-million-grid", text).expect("valid scene");
+    let scene = Scene::from_toml("three-million-grid", text).expect("valid scene");
     let mut s = settings(SamplerKind::Stratified, 1, [16, 12]);
     s.record_ids = true;
-    // Cells 0.002 units across at depth 5: f32 resolves positions to about 1e-3 of a cell,
+    // Cells 0.0016 units across at depth 5: f32 resolves positions to about 1e-3 of a cell,
     // so a percent of the samples lies within its error bound of an edge.
     let gpu = assert_matches_oracle(&scene, &s, 3e-2);
-    assert_eq!(gpu.stats.triangles, 2_200_000);
+    assert_eq!(gpu.stats.triangles, 3_000_000);
     assert!(gpu.stats.triangle_batches >= 2, "{:?}", gpu.stats);
     assert!(
         gpu.stats.raster_dispatches_per_chunk > 40,

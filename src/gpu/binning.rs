@@ -13,7 +13,7 @@ use crate::error::{Error, Result};
 use crate::scene::Triangle;
 
 use super::device::{Device, Dispatch};
-use super::layout::{self, PassParams, SlabBounds, TriSetup, bindings};
+use super::layout::{self, PassParams, TriSetup, bindings};
 use super::pipelines::Pipelines;
 use super::plan::{FramePlan, SampleCells};
 use super::{Spent, seconds_ms};
@@ -22,9 +22,9 @@ use super::{Spent, seconds_ms};
 pub struct Batch {
     pub range: Range<u32>,
     pub setups: wgpu::Buffer,
-    /// Per-sample time-slab bounds (common.wgsl `SlabBounds`): one placeholder unless the
-    /// frame's raster reads them.
-    pub sample_slabs: wgpu::Buffer,
+    /// Per-sample time-slab bounds (common.wgsl `slab_texel`): one placeholder texel unless
+    /// the frame's raster reads them.
+    pub sample_slabs: wgpu::TextureView,
     /// The batch's triangles, which every pass fetches from (common.wgsl `triangle_texel`:
     /// llvmpipe's texel fetches cost about a twelfth of its storage loads).
     pub triangle_texels: wgpu::TextureView,
@@ -79,13 +79,7 @@ pub fn prepare_batch(
         size_of::<TriSetup>() as u64,
         wgpu::BufferUsages::empty(),
     )?;
-    let sample_slabs = device.zeroed(
-        "per-sample time-slab bounds",
-        if sample_bounds { count.max(1) } else { 1 },
-        "triangles",
-        size_of::<SlabBounds>() as u64,
-        wgpu::BufferUsages::empty(),
-    )?;
+    let sample_slabs = device.slab_texture(if sample_bounds { count.max(1) } else { 0 })?;
     let p = pipelines;
     let setup = if sample_bounds {
         &p.setup_slabs
@@ -102,7 +96,7 @@ pub fn prepare_batch(
             frame_buffer.as_entire_binding(),
             wgpu::BindingResource::TextureView(&triangle_texels),
             setups.as_entire_binding(),
-            sample_slabs.as_entire_binding(),
+            wgpu::BindingResource::TextureView(&sample_slabs),
         ],
     );
     spent.timings.upload_ms += seconds_ms(start);

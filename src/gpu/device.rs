@@ -12,7 +12,7 @@ use crate::scene::{Material, TextureLevel, Triangle};
 use super::context::GpuContext;
 use super::layout::{
     Bindings, IMAGE_TEXTURE_WIDTH, LIST_TEXTURE_WIDTH, PassParams, SAMPLE_TEXTURE_WIDTH,
-    TABLE_TEXTURE_WIDTH, TRIANGLE_TEXTURE_WIDTH,
+    TABLE_TEXTURE_WIDTH, TIME_SLABS, TRIANGLE_TEXTURE_WIDTH,
 };
 use super::plan::DeviceLimits;
 
@@ -218,6 +218,18 @@ impl Device {
 
     /// The list texture of a batch's `entries` tile-list entries (common.wgsl
     /// `list_texel`), which binning writes and the raster fetches; checked likewise.
+    /// A batch's per-sample time-slab bounds for `triangles` triangles (setup.wgsl writes
+    /// them; one placeholder texel for none), `TIME_SLABS` rgba32float texels each.
+    pub fn slab_texture(&self, triangles: u64) -> Result<wgpu::TextureView> {
+        let what = format!("a slab texture for {triangles} triangles");
+        let texels = triangles * TIME_SLABS as u64;
+        let format = wgpu::TextureFormat::Rgba32Float;
+        let usage = wgpu::TextureUsages::STORAGE_BINDING;
+        Ok(self
+            .pass_texture(&what, texels, TABLE_TEXTURE_WIDTH as u64, format, usage)?
+            .1)
+    }
+
     pub fn list_texture(&self, entries: u64) -> Result<wgpu::TextureView> {
         let width = LIST_TEXTURE_WIDTH as u64;
         let what = format!("a list texture for {entries} tile-list entries");

@@ -71,13 +71,10 @@ pub struct TriSetup {
     pub _pad: u32,
 }
 
-/// A triangle's per-sample time-slab bounds (common.wgsl `SlabBounds`), written by setup
-/// only for frames whose raster reads them.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable)]
-pub struct SlabBounds {
-    pub slabs: [[f32; 4]; 4],
-}
+/// Time slabs a triangle's per-sample bounds are kept for: texels of the slab texture per
+/// triangle (common.wgsl `slab_texel`), written by setup only for frames whose raster reads
+/// them.
+pub const TIME_SLABS: u32 = 4;
 
 /// One pixel's running colour totals, as resolve.wgsl keeps them in two buffers (and the
 /// checkpoint stores them): the colour sum is `sum + compensation`.
@@ -393,11 +390,6 @@ mod tests {
             offsets!(TriSetup: bounds, tiles, coc, flags),
         );
         check(
-            "SlabBounds",
-            size_of::<SlabBounds>(),
-            offsets!(SlabBounds: slabs),
-        );
-        check(
             "Pass",
             size_of::<PassParams>(),
             offsets!(PassParams: id_base, id_count, list_begin, list_count, sample_begin,
@@ -490,6 +482,7 @@ mod tests {
             ("SAMPLE_TEXTURE_WIDTH", SAMPLE_TEXTURE_WIDTH),
             ("TABLE_TEXTURE_WIDTH", TABLE_TEXTURE_WIDTH),
             ("MATERIAL_TEXELS", MATERIAL_TEXELS),
+            ("TIME_SLABS", TIME_SLABS),
         ] {
             let line = format!("const {name}: u32 = {value}u;");
             assert!(shaders::COMMON.contains(&line), "common.wgsl lacks {line}");

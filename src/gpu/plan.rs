@@ -26,7 +26,7 @@ use std::ops::Range;
 use crate::error::{Error, Result};
 
 use super::layout::{
-    SlabBounds, TILE_SIZE, TRIANGLE_TEXELS, TRIANGLE_TEXTURE_WIDTH, TRIANGLE_WORKGROUP, TriSetup,
+    TILE_SIZE, TRIANGLE_TEXELS, TRIANGLE_TEXTURE_WIDTH, TRIANGLE_WORKGROUP, TriSetup,
 };
 
 /// llvmpipe's limit on the loop iterations of one invocation (all loops together).
@@ -333,10 +333,10 @@ impl FramePlan {
             cells = SampleCells::ONE;
         }
 
-        // Triangle batches: the setup buffers of a batch fit one binding (the per-sample slab
-        // bounds too, for the frames that have them), its triangle texture the device's
-        // texture size, and a batch fits one dispatch.
-        let per_triangle = size_of::<TriSetup>().max(size_of::<SlabBounds>()) as u64;
+        // Triangle batches: the setups of a batch fit one binding, its triangle texture the
+        // device's texture size (and so its slab texture, of fewer texels a triangle), and a
+        // batch fits one dispatch.
+        let per_triangle = size_of::<TriSetup>() as u64;
         let texture_texels = device.max_texture_side as u64 * TRIANGLE_TEXTURE_WIDTH as u64;
         let batch = (device.max_binding / per_triangle)
             .min(texture_texels / TRIANGLE_TEXELS as u64)
@@ -736,7 +736,6 @@ mod tests {
         for b in &plan.batches {
             let n = (b.end - b.start) as u64;
             assert!(n * size_of::<TriSetup>() as u64 <= device.max_binding);
-            assert!(n * size_of::<SlabBounds>() as u64 <= device.max_binding);
             assert!(n * TRIANGLE_TEXELS as u64 <= texture_texels);
         }
         // A device with small textures gets batches whose triangle textures fit them.

@@ -145,7 +145,6 @@ impl<'a> FrameResources<'a> {
             match name {
                 "frame" => &s.frame,
                 "setups" => &batch.setups,
-                "sample_slabs" => &batch.sample_slabs,
                 "tile_offsets" => &batch.tile_offsets,
                 "hit_depth_ids" => &s.hit_depth_ids,
                 "hit_barycentrics" => &s.hit_barycentrics,
@@ -167,6 +166,7 @@ impl<'a> FrameResources<'a> {
             .map(|&(_, name)| match name {
                 "triangle_texels" => view(&batch.triangle_texels),
                 "list_texels" => view(&batch.list_texels),
+                "sample_slabs" => view(&batch.sample_slabs),
                 "texels" => view(&s.texels),
                 "sample_texels" => view(&s.samples),
                 "material_texels" => view(&s.materials),
