@@ -218,8 +218,17 @@ impl Device {
 
     /// The list texture of a batch's `entries` tile-list entries (common.wgsl
     /// `list_texel`), which binning writes and the raster fetches; checked likewise.
+    pub fn list_texture(&self, entries: u64) -> Result<wgpu::TextureView> {
+        let width = LIST_TEXTURE_WIDTH as u64;
+        let what = format!("a list texture for {entries} tile-list entries");
+        let format = wgpu::TextureFormat::R32Uint;
+        let usage = wgpu::TextureUsages::STORAGE_BINDING;
+        Ok(self.pass_texture(&what, entries, width, format, usage)?.1)
+    }
+
     /// A batch's per-sample time-slab bounds for `triangles` triangles (setup.wgsl writes
-    /// them; one placeholder texel for none), `TIME_SLABS` rgba32float texels each.
+    /// them; one placeholder texel for none), `TIME_SLABS` rgba32float texels each; checked
+    /// likewise.
     pub fn slab_texture(&self, triangles: u64) -> Result<wgpu::TextureView> {
         let what = format!("a slab texture for {triangles} triangles");
         let texels = triangles * TIME_SLABS as u64;
@@ -228,14 +237,6 @@ impl Device {
         Ok(self
             .pass_texture(&what, texels, TABLE_TEXTURE_WIDTH as u64, format, usage)?
             .1)
-    }
-
-    pub fn list_texture(&self, entries: u64) -> Result<wgpu::TextureView> {
-        let width = LIST_TEXTURE_WIDTH as u64;
-        let what = format!("a list texture for {entries} tile-list entries");
-        let format = wgpu::TextureFormat::R32Uint;
-        let usage = wgpu::TextureUsages::STORAGE_BINDING;
-        Ok(self.pass_texture(&what, entries, width, format, usage)?.1)
     }
 
     /// A texture that passes fetch from, holding `texels` texels `row` a row (at least one),
