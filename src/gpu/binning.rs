@@ -79,7 +79,7 @@ pub fn prepare_batch(
         size_of::<TriSetup>() as u64,
         wgpu::BufferUsages::empty(),
     )?;
-    let sample_slabs = device.slab_texture(if sample_bounds { count.max(1) } else { 0 })?;
+    let sample_slabs = device.slab_texture(if sample_bounds { count } else { 0 })?;
     let p = pipelines;
     let setup = if sample_bounds {
         &p.setup_slabs
