@@ -485,7 +485,11 @@ impl Device {
     }
 
     /// The first `size` bytes of `buffer` as values of `T`, after all queued work.
-    pub fn read_back<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<T>> {
+    pub fn read_back<T: bytemuck::Pod + Send + Sync>(
+        &self,
+        buffer: &wgpu::Buffer,
+        size: u64,
+    ) -> Result<Vec<T>> {
         self.read_back_range(buffer, 0, size)
     }
 
@@ -510,7 +514,7 @@ impl Device {
     /// in place when the buffer is MAP_READ (`readable`), else copied through a separate
     /// MAP_READ buffer first. The values are collected straight from the mapping: one copy
     /// of what can be megabytes.
-    pub fn read_back_range<T: bytemuck::Pod>(
+    pub fn read_back_range<T: bytemuck::Pod + Send + Sync>(
         &self,
         buffer: &wgpu::Buffer,
         offset: u64,
@@ -543,10 +547,25 @@ impl Device {
         let view = slice
             .get_mapped_range()
             .map_err(|e| Error::Device(format!("readback mapping failed: {e}")))?;
-        let values = bytemuck::pod_collect_to_vec::<u8, T>(&view[..]);
+        let values = copy_mapped::<T>(&view[..]);
         drop(view);
         mapped.unmap();
         Ok(values)
+    }
+}
+
+/// The values in `bytes` (a mapping), copied once into a new vector: not zero-filled first
+/// (`pod_collect_to_vec` fills before it copies), and a frame's megabytes on every core,
+/// as the device waits for the copy.
+fn copy_mapped<T: bytemuck::Pod + Send + Sync>(bytes: &[u8]) -> Vec<T> {
+    use rayon::prelude::*;
+    const PARALLEL_BYTES: usize = 1 << 20;
+    match bytemuck::try_cast_slice::<u8, T>(bytes) {
+        Ok(values) if bytes.len() >= PARALLEL_BYTES => values.par_iter().copied().collect(),
+        Ok(values) => values.to_vec(),
+        // A mapping is aligned far beyond any T; this is for a length that is not a whole
+        // number of values.
+        Err(_) => bytemuck::pod_collect_to_vec(bytes),
     }
 }
 
@@ -584,7 +603,27 @@ fn texel_extent(rows: u64, row_texels: u64) -> wgpu::Extent3d {
 
 #[cfg(test)]
 mod tests {
-    use super::texel_rows;
+    use super::{copy_mapped, texel_rows};
+
+    #[test]
+    fn mapped_bytes_are_copied_whole_and_in_order() {
+        // Word-aligned bytes, as a mapping's are, on both sides of the parallel threshold.
+        for words in [0usize, 3, 1 << 18, (1 << 18) + 3, 3 << 18] {
+            let source: Vec<u32> = (0..words as u32)
+                .map(|i| i.wrapping_mul(2_654_435_761))
+                .collect();
+            let bytes: &[u8] = bytemuck::cast_slice(&source);
+            let values: Vec<[f32; 3]> = copy_mapped(&bytes[..bytes.len() / 12 * 12]);
+            assert_eq!(values.len(), words / 3);
+            assert_eq!(
+                bytemuck::cast_slice::<_, u8>(&values),
+                &bytes[..values.len() * 12]
+            );
+        }
+        // A length that is no whole number of values ends in a zero-padded one.
+        let values: Vec<u32> = copy_mapped(&[1, 0, 0, 0, 2, 0]);
+        assert_eq!(values, [1, 2]);
+    }
 
     #[test]
     fn texel_rows_cover_every_texel_once_in_rectangles() {
