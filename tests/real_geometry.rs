@@ -64,15 +64,8 @@ fn many_triangles_in_one_tile_at_256_spp_equal_the_oracle() {
     }
 }
 
-/// Frames of several triangle batches find their winners' barycentrics after each batch's
-/// list walk (raster.wgsl `DEFER_BARYCENTRICS`) and keep those of winners from other
-/// batches: a gradient over a coarse grid in motion and defocus, cut into batches of five
-/// triangles, has the winners of the same frame in one batch, its image within rounding, and
-/// agrees with the oracle pixel by pixel (a stale or missing barycentric moves the gradient
-/// by up to a cell, an eighth of the image).
-#[test]
-fn barycentrics_across_triangle_batches_equal_the_oracle() {
-    let text = r#"
+/// A coarse grid (80 triangles) with a gradient, in motion and defocus, at 48×36.
+const MOVING_GRADIENT_GRID: &str = r#"
 background = [0.1, 0.2, 0.3]
 
 [camera]
@@ -89,7 +82,16 @@ material = { type = "gradient", from = [0.0, 0.1, 1.0], to = [1.0, 0.9, 0.0], ax
 open = { rotate = [0.0, 0.0, 5.0] }
 close = { translate = [0.3, 0.1, 0.0], rotate = [0.0, 0.0, 8.0] }
 "#;
-    let scene = Scene::from_toml("batched-gradient", text).expect("valid scene");
+
+/// Frames of several triangle batches find their winners' barycentrics after each batch's
+/// list walk (raster.wgsl `DEFER_BARYCENTRICS`) and keep those of winners from other
+/// batches: a gradient over a coarse grid in motion and defocus, cut into batches of five
+/// triangles, has the winners of the same frame in one batch, its image within rounding, and
+/// agrees with the oracle pixel by pixel (a stale or missing barycentric moves the gradient
+/// by up to a cell, an eighth of the image).
+#[test]
+fn barycentrics_across_triangle_batches_equal_the_oracle() {
+    let scene = Scene::from_toml("batched-gradient", MOVING_GRADIENT_GRID).expect("valid scene");
     let mut s = settings(SamplerKind::Stratified, 8, [48, 36]);
     s.record_ids = true;
     let batched = Knobs {
@@ -105,6 +107,48 @@ close = { translate = [0.3, 0.1, 0.0], rotate = [0.0, 0.0, 8.0] }
     assert!(diff < 1e-5, "batched image differs by {diff}");
     let cpu = render_cpu(&scene, &s);
     assert_agrees_with_oracle(&scene.name, &gpu, &cpu, 1e-2);
+}
+
+/// A batch whose tile lists would hold more entries than one list texture (a dense mesh
+/// under long motion: 2 M triangles moving a quarter of a 1024×768 frame give 106 M entries
+/// against lavapipe's 67 M) is cut into batches that fit. With the lists capped at a third
+/// of the frame's entries, the moving grid renders in three batches or more with the same
+/// entries, winners and image as in one, and agrees with the oracle; a single triangle whose
+/// lists exceed the cap is refused, named.
+#[test]
+fn a_batch_whose_lists_overflow_a_list_texture_is_split() {
+    let scene = Scene::from_toml("split-gradient", MOVING_GRADIENT_GRID).expect("valid scene");
+    let mut s = settings(SamplerKind::Stratified, 8, [48, 36]);
+    s.record_ids = true;
+    let whole = render_gpu_knobs(&scene, &s, Knobs::default());
+    assert_eq!(whole.stats.triangle_batches, 1);
+    let capped = Knobs {
+        list_cap: Some(whole.stats.tile_list_entries / 3),
+        ..Knobs::default()
+    };
+    let split = render_gpu_knobs(&scene, &s, capped);
+    assert!(split.stats.triangle_batches >= 3, "{:?}", split.stats);
+    assert_eq!(split.stats.tile_list_entries, whole.stats.tile_list_entries);
+    assert_eq!(split.sample_ids, whole.sample_ids, "winners");
+    let diff = max_abs_diff(&split.pixels, &whole.pixels);
+    assert!(diff < 1e-5, "split image differs by {diff}");
+    let cpu = render_cpu(&scene, &s);
+    assert_agrees_with_oracle(&scene.name, &split, &cpu, 1e-2);
+
+    let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
+    let strata::Renderer::Gpu(g) = &mut *gpu else {
+        panic!("the test renderer is a GPU one")
+    };
+    g.set_list_cap(Some(1));
+    let refused = gpu.render(&scene, &s, &strata::NoProgress);
+    if let strata::Renderer::Gpu(g) = &mut *gpu {
+        g.set_list_cap(None);
+    }
+    let text = refused.expect_err("one entry a batch").to_string();
+    assert!(
+        text.contains("alone gives") && text.contains("list texture"),
+        "{text}"
+    );
 }
 
 /// Three million triangles: two triangle batches (lavapipe's 128 MiB binding holds the

@@ -4,7 +4,8 @@
 //! list length, to size the lists, the most entries of one tile, which sets the raster
 //! slices, the entries time cells would give and, in two words, the pixel rows the pixel
 //! raster's culling would test), then the scatter fills the lists. A frame may bin again
-//! with time cells.
+//! with time cells. A batch whose lists would hold more entries than one list texture is
+//! reported as such before its scatter, for the frame to split it.
 
 use std::ops::Range;
 use std::time::Instant;
@@ -56,6 +57,17 @@ impl Batch {
     }
 }
 
+/// A batch set up and binned, or one whose lists would not fit one list texture.
+pub enum Prepared {
+    Ready(Box<Batch>),
+    /// `entries` (at least; `u32::MAX` when the count wrapped) against the `capacity` of
+    /// one list texture.
+    Overfull {
+        entries: u64,
+        capacity: u64,
+    },
+}
+
 /// Uploads triangle batch `range` of the frame's `triangles`, sets it up and bins it into
 /// exact whole-shutter tile lists (the estimate of time-cell entries counted on the way);
 /// with `sample_bounds` setup also writes the per-sample time-slab bounds.
@@ -67,7 +79,7 @@ pub fn prepare_batch(
     (triangles, range): (&[Triangle], Range<u32>),
     sample_bounds: bool,
     spent: &mut Spent,
-) -> Result<Batch> {
+) -> Result<Prepared> {
     let start = Instant::now();
     let count = (range.end - range.start) as u64;
     let triangle_texels =
@@ -116,7 +128,7 @@ pub fn prepare_batch(
     // Not waited for: the binning's readback waits for both.
     device.submit(encoder);
     spent.timings.setup_ms += seconds_ms(start);
-    let lists = bin(
+    let lists = match bin(
         device,
         pipelines,
         frame_buffer,
@@ -124,8 +136,13 @@ pub fn prepare_batch(
         (&range, &triangle_texels, &setups),
         SampleCells::ONE,
         spent,
-    )?;
-    Ok(Batch {
+    )? {
+        Binned::Lists(lists) => lists,
+        Binned::Overfull { entries, capacity } => {
+            return Ok(Prepared::Overfull { entries, capacity });
+        }
+    };
+    Ok(Prepared::Ready(Box::new(Batch {
         range,
         setups,
         sample_slabs,
@@ -136,11 +153,12 @@ pub fn prepare_batch(
         entries: lists.total,
         cell_estimate: lists.estimate,
         kept_rows: lists.kept_rows,
-    })
+    })))
 }
 
 impl Batch {
-    /// The batch's lists binned for `cells` (the frame uniform must name them).
+    /// The batch's lists binned for `cells` (the frame uniform must name them); lists that
+    /// would not fit one list texture are refused (the frame then keeps pixel batches).
     pub fn bin(
         &self,
         device: &Device,
@@ -151,7 +169,15 @@ impl Batch {
         spent: &mut Spent,
     ) -> Result<TileLists> {
         let batch = (&self.range, &self.triangle_texels, &self.setups);
-        bin(device, pipelines, frame_buffer, plan, batch, cells, spent)
+        match bin(device, pipelines, frame_buffer, plan, batch, cells, spent)? {
+            Binned::Lists(lists) => Ok(lists),
+            Binned::Overfull { entries, capacity } => Err(Error::Limits(format!(
+                "tile lists: {} triangles give {entries} entries with {} time cells, more than \
+                 one list texture holds ({capacity})",
+                self.range.len(),
+                cells.count()
+            ))),
+        }
     }
 
     pub fn set_lists(&mut self, lists: TileLists) {
@@ -162,6 +188,12 @@ impl Batch {
         self.cell_estimate = lists.estimate;
         self.kept_rows = lists.kept_rows;
     }
+}
+
+/// What binning gave: the lists, or the entries they would need beyond one list texture.
+enum Binned {
+    Lists(TileLists),
+    Overfull { entries: u64, capacity: u64 },
 }
 
 /// A batch's tile lists: offsets (then the total, the longest tile and the estimate), entries.
@@ -181,7 +213,7 @@ fn triangle_groups(count: u64) -> u32 {
 }
 
 /// Bins a set-up batch (range, triangle texture, setups) into exact lists, one per tile and
-/// cell (the frame uniform must name `cells`).
+/// cell (the frame uniform must name `cells`), unless they would not fit one list texture.
 fn bin(
     device: &Device,
     pipelines: &Pipelines,
@@ -190,7 +222,7 @@ fn bin(
     (range, triangles, setups): (&Range<u32>, &wgpu::TextureView, &wgpu::Buffer),
     cells: SampleCells,
     spent: &mut Spent,
-) -> Result<TileLists> {
+) -> Result<Binned> {
     let timings = &mut spent.timings;
     let start = Instant::now();
     let count = (range.end - range.start) as u64;
@@ -259,14 +291,12 @@ fn bin(
     timings.setup_ms += seconds_ms(start);
 
     let start = Instant::now();
-    // The scan marks a total beyond u32 as u32::MAX: such a batch is refused, not wrapped.
-    if entries == u32::MAX as u64 {
-        return Err(Error::Limits(format!(
-            "tile lists: {} triangles give {} entries or more, more than 32-bit offsets \
-             address",
-            count,
-            u32::MAX
-        )));
+    // The scan marks a total beyond u32 as u32::MAX, more than a list texture holds: such a
+    // batch is split, not wrapped.
+    let capacity = device.list_capacity();
+    if entries > capacity || entries == u32::MAX as u64 {
+        timings.bin_ms += seconds_ms(start);
+        return Ok(Binned::Overfull { entries, capacity });
     }
     let list_texels = device.list_texture(entries)?;
     let scatter_bg = device.bind_resources(
@@ -297,12 +327,12 @@ fn bin(
     );
     device.submit(encoder);
     timings.bin_ms += seconds_ms(start);
-    Ok(TileLists {
+    Ok(Binned::Lists(TileLists {
         offsets: tile_offsets,
         entries: list_texels,
         longest: longest_list,
         total: entries,
         estimate: estimate as u64,
         kept_rows: (rows_high as u64) << 32 | rows_low as u64,
-    })
+    }))
 }

@@ -216,6 +216,12 @@ impl Device {
         Ok(view)
     }
 
+    /// Most tile-list entries one list texture holds: `LIST_TEXTURE_WIDTH` a row, as many
+    /// rows as a texture side (a batch whose lists hold more is split, `GpuRenderer::begin`).
+    pub fn list_capacity(&self) -> u64 {
+        (LIST_TEXTURE_WIDTH as u64 * self.limits.max_texture_side as u64).min(self.limits.list_cap)
+    }
+
     /// The list texture of a batch's `entries` tile-list entries (common.wgsl
     /// `list_texel`), which binning writes and the raster fetches; checked likewise.
     pub fn list_texture(&self, entries: u64) -> Result<wgpu::TextureView> {

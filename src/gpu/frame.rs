@@ -2,6 +2,8 @@
 //! binned once; each `advance` runs more sample chunks (raster slices, shade, resolve into
 //! the running totals) without host round trips except the waits that report progress.
 
+use std::collections::VecDeque;
+use std::ops::Range;
 use std::time::Instant;
 
 use crate::checkpoint::{Checkpoint, Loaded, wide_fingerprint};
@@ -11,7 +13,7 @@ use crate::render::{RenderImage, RenderSettings, RenderStats};
 use crate::sampling::SampleSource;
 use crate::scene::FrameGeometry;
 
-use super::binning::{Batch, prepare_batch};
+use super::binning::{Batch, Prepared, prepare_batch};
 use super::device::Device;
 use super::layout::{self, FrameUniform};
 use super::pipelines::{RasterPipelines, RasterVariant, material_bits, needs_axis_permutation};
@@ -89,20 +91,7 @@ impl GpuRenderer {
             SharedBuffers::new(device, frame, source, &plan, &uniform, settings.record_ids)
         })?;
         spent.timings.upload_ms = seconds_ms(start);
-        let mut batches = Vec::with_capacity(plan.batches.len());
-        for range in &plan.batches {
-            batches.push(device.validated(|| {
-                prepare_batch(
-                    device,
-                    &self.pipelines,
-                    &shared.frame,
-                    &plan,
-                    (&frame.triangles, range.clone()),
-                    self.sample_bounds,
-                    &mut spent,
-                )
-            })?);
-        }
+        let mut batches = self.prepare_batches(frame, &mut plan, &shared.frame, &mut spent)?;
         let cells =
             self.choose_cells(&plan, &mut uniform, &shared.frame, &mut batches, &mut spent)?;
         let entries: u64 = batches.iter().map(|b| b.entries).sum();
@@ -234,6 +223,58 @@ impl GpuRenderer {
 }
 
 impl GpuRenderer {
+    /// Sets up and bins the plan's triangle batches in order. A batch whose lists would hold
+    /// more entries than one list texture (a dense mesh under long motion or a wide blur) is
+    /// cut into as many equal parts as its entries need, each prepared in turn (and cut
+    /// again if it still does not fit); the plan then names the batches as prepared. Only a
+    /// single triangle whose lists do not fit is refused.
+    fn prepare_batches(
+        &self,
+        frame: &FrameGeometry,
+        plan: &mut FramePlan,
+        frame_buffer: &wgpu::Buffer,
+        spent: &mut Spent,
+    ) -> Result<Vec<Batch>> {
+        let device = &self.device;
+        let mut pending: VecDeque<Range<u32>> = plan.batches.iter().cloned().collect();
+        let mut batches = Vec::with_capacity(pending.len());
+        let mut ranges = Vec::with_capacity(pending.len());
+        while let Some(range) = pending.pop_front() {
+            let prepared = device.validated(|| {
+                prepare_batch(
+                    device,
+                    &self.pipelines,
+                    frame_buffer,
+                    plan,
+                    (&frame.triangles, range.clone()),
+                    self.sample_bounds,
+                    spent,
+                )
+            })?;
+            match prepared {
+                Prepared::Ready(batch) => {
+                    ranges.push(range);
+                    batches.push(*batch);
+                }
+                Prepared::Overfull { entries, capacity } if range.len() > 1 => {
+                    let parts = entries.div_ceil(capacity).clamp(2, range.len() as u64);
+                    for part in split_range(&range, parts as u32).into_iter().rev() {
+                        pending.push_front(part);
+                    }
+                }
+                Prepared::Overfull { entries, capacity } => {
+                    return Err(Error::Limits(format!(
+                        "tile lists: triangle {} alone gives {entries} entries, more than one \
+                         list texture holds ({capacity})",
+                        range.start
+                    )));
+                }
+            }
+        }
+        plan.batches = ranges;
+        Ok(batches)
+    }
+
     /// Bins the batches again with the plan's time cells where they pay, or where forced
     /// (`sample_cells`). Exact tests are estimated by the first binning — the pixel rows of
     /// whole-shutter entries that the pixel raster's culling keeps, times their samples,
@@ -300,6 +341,13 @@ impl GpuRenderer {
         write(uniform);
         Ok(SampleCells::ONE)
     }
+}
+
+/// `range` cut into `parts` consecutive ranges whose lengths differ by at most one.
+fn split_range(range: &Range<u32>, parts: u32) -> Vec<Range<u32>> {
+    let (start, len) = (range.start as u64, range.len() as u64);
+    let bound = |i: u64| (start + len * i / parts as u64) as u32;
+    (0..parts as u64).map(|i| bound(i)..bound(i + 1)).collect()
 }
 
 impl Drop for GpuFrame<'_> {
@@ -462,5 +510,29 @@ impl GpuFrame<'_> {
             sample_flags: None,
             stats,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::split_range;
+
+    #[test]
+    fn a_split_range_covers_its_triangles_once_in_order_in_near_equal_parts() {
+        for (range, parts) in [(0..10, 3), (5..6, 1), (7..107, 2), (3..1003, 7), (0..4, 4)] {
+            let split = split_range(&range, parts);
+            assert_eq!(split.len(), parts as usize);
+            assert_eq!(split.first().map(|r| r.start), Some(range.start));
+            assert_eq!(split.last().map(|r| r.end), Some(range.end));
+            for pair in split.windows(2) {
+                assert_eq!(pair[0].end, pair[1].start);
+            }
+            let lengths: Vec<usize> = split.iter().map(|r| r.len()).collect();
+            let (short, long) = (lengths.iter().min(), lengths.iter().max());
+            assert!(
+                long.zip(short).is_some_and(|(l, s)| l - s <= 1 && *s > 0),
+                "{lengths:?}"
+            );
+        }
     }
 }

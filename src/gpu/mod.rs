@@ -163,6 +163,12 @@ impl GpuRenderer {
         self.device.limits.batch_cap = cap.unwrap_or(u32::MAX);
     }
 
+    /// Caps the tile-list entries of one triangle batch (`None`: as a list texture holds). For
+    /// tests: batches split by their lists on small scenes.
+    pub fn set_list_cap(&mut self, cap: Option<u64>) {
+        self.device.limits.list_cap = cap.unwrap_or(u64::MAX);
+    }
+
     /// Caps the samples per pixel of one chunk (`None`: as memory allows). For tests: many
     /// chunks on small images.
     pub fn set_chunk_spp_cap(&mut self, cap: Option<u32>) {

@@ -184,6 +184,9 @@ pub struct DeviceLimits {
     pub batch_cap: u32,
     /// Caps the samples per pixel of a chunk (tests: many chunks on small images).
     pub chunk_spp_cap: u32,
+    /// Caps the entries of one batch's tile lists below what a list texture holds (tests:
+    /// batches split by their lists on small scenes); `u64::MAX` normally.
+    pub list_cap: u64,
     /// Texels along each side of a 2-D texture (a batch's corner texture).
     pub max_texture_side: u32,
 }
@@ -199,6 +202,7 @@ impl DeviceLimits {
             slice_cap: u32::MAX,
             batch_cap: u32::MAX,
             chunk_spp_cap: u32::MAX,
+            list_cap: u64::MAX,
             max_texture_side: limits.max_texture_dimension_2d,
         }
     }
@@ -575,6 +579,7 @@ mod tests {
             slice_cap: u32::MAX,
             batch_cap: u32::MAX,
             chunk_spp_cap: u32::MAX,
+            list_cap: u64::MAX,
             max_texture_side: 16384,
         }
     }

@@ -82,6 +82,8 @@ pub struct Knobs {
     pub chunk_cap: Option<u32>,
     /// At most this many triangles per triangle batch.
     pub batch_cap: Option<u32>,
+    /// At most this many tile-list entries per triangle batch.
+    pub list_cap: Option<u64>,
     /// Time cells forced on or off (`None`: the renderer's choice).
     pub cells: Option<bool>,
     /// Culling by 4×2-pixel blocks forced on or off (`None`: the renderer's choice).
@@ -95,6 +97,7 @@ pub fn render_gpu_knobs(scene: &Scene, settings: &RenderSettings, knobs: Knobs) 
         g.set_raster_slice_cap(knobs.slice_cap);
         g.set_chunk_spp_cap(knobs.chunk_cap);
         g.set_batch_cap(knobs.batch_cap);
+        g.set_list_cap(knobs.list_cap);
         g.set_sample_cells(knobs.cells);
         g.set_cull_blocks(knobs.blocks);
     }
@@ -103,6 +106,7 @@ pub fn render_gpu_knobs(scene: &Scene, settings: &RenderSettings, knobs: Knobs) 
         g.set_raster_slice_cap(None);
         g.set_chunk_spp_cap(None);
         g.set_batch_cap(None);
+        g.set_list_cap(None);
         g.set_sample_cells(None);
         g.set_cull_blocks(None);
     }
