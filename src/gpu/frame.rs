@@ -96,15 +96,7 @@ impl GpuRenderer {
             self.choose_cells(&plan, &mut uniform, &shared.frame, &mut batches, &mut spent)?;
         let entries: u64 = batches.iter().map(|b| b.entries).sum();
         let longest: u64 = batches.iter().map(|b| b.longest_list as u64).sum();
-        // Test counters are u32 per tile within a chunk (raster.wgsl `count_tests`).
-        let tile_pixels = (layout::TILE_SIZE * layout::TILE_SIZE) as u64;
-        if longest * plan.chunk_spp as u64 * tile_pixels >= u32::MAX as u64 {
-            return Err(Error::Limits(format!(
-                "a tile holds {longest} triangles: {} samples per pixel per chunk would \
-                 overflow the per-tile test counters",
-                plan.chunk_spp
-            )));
-        }
+        plan.fit_test_counters(longest)?;
         // The unspecialised variant keeps a shade pass, and chunks the hit state holds.
         let fused_shade = !settings.force_effects && plan.fuse(longest as u32, cells);
         let (material_kinds, texture_filters) = material_bits(&frame.materials);

@@ -489,6 +489,34 @@ impl FramePlan {
         true
     }
 
+    /// Shrinks the chunk, where needed, so that a tile's exact tests in one chunk — its
+    /// `longest` entries over all batches, each tested by the chunk's samples of its pixels —
+    /// fit the per-tile u32 counters (raster.wgsl `count_tests`): a dense mesh seen small at
+    /// high spp (2 M triangles, 861 k in one tile of a 16×12 frame, at 256 spp) renders in
+    /// more chunks. The chunk stays above the packed sizes, which the plan's pixel layout was
+    /// not chosen for; only a tile too full even for that is refused.
+    pub fn fit_test_counters(&mut self, longest: u64) -> Result<()> {
+        let tile_pixels = (TILE_SIZE * TILE_SIZE) as u64;
+        let fits = (u32::MAX as u64 - 1) / (longest.max(1) * tile_pixels);
+        if fits >= self.chunk_spp as u64 {
+            return Ok(());
+        }
+        if fits <= MAX_PACKED_SPP as u64 {
+            return Err(Error::Limits(format!(
+                "a tile holds {longest} triangles: even {} samples per pixel per chunk would \
+                 overflow the per-tile test counters",
+                MAX_PACKED_SPP + 1
+            )));
+        }
+        let mut chunk_spp = fits as u32;
+        if chunk_spp > RASTER_BATCH {
+            chunk_spp -= chunk_spp % RASTER_BATCH;
+        }
+        self.chunk_spp = chunk_spp;
+        self.chunks = self.spp.div_ceil(chunk_spp);
+        Ok(())
+    }
+
     /// Loop iterations of a fused raster invocation (`fuse`) with `longest_list` entries.
     pub fn fused_iterations(&self, longest_list: u32) -> u64 {
         self.chunk_spp.div_ceil(RASTER_BATCH) as u64 * fused_batch_iterations(longest_list)
@@ -694,6 +722,29 @@ mod tests {
             plan.force_cull_blocks(false);
             assert!(!plan.cull_blocks);
         }
+    }
+
+    #[test]
+    fn chunks_shrink_until_a_full_tile_counts_its_tests_in_32_bits() {
+        let device = lavapipe();
+        let mut plan = FramePlan::new([16, 12], 2 << 20, 256, false, false, &device).expect("plan");
+        assert_eq!((plan.chunk_spp, plan.chunks), (256, 1));
+        // The peers' 2 M grid at 16×12: 861 360 entries in its fullest tile.
+        plan.fit_test_counters(861_360)
+            .expect("fits in smaller chunks");
+        assert_eq!((plan.chunk_spp, plan.chunks), (64, 4));
+        assert!(861_360 * 64 * plan.chunk_spp as u64 <= u32::MAX as u64);
+        // A tile that fits keeps its chunk; one too full for 3 spp a chunk is refused.
+        plan.fit_test_counters(1000).expect("fits");
+        assert_eq!(plan.chunk_spp, 64);
+        let text = plan
+            .fit_test_counters(30 << 20)
+            .expect_err("too full")
+            .to_string();
+        assert!(text.contains("per-tile test counters"), "{text}");
+        let mut small = FramePlan::new([16, 12], 2 << 20, 40, false, false, &device).expect("plan");
+        small.fit_test_counters(2_000_000).expect("fits");
+        assert_eq!((small.chunk_spp, small.chunks), (32, 2));
     }
 
     #[test]
