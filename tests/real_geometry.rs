@@ -113,8 +113,8 @@ fn barycentrics_across_triangle_batches_equal_the_oracle() {
 /// under long motion: 2 M triangles moving a quarter of a 1024×768 frame give 106 M entries
 /// against lavapipe's 67 M) is cut into batches that fit. With the lists capped at a third
 /// of the frame's entries, the moving grid renders in three batches or more with the same
-/// entries, winners and image as in one, and agrees with the oracle; a single triangle whose
-/// lists exceed the cap is refused, named.
+/// entries, winners and image as in one (with per-sample bounds too), and agrees with the
+/// oracle; a single triangle whose lists exceed the cap is refused, named.
 #[test]
 fn a_batch_whose_lists_overflow_a_list_texture_is_split() {
     let scene = Scene::from_toml("split-gradient", MOVING_GRADIENT_GRID).expect("valid scene");
@@ -134,6 +134,20 @@ fn a_batch_whose_lists_overflow_a_list_texture_is_split() {
     assert!(diff < 1e-5, "split image differs by {diff}");
     let cpu = render_cpu(&scene, &s);
     assert_agrees_with_oracle(&scene.name, &split, &cpu, 1e-2);
+    // Each part writes its own per-sample bounds.
+    let bounded = Knobs {
+        bounds: true,
+        ..capped
+    };
+    let split_bounded = render_gpu_knobs(&scene, &s, bounded);
+    assert_eq!(
+        split_bounded.stats.triangle_batches,
+        split.stats.triangle_batches
+    );
+    assert_eq!(
+        split_bounded.sample_ids, whole.sample_ids,
+        "winners with bounds"
+    );
 
     let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
     let strata::Renderer::Gpu(g) = &mut *gpu else {
