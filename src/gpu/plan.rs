@@ -81,6 +81,9 @@ pub const FUSED_SAMPLES_PER_CHUNK: u64 = 1 << 26;
 /// At most this many samples per pixel per chunk, so each f32 chunk sum stays exact to
 /// ~1e-5 before the resolve adds it to the compensated totals.
 pub const MAX_CHUNK_SPP: u32 = 256;
+/// Bytes a pixel of the largest per-pixel buffers (a chunk's colour sums, the running totals'
+/// sums and compensations: four f32 each).
+const PIXEL_BYTES: u64 = 16;
 /// Bytes of hit state per chunk sample in each of its two buffers: (depth, triangle id) and
 /// two barycentrics.
 pub const HIT_STATE_BYTES: u64 = 8;
@@ -289,8 +292,17 @@ impl FramePlan {
         let tiles = tiles_x as u64 * tiles_y as u64;
         let budget = device.loop_budget;
 
-        // Per-pixel buffers and recorded ids.
-        device.check_binding("pixel sums", pixels, "pixels", pixels * 16)?;
+        // Per-pixel buffers (the largest hold 16 bytes a pixel: chunk sums, running totals)
+        // and recorded ids.
+        let most_pixels = device.max_binding / PIXEL_BYTES;
+        if pixels > most_pixels {
+            return Err(Error::Limits(format!(
+                "image of {width}×{height} ({pixels} pixels): this device renders at most \
+                 {most_pixels} pixels a frame ({PIXEL_BYTES} bytes a pixel of running sums in \
+                 one storage binding of {} MiB)",
+                device.max_binding >> 20
+            )));
+        }
         device.check_binding(
             "per-sample hit state",
             pixels,
@@ -722,6 +734,19 @@ mod tests {
             plan.force_cull_blocks(false);
             assert!(!plan.cull_blocks);
         }
+    }
+
+    #[test]
+    fn images_past_the_per_pixel_buffers_are_refused_with_the_largest_size() {
+        let device = lavapipe();
+        let plan = |w, h| FramePlan::new([w, h], 2, 16, false, false, &device);
+        plan(3840, 2160).expect("4K UHD fits 128 MiB of 16-byte pixels");
+        plan(4096, 2048).expect("exactly 8 388 608 pixels fit");
+        let text = plan(4096, 2304).expect_err("9 437 184 pixels").to_string();
+        assert!(
+            text.contains("4096×2304") && text.contains("at most 8388608 pixels"),
+            "{text}"
+        );
     }
 
     #[test]
