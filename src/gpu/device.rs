@@ -217,7 +217,8 @@ impl Device {
     }
 
     /// Most tile-list entries one list texture holds: `LIST_TEXTURE_WIDTH` a row, as many
-    /// rows as a texture side (a batch whose lists hold more is split, `GpuRenderer::begin`).
+    /// rows as a texture side (a batch whose lists hold more is split, frame.rs
+    /// `prepare_batches`).
     pub fn list_capacity(&self) -> u64 {
         (LIST_TEXTURE_WIDTH as u64 * self.limits.max_texture_side as u64).min(self.limits.list_cap)
     }

@@ -229,8 +229,7 @@ impl GpuRenderer {
     ) -> Result<Vec<Batch>> {
         let device = &self.device;
         let mut pending: VecDeque<Range<u32>> = plan.batches.iter().cloned().collect();
-        let mut batches = Vec::with_capacity(pending.len());
-        let mut ranges = Vec::with_capacity(pending.len());
+        let mut batches: Vec<Batch> = Vec::with_capacity(pending.len());
         while let Some(range) = pending.pop_front() {
             let prepared = device.validated(|| {
                 prepare_batch(
@@ -244,10 +243,7 @@ impl GpuRenderer {
                 )
             })?;
             match prepared {
-                Prepared::Ready(batch) => {
-                    ranges.push(range);
-                    batches.push(*batch);
-                }
+                Prepared::Ready(batch) => batches.push(*batch),
                 Prepared::Overfull { entries, capacity } if range.len() > 1 => {
                     let parts = entries.div_ceil(capacity).clamp(2, range.len() as u64);
                     for part in split_range(&range, parts as u32).into_iter().rev() {
@@ -263,7 +259,7 @@ impl GpuRenderer {
                 }
             }
         }
-        plan.batches = ranges;
+        plan.batches = batches.iter().map(|b| b.range.clone()).collect();
         Ok(batches)
     }
 

@@ -65,6 +65,13 @@ pub fn packing(chunk_spp: u32, wide: bool) -> (u32, u32) {
     (pack, (pack * stride).div_ceil(4))
 }
 
+/// Samples per pixel per chunk that a tile's u32 test counters (raster.wgsl `count_tests`)
+/// hold when its lists have `longest` entries, each tested by the chunk's samples of the
+/// tile's pixels.
+fn counted_spp(longest: u64) -> u64 {
+    (u32::MAX as u64 - 1) / (longest.max(1) * (TILE_SIZE * TILE_SIZE) as u64)
+}
+
 /// Loop iterations of one batch of a fused raster invocation (`FramePlan::fuse`): the
 /// batch's own, its walk of a list of `longest_list` entries and the batch loop's trip.
 fn fused_batch_iterations(longest_list: u32) -> u64 {
@@ -477,8 +484,7 @@ impl FramePlan {
         if by_budget == 0 {
             return false;
         }
-        let tile_pixels = (TILE_SIZE * TILE_SIZE) as u64;
-        let by_counters = (u32::MAX as u64 - 1) / (longest_list.max(1) as u64 * tile_pixels);
+        let by_counters = counted_spp(longest_list as u64);
         let most = (by_budget * RASTER_BATCH as u64)
             .min(by_counters)
             .min(FUSED_SAMPLES_PER_CHUNK / self.pixels)
@@ -508,8 +514,7 @@ impl FramePlan {
     /// more chunks. The chunk stays above the packed sizes, which the plan's pixel layout was
     /// not chosen for; only a tile too full even for that is refused.
     pub fn fit_test_counters(&mut self, longest: u64) -> Result<()> {
-        let tile_pixels = (TILE_SIZE * TILE_SIZE) as u64;
-        let fits = (u32::MAX as u64 - 1) / (longest.max(1) * tile_pixels);
+        let fits = counted_spp(longest);
         if fits >= self.chunk_spp as u64 {
             return Ok(());
         }
