@@ -149,15 +149,11 @@ fn a_batch_whose_lists_overflow_a_list_texture_is_split() {
         "winners with bounds"
     );
 
-    let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
-    let strata::Renderer::Gpu(g) = &mut *gpu else {
-        panic!("the test renderer is a GPU one")
+    let one_entry = Knobs {
+        list_cap: Some(1),
+        ..Knobs::default()
     };
-    g.set_list_cap(Some(1));
-    let refused = gpu.render(&scene, &s, &strata::NoProgress);
-    if let strata::Renderer::Gpu(g) = &mut *gpu {
-        g.set_list_cap(None);
-    }
+    let refused = try_render_gpu_knobs(&scene, &s, one_entry);
     let text = refused.expect_err("one entry a batch").to_string();
     assert!(
         text.contains("alone gives") && text.contains("list texture"),

@@ -91,6 +91,16 @@ pub struct Knobs {
 }
 
 pub fn render_gpu_knobs(scene: &Scene, settings: &RenderSettings, knobs: Knobs) -> RenderImage {
+    try_render_gpu_knobs(scene, settings, knobs)
+        .unwrap_or_else(|e| panic!("GPU render of {}: {e}", scene.name))
+}
+
+/// `render_gpu_knobs`, giving the render's error back (for tests of refusals).
+pub fn try_render_gpu_knobs(
+    scene: &Scene,
+    settings: &RenderSettings,
+    knobs: Knobs,
+) -> strata::Result<RenderImage> {
     let mut gpu = gpu().lock().unwrap_or_else(|e| e.into_inner());
     if let Renderer::Gpu(g) = &mut *gpu {
         g.set_sample_bounds(Some(knobs.bounds));
@@ -110,7 +120,7 @@ pub fn render_gpu_knobs(scene: &Scene, settings: &RenderSettings, knobs: Knobs) 
         g.set_sample_cells(None);
         g.set_cull_blocks(None);
     }
-    image.unwrap_or_else(|e| panic!("GPU render of {}: {e}", scene.name))
+    image
 }
 
 pub fn render_cpu(scene: &Scene, settings: &RenderSettings) -> RenderImage {
