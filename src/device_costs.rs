@@ -1,10 +1,12 @@
 //! `strata bench --device-costs`: what the device charges for the ways a shader can give
-//! every lane of a subgroup the same words — the raster's problem with each tile-list entry
-//! (raster.wgsl `test_list`) — and whether work that a branch skips still costs. The raster's
-//! design rests on these numbers (on llvmpipe a storage load whose address is not a constant
-//! runs lane by lane; an `if` runs masked even when no lane takes it), so they are measured
-//! here rather than remembered. Every kernel folds the same entries in the same order, and
-//! each result is checked against the host's fold before its time is printed.
+//! every lane of a subgroup the same words (the raster's problem with each tile-list entry,
+//! raster.wgsl `test_list`) and for a lane's stores of its own words (a pixel's mean: as
+//! scalars, a vector or a texel), and whether work that a branch skips still costs. The
+//! raster's design rests on these numbers (on llvmpipe a storage load whose address is not a
+//! constant runs lane by lane; an `if` runs masked even when no lane takes it), so they are
+//! measured here rather than remembered. Every kernel folds the same entries in the same
+//! order, and each result (a fold, or the words a store kernel left) is checked against the
+//! host's before its time is printed.
 
 use std::time::Instant;
 
@@ -26,63 +28,111 @@ const TABLE_ENTRIES: u32 = 4096;
 /// 65 535 iterations (the branch kernels make 17 iterations per entry).
 pub const MAX_ENTRIES: u32 = 2048;
 
-/// A kernel: entry point, what it measures, whether it needs subgroups.
+/// Where a kernel leaves its results: one fold per invocation, or the four words it stored
+/// last in each half of the store buffer or the store texture.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Output {
+    Folds,
+    Stores,
+    Texels,
+}
+
+/// A kernel: entry point, what it measures, whether it needs subgroups, where it writes.
 struct Kernel {
     entry: &'static str,
     what: &'static str,
     subgroups: bool,
+    output: Output,
 }
 
-const KERNELS: [Kernel; 10] = [
+impl Kernel {
+    /// Words each pass of the kernel's loop moves per lane: an entry's, or a store's four.
+    fn words_per_pass(&self) -> u64 {
+        match self.output {
+            Output::Folds => ENTRY_WORDS,
+            Output::Stores | Output::Texels => 4,
+        }
+    }
+}
+
+const KERNELS: [Kernel; 13] = [
     Kernel {
         entry: "baseline",
         what: "loop and fold only (words loaded once)",
         subgroups: false,
+        output: Output::Folds,
     },
     Kernel {
         entry: "lane_loads",
         what: "every lane loads the entry from storage",
         subgroups: false,
+        output: Output::Folds,
     },
     Kernel {
         entry: "workgroup_memory",
         what: "block in workgroup memory, read by all",
         subgroups: false,
+        output: Output::Folds,
     },
     Kernel {
         entry: "texel_fetch",
         what: "every lane fetches the entry's texels",
         subgroups: false,
+        output: Output::Folds,
+    },
+    Kernel {
+        entry: "scalar_stores",
+        what: "each lane stores 4 words, one at a time",
+        subgroups: false,
+        output: Output::Stores,
+    },
+    Kernel {
+        entry: "vector_stores",
+        what: "each lane stores 4 words as one vec4",
+        subgroups: false,
+        output: Output::Stores,
+    },
+    Kernel {
+        entry: "texel_stores",
+        what: "each lane stores 4 words as one texel",
+        subgroups: false,
+        output: Output::Texels,
     },
     Kernel {
         entry: "shuffles",
         what: "one load per lane, shared by shuffles",
         subgroups: true,
+        output: Output::Folds,
     },
     Kernel {
         entry: "texel_shuffles",
         what: "one texel fetch per lane, shared by shuffles",
         subgroups: true,
+        output: Output::Folds,
     },
     Kernel {
         entry: "branch_taken",
         what: "+16 folds under an if all lanes take",
         subgroups: true,
+        output: Output::Folds,
     },
     Kernel {
         entry: "branch_skipped",
         what: "the same if, taken by no lane",
         subgroups: true,
+        output: Output::Folds,
     },
     Kernel {
         entry: "loop_taken",
         what: "+16 folds as a loop of 16 passes",
         subgroups: true,
+        output: Output::Folds,
     },
     Kernel {
         entry: "loop_skipped",
         what: "the same loop, of 0 passes in every lane",
         subgroups: true,
+        output: Output::Folds,
     },
 ];
 
@@ -129,6 +179,21 @@ fn host_fold(entry: &str, table: &[[u32; 4]], workgroup: u32, entries: u32) -> u
         };
     }
     acc
+}
+
+/// What a store kernel leaves for an invocation of `workgroup` in each half of its output:
+/// the baseline's fold after the last pass of that parity, plus (0, 1, 2, 3), or zeros where
+/// no pass wrote (a single entry leaves the second half alone).
+fn host_stores(table: &[[u32; 4]], workgroup: u32, entries: u32) -> [[u32; 4]; 2] {
+    let word = |w: u32| table[(entry_index(workgroup, 0) * TEXELS_PER_ENTRY + w) as usize];
+    let [a, b, c, d] = [0, 1, 2, 3].map(word);
+    let mut halves = [[0u32; 4]; 2];
+    let mut acc = 0u32;
+    for j in 0..entries {
+        acc = fold(acc, xor(a, j), b, c, d);
+        halves[(j & 1) as usize] = std::array::from_fn(|i| acc.wrapping_add(i as u32));
+    }
+    halves
 }
 
 /// One kernel's result: best wall time of its runs.
@@ -202,14 +267,38 @@ pub fn run(adapter: Option<&str>, entries: u32, repeat: u32) -> Result<()> {
         usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
         mapped_at_creation: false,
     });
+    // The store kernels' outputs: two halves of a vec4 per invocation, as a buffer and as a
+    // texture of TEXTURE_WIDTH texels a row.
+    let stores_bytes = 2 * invocations * 16;
+    let stores = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("strata.device_costs.stores"),
+        size: stores_bytes,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let stored_texels = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("strata.device_costs.stored_texels"),
+        size: wgpu::Extent3d {
+            width: TEXTURE_WIDTH,
+            height: (2 * invocations / u64::from(TEXTURE_WIDTH)) as u32,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: wgpu::TextureFormat::Rgba32Uint,
+        usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    });
+    let stored_view = stored_texels.create_view(&Default::default());
     let staging = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("strata.device_costs.staging"),
-        size: folds_bytes,
+        size: stores_bytes,
         usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     });
 
-    // One layout for every kernel, with all four bindings, whatever each kernel uses.
+    // One layout for every kernel, with all six bindings, whatever each kernel uses.
     let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
@@ -234,6 +323,15 @@ pub fn run(adapter: Option<&str>, entries: u32, repeat: u32) -> Result<()> {
                     sample_type: wgpu::TextureSampleType::Uint,
                     view_dimension: wgpu::TextureViewDimension::D2,
                     multisampled: false,
+                },
+            ),
+            entry(4, storage(false)),
+            entry(
+                5,
+                wgpu::BindingType::StorageTexture {
+                    access: wgpu::StorageTextureAccess::WriteOnly,
+                    format: wgpu::TextureFormat::Rgba32Uint,
+                    view_dimension: wgpu::TextureViewDimension::D2,
                 },
             ),
         ],
@@ -262,6 +360,14 @@ pub fn run(adapter: Option<&str>, entries: u32, repeat: u32) -> Result<()> {
             wgpu::BindGroupEntry {
                 binding: 3,
                 resource: wgpu::BindingResource::TextureView(&view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: stores.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 5,
+                resource: wgpu::BindingResource::TextureView(&stored_view),
             },
         ],
     });
@@ -294,26 +400,115 @@ pub fn run(adapter: Option<&str>, entries: u32, repeat: u32) -> Result<()> {
                 best_ms = best_ms.min(start.elapsed().as_secs_f64() * 1e3);
             }
         }
-        check_folds(&ctx, &folds, &staging, kernel.entry, &table, entries)?;
+        let outputs = Outputs {
+            folds: &folds,
+            stores: &stores,
+            texels: &stored_texels,
+            staging: &staging,
+        };
+        check(&ctx, &outputs, kernel, &table, entries)?;
         timings.push(Timing { kernel, best_ms });
     }
     print_table(&ctx, &timings, entries, repeat, subgroups);
     Ok(())
 }
 
-/// Reads the folds back and compares every invocation's with the host's.
-fn check_folds(
+/// Where the kernels write, and the buffer their results are read back through.
+struct Outputs<'a> {
+    folds: &'a wgpu::Buffer,
+    stores: &'a wgpu::Buffer,
+    texels: &'a wgpu::Texture,
+    staging: &'a wgpu::Buffer,
+}
+
+/// Reads `kernel`'s results back and compares every invocation's with the host's.
+fn check(
     ctx: &GpuContext,
-    folds: &wgpu::Buffer,
-    staging: &wgpu::Buffer,
-    entry: &str,
+    outputs: &Outputs,
+    kernel: &Kernel,
     table: &[[u32; 4]],
     entries: u32,
 ) -> Result<()> {
+    let got = read_back(ctx, outputs, kernel.output)?;
+    let invocations = (WORKGROUP * WORKGROUPS) as usize;
+    let mismatch = (0..WORKGROUPS).find_map(|wg| {
+        let lanes = (wg * WORKGROUP) as usize..((wg + 1) * WORKGROUP) as usize;
+        match kernel.output {
+            Output::Folds => {
+                let want = host_fold(kernel.entry, table, wg, entries);
+                lanes
+                    .clone()
+                    .find(|&i| got[i] != want)
+                    .map(|i| (i, format!("folded {:#010x}, the host {want:#010x}", got[i])))
+            }
+            Output::Stores | Output::Texels => {
+                let want = host_stores(table, wg, entries);
+                lanes.clone().find_map(|i| {
+                    (0..2).find_map(|half| {
+                        let at = (half * invocations + i) * 4;
+                        let stored = &got[at..at + 4];
+                        (stored != want[half]).then(|| {
+                            (
+                                i,
+                                format!(
+                                    "stored {stored:?} in half {half}, the host {:?}",
+                                    want[half]
+                                ),
+                            )
+                        })
+                    })
+                })
+            }
+        }
+    });
+    match mismatch {
+        None => Ok(()),
+        Some((i, what)) => Err(Error::Device(format!(
+            "device-costs kernel {}: invocation {i} {what}: the kernel ran wrongly on this \
+             device, so no time is reported",
+            kernel.entry
+        ))),
+    }
+}
+
+/// The words a kernel writing to `output` left there, through the staging buffer.
+fn read_back(ctx: &GpuContext, outputs: &Outputs, output: Output) -> Result<Vec<u32>> {
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    encoder.copy_buffer_to_buffer(folds, 0, staging, 0, folds.size());
+    let bytes = match output {
+        Output::Folds => {
+            encoder.copy_buffer_to_buffer(
+                outputs.folds,
+                0,
+                outputs.staging,
+                0,
+                outputs.folds.size(),
+            );
+            outputs.folds.size()
+        }
+        Output::Stores => {
+            let size = outputs.stores.size();
+            encoder.copy_buffer_to_buffer(outputs.stores, 0, outputs.staging, 0, size);
+            size
+        }
+        Output::Texels => {
+            let size = outputs.texels.size();
+            encoder.copy_texture_to_buffer(
+                outputs.texels.as_image_copy(),
+                wgpu::TexelCopyBufferInfo {
+                    buffer: outputs.staging,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(TEXTURE_WIDTH * 16),
+                        rows_per_image: None,
+                    },
+                },
+                size,
+            );
+            u64::from(size.width) * u64::from(size.height) * 16
+        }
+    };
     ctx.queue.submit([encoder.finish()]);
-    let slice = staging.slice(..);
+    let slice = outputs.staging.slice(..bytes);
     let (tx, rx) = std::sync::mpsc::channel();
     slice.map_async(wgpu::MapMode::Read, move |r| {
         let _ = tx.send(r);
@@ -324,29 +519,14 @@ fn check_folds(
     rx.recv()
         .map_err(|e| Error::Device(format!("device-costs readback lost: {e}")))?
         .map_err(|e| Error::Device(format!("device-costs readback failed: {e}")))?;
-    let mismatch = {
+    let words = {
         let view = slice
             .get_mapped_range()
             .map_err(|e| Error::Device(format!("device-costs readback mapping failed: {e}")))?;
-        let got: Vec<u32> = bytemuck::pod_collect_to_vec(&view[..]);
-        drop(view);
-        (0..WORKGROUPS).find_map(|wg| {
-            let want = host_fold(entry, table, wg, entries);
-            let lanes = &got[(wg * WORKGROUP) as usize..((wg + 1) * WORKGROUP) as usize];
-            lanes
-                .iter()
-                .position(|&v| v != want)
-                .map(|lane| (wg, lane, lanes[lane], want))
-        })
+        bytemuck::pod_collect_to_vec(&view[..])
     };
-    staging.unmap();
-    match mismatch {
-        None => Ok(()),
-        Some((wg, lane, got, want)) => Err(Error::Device(format!(
-            "device-costs kernel {entry}: workgroup {wg} invocation {lane} folded {got:#010x}, \
-             the host {want:#010x}: the kernel ran wrongly on this device, so no time is reported"
-        ))),
-    }
+    outputs.staging.unmap();
+    Ok(words)
 }
 
 fn print_table(ctx: &GpuContext, timings: &[Timing], entries: u32, repeat: u32, subgroups: bool) {
@@ -359,7 +539,7 @@ fn print_table(ctx: &GpuContext, timings: &[Timing], entries: u32, repeat: u32, 
     if !subgroups {
         println!("no subgroup operations on this device: shuffles and branches not measured");
     }
-    let words = f64::from(WORKGROUP * WORKGROUPS) * f64::from(entries) * ENTRY_WORDS as f64;
+    let passes = f64::from(WORKGROUP * WORKGROUPS) * f64::from(entries);
     let base = timings
         .iter()
         .find(|t| t.kernel.entry == "baseline")
@@ -369,7 +549,7 @@ fn print_table(ctx: &GpuContext, timings: &[Timing], entries: u32, repeat: u32, 
         "kernel", "what", "time ms", "ps/word over base"
     );
     for t in timings {
-        let extra = (t.best_ms - base) * 1e9 / words;
+        let extra = (t.best_ms - base) * 1e9 / (passes * t.kernel.words_per_pass() as f64);
         println!(
             "{:<18} {:<42} {:>10.2} {:>16.1}",
             t.kernel.entry, t.kernel.what, t.best_ms, extra
@@ -417,5 +597,30 @@ mod tests {
             host_fold("branch_taken", &table, 3, 40),
             host_fold("branch_skipped", &table, 3, 40)
         );
+    }
+
+    #[test]
+    fn the_host_stores_are_the_last_fold_of_each_parity() {
+        let mut rng = strata::sampling::Pcg32::new(3, 4);
+        let table: Vec<[u32; 4]> = (0..TABLE_ENTRIES * TEXELS_PER_ENTRY)
+            .map(|_| std::array::from_fn(|_| rng.next_u32()))
+            .collect();
+        // One pass writes the first half only; its words are the fold plus 0 … 3.
+        let one = host_stores(&table, 5, 1);
+        assert_eq!(one[1], [0; 4]);
+        assert_eq!(
+            one[0],
+            std::array::from_fn(|i| one[0][0].wrapping_add(i as u32))
+        );
+        // A third pass overwrites the first half and leaves the second's from pass two.
+        let (two, three) = (host_stores(&table, 5, 2), host_stores(&table, 5, 3));
+        assert_eq!(two[0], one[0]);
+        assert_ne!(two[1], [0; 4]);
+        assert_eq!(three[1], two[1]);
+        assert_ne!(three[0], two[0]);
+        // They follow the baseline's fold, entry words included.
+        let mut changed = table.clone();
+        changed[(entry_index(5, 0) * TEXELS_PER_ENTRY + 3) as usize][2] ^= 1 << 4;
+        assert_ne!(host_stores(&changed, 5, 3), three);
     }
 }

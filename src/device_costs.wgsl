@@ -1,6 +1,7 @@
 // `strata bench --device-costs`: what it costs an invocation to get the words of an entry
 // that every lane of a subgroup needs (the raster's tile-list entries, `test_list`), by each
-// way a compute shader has, and whether work a branch or a loop leaves out still costs. Every
+// way a compute shader has, to store words of its own, and whether work a branch or a loop
+// leaves out still costs. Every
 // kernel folds the same entries in the same order into one word per invocation, so all must
 // agree with the host's fold (a disagreement is an error, not a timing).
 
@@ -20,6 +21,8 @@ const TEXELS_PER_ENTRY: u32 = 4u;
 // Texels per row of `texels`; a power of two.
 const TEXTURE_WIDTH: u32 = 1024u;
 const WORKGROUP: u32 = 64u;
+// Workgroups of a dispatch (device_costs.rs `WORKGROUPS`).
+const WORKGROUPS: u32 = 256u;
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> words: array<vec4<u32>>;
@@ -162,6 +165,60 @@ fn texel_fetch(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_i
         }
     }
     folds[wg.x * WORKGROUP + lid] = acc;
+}
+
+// Stores: what it costs an invocation to write four words at its own address, the way a
+// raster writes a pixel (raster.wgsl `write_mean` stores three). Each pass stores the
+// baseline's fold, alternating between two halves of the output so that no pass's store is
+// dead.
+@group(0) @binding(4) var<storage, read_write> stores: array<vec4<u32>>;
+@group(0) @binding(5) var stored_texels: texture_storage_2d<rgba32uint, write>;
+
+// 0: four scalar stores into `stores`; 1: one vec4 store; 2: one texel store.
+fn store_kernel(wg: u32, lid: u32, how: u32) {
+    let w = first_entry(wg);
+    let invocation = wg * WORKGROUP + lid;
+    let half = WORKGROUP * WORKGROUPS;
+    var acc = 0u;
+    var j = 0u;
+    loop {
+        let k = vec4<u32>(j);
+        acc = fold(acc, w.a ^ k, w.b, w.c, w.d);
+        let v = vec4<u32>(acc) + vec4<u32>(0u, 1u, 2u, 3u);
+        let at = invocation + (j & 1u) * half;
+        if how == 0u {
+            stores[at].x = v.x;
+            stores[at].y = v.y;
+            stores[at].z = v.z;
+            stores[at].w = v.w;
+        } else if how == 1u {
+            stores[at] = v;
+        } else {
+            textureStore(stored_texels, vec2<u32>(at % TEXTURE_WIDTH, at / TEXTURE_WIDTH), v);
+        }
+        j += 1u;
+        if j >= params.entries {
+            break;
+        }
+    }
+}
+
+@compute @workgroup_size(8, 8, 1)
+fn scalar_stores(@builtin(workgroup_id) wg: vec3<u32>,
+                 @builtin(local_invocation_index) lid: u32) {
+    store_kernel(wg.x, lid, 0u);
+}
+
+@compute @workgroup_size(8, 8, 1)
+fn vector_stores(@builtin(workgroup_id) wg: vec3<u32>,
+                 @builtin(local_invocation_index) lid: u32) {
+    store_kernel(wg.x, lid, 1u);
+}
+
+@compute @workgroup_size(8, 8, 1)
+fn texel_stores(@builtin(workgroup_id) wg: vec3<u32>,
+                @builtin(local_invocation_index) lid: u32) {
+    store_kernel(wg.x, lid, 2u);
 }
 
 // -- subgroups --

@@ -844,8 +844,9 @@ fn an_empty_cache_dir_turns_the_sample_cache_off() {
 
 #[test]
 fn bench_device_costs_checks_every_kernel_and_prints_its_row() {
-    // Every kernel's folds are compared with the host's before a time is printed, so this
-    // fails when any way of sharing an entry gives a lane other words.
+    // Every kernel's folds (or stored words) are compared with the host's before a time is
+    // printed, so this fails when any way of sharing an entry gives a lane other words, or a
+    // way of storing leaves other words than the host's.
     let out = run_ok(strata().args([
         "bench",
         "--device-costs",
@@ -856,7 +857,15 @@ fn bench_device_costs_checks_every_kernel_and_prints_its_row() {
     ]));
     let stdout = String::from_utf8_lossy(&out.stdout);
     let subgroups = !stdout.contains("no subgroup operations");
-    let mut kernels = vec!["baseline", "lane_loads", "workgroup_memory", "texel_fetch"];
+    let mut kernels = vec![
+        "baseline",
+        "lane_loads",
+        "workgroup_memory",
+        "texel_fetch",
+        "scalar_stores",
+        "vector_stores",
+        "texel_stores",
+    ];
     if subgroups {
         kernels.extend([
             "shuffles",
