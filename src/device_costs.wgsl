@@ -1,9 +1,9 @@
 // `strata bench --device-costs`: what it costs an invocation to get the words of an entry
 // that every lane of a subgroup needs (the raster's tile-list entries, `test_list`), by each
 // way a compute shader has, to store words of its own, and whether work a branch or a loop
-// leaves out still costs. Every
-// kernel folds the same entries in the same order into one word per invocation, so all must
-// agree with the host's fold (a disagreement is an error, not a timing).
+// leaves out still costs. Every kernel folds the same entries in the same order, into one
+// word per invocation or into the words a store kernel leaves, so all must agree with the
+// host (a disagreement is an error, not a timing).
 
 struct Params {
     // Entries each invocation folds; the entry an invocation starts at is its workgroup's.
