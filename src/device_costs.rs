@@ -156,6 +156,14 @@ fn entry_index(workgroup: u32, j: u32) -> u32 {
     (workgroup * 7 + j) & (TABLE_ENTRIES - 1)
 }
 
+/// The entries' words the kernels read: a pseudo-random table, the same for the same seed.
+fn random_table(seed: u64, stream: u64) -> Vec<[u32; 4]> {
+    let mut rng = strata::sampling::Pcg32::new(seed, stream);
+    (0..TABLE_ENTRIES * TEXELS_PER_ENTRY)
+        .map(|_| std::array::from_fn(|_| rng.next_u32()))
+        .collect()
+}
+
 /// What every invocation of `workgroup` must hold after kernel `entry`.
 fn host_fold(entry: &str, table: &[[u32; 4]], workgroup: u32, entries: u32) -> u32 {
     let word = |e: u32, w: u32| table[(e * TEXELS_PER_ENTRY + w) as usize];
@@ -223,10 +231,7 @@ pub fn run(adapter: Option<&str>, entries: u32, repeat: u32) -> Result<()> {
         source: wgpu::ShaderSource::Wgsl(source.into()),
     });
 
-    let mut rng = strata::sampling::Pcg32::new(7, 11);
-    let table: Vec<[u32; 4]> = (0..TABLE_ENTRIES * TEXELS_PER_ENTRY)
-        .map(|_| std::array::from_fn(|_| rng.next_u32()))
-        .collect();
+    let table = random_table(7, 11);
     let params = [entries, TABLE_ENTRIES, 0, 0];
     let uniform = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("strata.device_costs.params"),
@@ -576,10 +581,7 @@ mod tests {
 
     #[test]
     fn the_host_fold_depends_on_every_word_and_the_order() {
-        let mut rng = strata::sampling::Pcg32::new(1, 2);
-        let table: Vec<[u32; 4]> = (0..TABLE_ENTRIES * TEXELS_PER_ENTRY)
-            .map(|_| std::array::from_fn(|_| rng.next_u32()))
-            .collect();
+        let table = random_table(1, 2);
         let base = host_fold("lane_loads", &table, 3, 40);
         let mut changed = table.clone();
         let e = entry_index(3, 17);
@@ -601,10 +603,7 @@ mod tests {
 
     #[test]
     fn the_host_stores_are_the_last_fold_of_each_parity() {
-        let mut rng = strata::sampling::Pcg32::new(3, 4);
-        let table: Vec<[u32; 4]> = (0..TABLE_ENTRIES * TEXELS_PER_ENTRY)
-            .map(|_| std::array::from_fn(|_| rng.next_u32()))
-            .collect();
+        let table = random_table(3, 4);
         // One pass writes the first half only; its words are the fold plus 0 … 3.
         let one = host_stores(&table, 5, 1);
         assert_eq!(one[1], [0; 4]);
