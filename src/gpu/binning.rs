@@ -57,9 +57,10 @@ impl Batch {
     }
 }
 
-/// A batch set up and binned, or one whose lists would not fit one list texture.
-pub enum Prepared {
-    Ready(Box<Batch>),
+/// What setting up and binning a batch, or binning it again, gave: the batch or its lists,
+/// or the entries they would need beyond one list texture.
+pub enum ListFit<T> {
+    Ready(T),
     /// `entries` (at least; `u32::MAX` when the count wrapped) against the `capacity` of
     /// one list texture.
     Overfull {
@@ -79,7 +80,7 @@ pub fn prepare_batch(
     (triangles, range): (&[Triangle], Range<u32>),
     sample_bounds: bool,
     spent: &mut Spent,
-) -> Result<Prepared> {
+) -> Result<ListFit<Box<Batch>>> {
     let start = Instant::now();
     let count = (range.end - range.start) as u64;
     let triangle_texels =
@@ -137,12 +138,12 @@ pub fn prepare_batch(
         SampleCells::ONE,
         spent,
     )? {
-        Binned::Lists(lists) => lists,
-        Binned::Overfull { entries, capacity } => {
-            return Ok(Prepared::Overfull { entries, capacity });
+        ListFit::Ready(lists) => lists,
+        ListFit::Overfull { entries, capacity } => {
+            return Ok(ListFit::Overfull { entries, capacity });
         }
     };
-    Ok(Prepared::Ready(Box::new(Batch {
+    Ok(ListFit::Ready(Box::new(Batch {
         range,
         setups,
         sample_slabs,
@@ -170,8 +171,8 @@ impl Batch {
     ) -> Result<TileLists> {
         let batch = (&self.range, &self.triangle_texels, &self.setups);
         match bin(device, pipelines, frame_buffer, plan, batch, cells, spent)? {
-            Binned::Lists(lists) => Ok(lists),
-            Binned::Overfull { entries, capacity } => Err(Error::Limits(format!(
+            ListFit::Ready(lists) => Ok(lists),
+            ListFit::Overfull { entries, capacity } => Err(Error::Limits(format!(
                 "tile lists: {} triangles give {entries} entries with {} time cells, more than \
                  one list texture holds ({capacity})",
                 self.range.len(),
@@ -188,12 +189,6 @@ impl Batch {
         self.cell_estimate = lists.estimate;
         self.kept_rows = lists.kept_rows;
     }
-}
-
-/// What binning gave: the lists, or the entries they would need beyond one list texture.
-enum Binned {
-    Lists(TileLists),
-    Overfull { entries: u64, capacity: u64 },
 }
 
 /// A batch's tile lists: offsets (then the total, the longest tile and the estimate), entries.
@@ -222,7 +217,7 @@ fn bin(
     (range, triangles, setups): (&Range<u32>, &wgpu::TextureView, &wgpu::Buffer),
     cells: SampleCells,
     spent: &mut Spent,
-) -> Result<Binned> {
+) -> Result<ListFit<TileLists>> {
     let timings = &mut spent.timings;
     let start = Instant::now();
     let count = (range.end - range.start) as u64;
@@ -296,7 +291,7 @@ fn bin(
     let capacity = device.list_capacity();
     if entries > capacity || entries == u32::MAX as u64 {
         timings.bin_ms += seconds_ms(start);
-        return Ok(Binned::Overfull { entries, capacity });
+        return Ok(ListFit::Overfull { entries, capacity });
     }
     let list_texels = device.list_texture(entries)?;
     let scatter_bg = device.bind_resources(
@@ -327,7 +322,7 @@ fn bin(
     );
     device.submit(encoder);
     timings.bin_ms += seconds_ms(start);
-    Ok(Binned::Lists(TileLists {
+    Ok(ListFit::Ready(TileLists {
         offsets: tile_offsets,
         entries: list_texels,
         longest: longest_list,

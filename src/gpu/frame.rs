@@ -13,7 +13,7 @@ use crate::render::{RenderImage, RenderSettings, RenderStats};
 use crate::sampling::SampleSource;
 use crate::scene::FrameGeometry;
 
-use super::binning::{Batch, Prepared, prepare_batch};
+use super::binning::{Batch, ListFit, prepare_batch};
 use super::device::Device;
 use super::layout::{self, FrameUniform};
 use super::pipelines::{RasterPipelines, RasterVariant, material_bits, needs_axis_permutation};
@@ -243,14 +243,14 @@ impl GpuRenderer {
                 )
             })?;
             match prepared {
-                Prepared::Ready(batch) => batches.push(*batch),
-                Prepared::Overfull { entries, capacity } if range.len() > 1 => {
+                ListFit::Ready(batch) => batches.push(*batch),
+                ListFit::Overfull { entries, capacity } if range.len() > 1 => {
                     let parts = entries.div_ceil(capacity).clamp(2, range.len() as u64);
                     for part in split_range(&range, parts as u32).into_iter().rev() {
                         pending.push_front(part);
                     }
                 }
-                Prepared::Overfull { entries, capacity } => {
+                ListFit::Overfull { entries, capacity } => {
                     return Err(Error::Limits(format!(
                         "tile lists: triangle {} alone gives {entries} entries, more than one \
                          list texture holds ({capacity})",
