@@ -437,18 +437,17 @@ fn check(
     let got = read_back(ctx, outputs, kernel.output)?;
     let invocations = (WORKGROUP * WORKGROUPS) as usize;
     let mismatch = (0..WORKGROUPS).find_map(|wg| {
-        let lanes = (wg * WORKGROUP) as usize..((wg + 1) * WORKGROUP) as usize;
+        let mut lanes = (wg * WORKGROUP) as usize..((wg + 1) * WORKGROUP) as usize;
         match kernel.output {
             Output::Folds => {
                 let want = host_fold(kernel.entry, table, wg, entries);
                 lanes
-                    .clone()
                     .find(|&i| got[i] != want)
                     .map(|i| (i, format!("folded {:#010x}, the host {want:#010x}", got[i])))
             }
             Output::Stores | Output::Texels => {
                 let want = host_stores(table, wg, entries);
-                lanes.clone().find_map(|i| {
+                lanes.find_map(|i| {
                     (0..2).find_map(|half| {
                         let at = (half * invocations + i) * 4;
                         let stored = &got[at..at + 4];
@@ -480,20 +479,13 @@ fn check(
 fn read_back(ctx: &GpuContext, outputs: &Outputs, output: Output) -> Result<Vec<u32>> {
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     let bytes = match output {
-        Output::Folds => {
-            encoder.copy_buffer_to_buffer(
-                outputs.folds,
-                0,
-                outputs.staging,
-                0,
-                outputs.folds.size(),
-            );
-            outputs.folds.size()
-        }
-        Output::Stores => {
-            let size = outputs.stores.size();
-            encoder.copy_buffer_to_buffer(outputs.stores, 0, outputs.staging, 0, size);
-            size
+        Output::Folds | Output::Stores => {
+            let buffer = match output == Output::Folds {
+                true => outputs.folds,
+                false => outputs.stores,
+            };
+            encoder.copy_buffer_to_buffer(buffer, 0, outputs.staging, 0, buffer.size());
+            buffer.size()
         }
         Output::Texels => {
             let size = outputs.texels.size();
